@@ -1,0 +1,1 @@
+"""Running bcsr: the command line, the in-process runner, pictures and benchmarks."""

@@ -1,0 +1,93 @@
+"""``bcsr bench``: speed figures, printed, for the issue notes and regressions.
+
+``bench physics`` runs the paper's controller (tracking with alignment) in one process
+for N = 12, 24, 48 and 96 and reports the real-time factor, simulated seconds per wall
+second on one core, of the whole loop and of the physics alone.
+"""
+
+import json
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from agents.policy import decide
+from world.scenario import ScenarioOptions, build
+
+PHYSICS_SUBUNIT_COUNTS = (12, 24, 48, 96)
+PHYSICS_GOALS = {12: 300.0, 96: 30.0}
+"""Real-time factors issue #2 asks for."""
+
+
+def measure_physics(
+    subunits: int, simulated_s: float, options: ScenarioOptions | None = None
+) -> dict[str, float]:
+    """Run tracking with alignment for ``simulated_s`` and time the loop's parts.
+
+    The target sits far away so the task never ends early and the work per tick is the
+    steady work of a moving robot.
+    """
+    base = options or ScenarioOptions()
+    options = replace(
+        base, subunits=subunits, align=True, target_m=(100.0, 0.0), max_time_s=simulated_s
+    )
+    simulation, task = build(options)
+    n = simulation.subunit_count
+    ids = np.arange(n)
+    state = simulation.state()
+    ticks = round(simulated_s / options.simulation.control_period_s)
+    physics_s = 0.0
+    start = time.perf_counter()
+    for _ in range(ticks):
+        status = task.update(state)
+        eta = decide(ids, state.positions_m, state.headings_rad, state.time_s, status.goal)
+        pumps = np.full(n, status.goal.jam)
+        physics_start = time.perf_counter()
+        state = simulation.step(eta, pumps)
+        physics_s += time.perf_counter() - physics_start
+    wall_s = time.perf_counter() - start
+    return {
+        "subunits": subunits,
+        "simulated_s": state.time_s,
+        "wall_s": wall_s,
+        "real_time_factor": state.time_s / wall_s,
+        "physics_real_time_factor": state.time_s / physics_s,
+        "wall_ms_per_tick": 1e3 * wall_s / ticks,
+    }
+
+
+def bench_physics(simulated_s: float = 60.0, emit_json: bool = False) -> int:
+    """Print the physics benchmark; return the exit status (0, or 1 if a goal is missed)."""
+    rows = []
+    for subunits in PHYSICS_SUBUNIT_COUNTS:
+        measure_physics(subunits, 2.0)  # warm caches and allocations first
+        rows.append(measure_physics(subunits, simulated_s))
+        if not emit_json:
+            row = rows[-1]
+            goal = PHYSICS_GOALS.get(subunits)
+            verdict = ""
+            if goal is not None:
+                verdict = "  goal ≥ %g×: %s" % (
+                    goal, "met" if row["real_time_factor"] >= goal else "MISSED"
+                )
+            print(
+                f"N = {subunits:3d}: {row['real_time_factor']:7.1f}× real time "
+                f"(physics alone {row['physics_real_time_factor']:7.1f}×, "
+                f"{row['wall_ms_per_tick']:.2f} ms per 0.1 s tick){verdict}",
+                flush=True,
+            )
+    cost_per_subunit = [row["wall_ms_per_tick"] / row["subunits"] for row in rows]
+    growth = cost_per_subunit[-1] / cost_per_subunit[0]
+    met = all(
+        row["real_time_factor"] >= PHYSICS_GOALS[row["subunits"]]
+        for row in rows if row["subunits"] in PHYSICS_GOALS
+    )
+    if emit_json:
+        print(json.dumps({"physics": rows, "cost_per_subunit_growth": growth,
+                          "goals_met": met}))
+    else:
+        print(
+            f"cost per subunit at N = 96 is {growth:.2f}× that at N = 12 "
+            f"({'no faster than linear' if growth <= 1.0 else 'faster than linear'})"
+        )
+    return 0 if met else 1

@@ -1,0 +1,41 @@
+"""Arenas: what surrounds the robot, one small module each, loaded by name.
+
+The physics core (``world.simulation``) never knows which experiment runs; an arena adds
+its static and moving scenery to the space, says where the robot starts and where the
+default target is, and reads out its instruments (a load cell, a plate's force).
+"""
+
+from collections.abc import Callable
+from typing import Any
+
+from world.arenas.base import Arena
+from world.arenas.compression import CompressionPlates
+from world.arenas.corridor import Corridor
+from world.arenas.load_cell import LoadCell
+from world.arenas.open_floor import OpenFloor
+
+ARENAS: dict[str, Callable[..., Arena]] = {
+    "open": OpenFloor,
+    "corridor": Corridor,
+    "cube": lambda **options: LoadCell(object_shape="cube", **options),
+    "cylinder": lambda **options: LoadCell(object_shape="cylinder", **options),
+    "plates": CompressionPlates,
+}
+"""Arena names as the command line and the env accept them."""
+
+
+def make_arena(name: str, **options: Any) -> Arena:
+    """Build the arena called ``name``; an option it does not take is an error."""
+    try:
+        factory = ARENAS[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown arena {name!r}; expected one of {', '.join(ARENAS)}"
+        ) from None
+    try:
+        return factory(**options)
+    except TypeError as error:
+        raise ValueError(f"arena {name!r}: {error}") from None
+
+
+__all__ = ["ARENAS", "Arena", "make_arena"]

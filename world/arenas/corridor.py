@@ -1,0 +1,43 @@
+"""A corridor narrower than the robot, through a barrier it cannot go around (Fig 12)."""
+
+import pymunk
+
+from world.arenas.base import Arena, add_wall
+
+WALL_THICKNESS_M = 0.02
+BARRIER_HALF_SPAN_M = 2.0
+"""The barrier reaches 2 m either side of the corridor: far beyond the robot's reach, so
+the only way to the target is through the corridor."""
+
+
+class Corridor(Arena):
+    """A straight corridor along +x; the robot starts before it, the target lies past it.
+
+    The entrance is 0.7 m from the start, clear of the robot's 0.39 m outer radius, and
+    the target 0.5 m past the exit, so the stop condition means the robot came through.
+    """
+
+    name = "corridor"
+
+    def __init__(self, width_m: float = 0.4, length_m: float = 1.0) -> None:
+        if not width_m > 0 or not length_m > 0:
+            raise ValueError("corridor width and length must be positive")
+        self.width_m = float(width_m)
+        self.length_m = float(length_m)
+        self.entrance_x_m = 0.7
+        self.exit_x_m = self.entrance_x_m + self.length_m
+        self.default_target_m = (self.exit_x_m + 0.5, 0.0)
+
+    def walls(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        x0, x1, half = self.entrance_x_m, self.exit_x_m, self.width_m / 2.0
+        far = BARRIER_HALF_SPAN_M
+        segments = []
+        for side in (-1.0, 1.0):
+            segments.append(((x0, side * half), (x1, side * half)))
+            segments.append(((x0, side * half), (x0, side * far)))
+            segments.append(((x1, side * half), (x1, side * far)))
+        return segments
+
+    def build(self, space: pymunk.Space) -> None:
+        for start, end in self.walls():
+            add_wall(space, start, end, WALL_THICKNESS_M)

@@ -1,0 +1,132 @@
+"""Every physical parameter of the model, in one documented configuration object.
+
+Values the paper gives come from ``agents.paper``. Every other value is named here with
+the reason it has that value, and the same value serves every experiment: nothing is
+tuned for one result.
+"""
+
+import math
+from dataclasses import dataclass, fields, replace
+
+from agents import paper
+
+STANDARD_GRAVITY_MPS2 = 9.81
+
+
+@dataclass(frozen=True)
+class RobotParameters:
+    """The robot: subunits, whegs, membrane and jamming. SI units throughout."""
+
+    subunit_count: int = paper.SUBUNIT_COUNT_PROTOTYPE
+    subunit_spacing_m: float = paper.SUBUNIT_SPACING_M
+    subunit_mass_kg: float = paper.SUBUNIT_MASS_KG
+    wheg_traction_n: float = paper.WHEG_TRACTION_N
+    """The wheg's stall force along its heading; a geared DC motor's force falls
+    linearly from it to zero at the no-load speed."""
+    wheg_speed_mps: float = paper.WHEG_SPEED_MPS
+    wheg_lateral_grip_n: float = paper.WHEG_TRACTION_N
+    """How hard a driving wheg resists sideways slip: this force at 4 cm/s of slip,
+    proportionally less at slower slip. The paper measured 1.6 N as the force at which a
+    subunit's silicone-covered wheg gives way along its heading (§II-A); the same rubber
+    on the same paper is taken to resist sideways at the same rate."""
+    vibrating_friction_n: float = paper.VIBRATING_FRICTION_N
+
+    failed_friction_n: float = paper.WHEG_TRACTION_N
+    """A failed subunit (battery off) neither drives nor vibrates. Its geared motor is not
+    back-drivable, so its wheg locks and the subunit slides only when a load overcomes
+    the grip the paper measured as 1.6 N: higher than the 0.76 N of vibrating."""
+
+    subunit_radius_m: float = 0.04
+    """Contact radius of a subunit seen from above. The paper gives no diameter; the
+    subunit must fit the 10 cm membrane with room for granules to flow past (§II-B), and
+    8 cm does."""
+
+    friction_torque_arm_m: float = 2.0 / 3.0 * 0.04
+    """Friction torque = friction force × this arm: 2/3 of the contact radius, the mean
+    lever arm of a uniformly loaded disc spinning on the floor."""
+
+    membrane_width_m: float = paper.MEMBRANE_WIDTH_M
+    """Width of the membrane seen from above: its contact thickness against scenery."""
+
+    membrane_mass_per_subunit_kg: float = 0.04
+    """The membrane and granules between two subunits: 18 cm of an 8 cm tube 40 % full
+    of 1 cm hollow PP spheres (§II-B) is about 40 g. Carried by the subunit it is fixed
+    to, as the paper's simulation attaches the links to the subunits (§IV)."""
+
+    hinge_bend_limit_rad: float = paper.MAX_BENDING_RAD
+    """Largest bending between neighbouring subunits, about 90° (§IV)."""
+
+    soft_bending_stiffness_nm_per_rad: float = 0.02
+    """Weak elastic return of the soft membrane toward its natural loop shape. The paper
+    only says the soft membrane conforms easily; at 0.02 N·m/rad a hinge bent by 90°
+    pushes back with 0.03 N·m, a fifth of one wheg's moment over one gap (1.6 N × 9 cm)."""
+
+    soft_bending_damping_nms_per_rad: float = 0.01
+    """Viscous loss of granules flowing in the soft membrane; it damps hinge swinging."""
+
+    jam_transition_s: float = paper.JAM_TRANSITION_S
+    """Soft to rigid with every pump running (§II-A). With k of N pumps running the flow
+    is k/N of full and the transition takes N/k times longer (the pumps' inlets are in
+    parallel)."""
+
+    unjam_transition_s: float = paper.JAM_TRANSITION_S
+    """Rigid back to soft once the pumps stop; the paper gives no figure, so the same
+    time as jamming."""
+
+    jam_yield_torque_nm: float = 2.0
+    """Bending moment a fully jammed hinge holds before the granules shear. It exceeds
+    what the subunits' own traction puts on one hinge in locomotion (three subunits at
+    0.18, 0.36 and 0.54 m pulling 1.6 N each: about 1.7 N·m), so a jammed robot keeps its
+    shape while it drives, as in the paper, and yields to larger external loads."""
+
+    def __post_init__(self) -> None:
+        if self.subunit_count < 6:
+            raise ValueError(
+                f"the model needs at least 6 subunits, got {self.subunit_count}"
+            )
+        for field in fields(self):
+            value = getattr(self, field.name)
+            if field.name == "subunit_count":
+                continue
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{field.name} must be a positive number, got {value!r}")
+        if 2 * self.subunit_radius_m >= self.subunit_spacing_m:
+            raise ValueError("subunits are wider than their spacing")
+
+    @property
+    def loop_length_m(self) -> float:
+        """Length of the loop along the membrane: N × spacing."""
+        return self.subunit_count * self.subunit_spacing_m
+
+    def with_subunits(self, count: int) -> "RobotParameters":
+        """The same robot with another number of subunits."""
+        return replace(self, subunit_count=count)
+
+
+@dataclass(frozen=True)
+class SimulationParameters:
+    """How the model is integrated and how often the controller runs."""
+
+    control_period_s: float = 0.1
+    """Subunits decide and poses are tracked at 10 Hz: an overhead webcam's tracking
+    rate, and fast against the 1 s step of the shape law (§III-B)."""
+
+    physics_substeps: int = 8
+    """pymunk steps per control period: 12.5 ms steps. The wheg dampers act as stiff
+    velocity constraints within Chipmunk's iterations; at this step the hinges stay
+    closed within 2 mm, and halving it moves a 30 s tracking run's end point by under
+    1 cm (``tests/test_physics.py`` checks the convergence)."""
+
+    solver_iterations: int = 10
+    """Chipmunk's default; enough for the loop's chain of hinges to stay closed."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.control_period_s) and self.control_period_s > 0):
+            raise ValueError("control_period_s must be positive")
+        if self.physics_substeps < 1 or self.solver_iterations < 1:
+            raise ValueError("physics_substeps and solver_iterations must be >= 1")
+
+    @property
+    def physics_step_s(self) -> float:
+        """Duration of one pymunk step."""
+        return self.control_period_s / self.physics_substeps

@@ -1,0 +1,142 @@
+"""The physics core: one pymunk space holding the robot and an arena.
+
+It knows nothing of tasks or controllers. Each control period it takes every subunit's
+η and pump switch, advances the physics, and reports the state a tracker would see.
+Same parameters, arena and initial layout give the same trajectory, step for step.
+"""
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+from numpy.typing import ArrayLike, NDArray
+
+from world import layout as loop_layout
+from world.arenas import Arena, make_arena
+from world.jamming import next_jam_level
+from world.parameters import RobotParameters, SimulationParameters
+from world.robot import Robot
+
+STARTS = ("circle", "line")
+"""Initial configurations of the loop."""
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """What the overhead tracker sees, plus the world's own bookkeeping."""
+
+    time_s: float
+    positions_m: NDArray[np.float64]  # (N, 2)
+    headings_rad: NDArray[np.float64]  # (N,)
+    failed: NDArray[np.bool_]  # (N,)
+    jam_level: float
+    readouts: dict[str, float] = field(default_factory=dict)
+
+
+def initial_rotation_rad(seed: int | None) -> float:
+    """The robot's initial rotation for a seed: what varies between the trials.
+
+    Seed ``None`` is the unrotated loop (subunit 0 heading along +x).
+    """
+    if seed is None:
+        return 0.0
+    return float(np.random.default_rng(seed).uniform(0.0, 2.0 * math.pi))
+
+
+class Simulation:
+    """The robot in its arena, advanced one control period at a time."""
+
+    def __init__(
+        self,
+        robot: RobotParameters | None = None,
+        simulation: SimulationParameters | None = None,
+        arena: Arena | str = "open",
+        start: str = "circle",
+        rotation_rad: float = 0.0,
+        failed: Iterable[int] = (),
+        jam_level: float = 0.0,
+    ) -> None:
+        self.robot_parameters = robot or RobotParameters()
+        self.parameters = simulation or SimulationParameters()
+        self.arena = make_arena(arena) if isinstance(arena, str) else arena
+        n = self.robot_parameters.subunit_count
+        if start == "circle":
+            turning = loop_layout.circle_turning(self.robot_parameters)
+        elif start == "line":
+            turning = loop_layout.line_turning(self.robot_parameters)
+        else:
+            raise ValueError(f"unknown start {start!r}; expected one of {STARTS}")
+        if not 0.0 <= jam_level <= 1.0:
+            raise ValueError(f"jam_level must be within [0, 1], got {jam_level}")
+
+        self.space = pymunk.Space()
+        self.space.iterations = self.parameters.solver_iterations
+        self.arena.build(self.space)
+        self.layout = loop_layout.build_layout(
+            self.robot_parameters, turning, self.arena.start_m, rotation_rad
+        )
+        self.robot = Robot(self.space, self.robot_parameters, self.layout)
+        self.failed = np.zeros(n, dtype=bool)
+        self.fail(failed)
+        self.time_s = 0.0
+        self.jam_level = float(jam_level)
+        self.robot.set_jam_level(self.jam_level)
+        self.robot.set_commands(np.zeros(n, dtype=np.int8), self.failed)
+        self._readouts: dict[str, float] = self.arena.readouts(self.parameters.physics_step_s)
+
+    @property
+    def subunit_count(self) -> int:
+        """N."""
+        return self.robot_parameters.subunit_count
+
+    def fail(self, subunit_ids: Iterable[int]) -> None:
+        """Mark subunits failed from now on: no drive, no vibration, pump off."""
+        for subunit_id in subunit_ids:
+            if not 0 <= int(subunit_id) < self.subunit_count:
+                raise ValueError(
+                    f"subunit id {subunit_id} out of range 0..{self.subunit_count - 1}"
+                )
+            self.failed[int(subunit_id)] = True
+
+    def state(self) -> WorldState:
+        """The current state; arrays are fresh copies."""
+        positions, headings = self.robot.subunit_poses()
+        return WorldState(
+            time_s=self.time_s,
+            positions_m=positions,
+            headings_rad=headings,
+            failed=self.failed.copy(),
+            jam_level=self.jam_level,
+            readouts=dict(self._readouts),
+        )
+
+    def step(self, eta: ArrayLike, pumps_on: ArrayLike) -> WorldState:
+        """Apply every subunit's η and pump for one control period, then advance.
+
+        ``eta`` holds −1, 0 or +1 per subunit; failed subunits' commands are ignored.
+        """
+        eta = np.asarray(eta)
+        pumps = np.asarray(pumps_on, dtype=bool)
+        n = self.subunit_count
+        if eta.shape != (n,) or pumps.shape != (n,):
+            raise ValueError(f"need one η and one pump switch per subunit ({n})")
+        eta_int = eta.astype(np.int8)
+        if not (np.array_equal(eta_int, eta) and -1 <= eta_int.min() <= eta_int.max() <= 1):
+            raise ValueError("η must be −1, 0 or +1")
+        self.robot.set_commands(eta_int, self.failed)
+        pumps_running = int(np.count_nonzero(pumps & ~self.failed))
+        step_s = self.parameters.physics_step_s
+        rp = self.robot_parameters
+        for _ in range(self.parameters.physics_substeps):
+            self.jam_level = next_jam_level(
+                self.jam_level, pumps_running, n, step_s,
+                rp.jam_transition_s, rp.unjam_transition_s,
+            )
+            self.robot.set_jam_level(self.jam_level)
+            self.arena.before_step(step_s)
+            self.space.step(step_s)
+        self.time_s += self.parameters.control_period_s
+        self._readouts = self.arena.readouts(step_s)
+        return self.state()

@@ -1,0 +1,12 @@
+"""Tasks: what the coordinator broadcasts each tick, when the task is done, what it
+measures. One small module each, like the arenas; the physics core knows none of them.
+
+A task sees only the tracked state (poses, failed set, jam level), as the coordinator
+process does, and returns a goal for the subunits. It never sets a subunit's η.
+"""
+
+from world.tasks.base import Task, TaskStatus
+from world.tasks.shape import ShapeTask
+from world.tasks.tracking import TrackingTask
+
+__all__ = ["ShapeTask", "Task", "TaskStatus", "TrackingTask"]

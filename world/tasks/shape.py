@@ -1,0 +1,88 @@
+"""Shape formation (Fig 9): the loop takes a circle, line, C or triangle outline."""
+
+
+
+import numpy as np
+
+from agents import shapes
+from agents.policy import ShapeGoal
+from agents.shape_control import heading_projection_m, STEP_LENGTH_M
+from world.simulation import WorldState
+from world.tasks.base import Task, TaskStatus
+
+SETTLE_TIME_S = 3.0
+"""The shape counts as formed once every subunit has been inside its 2 cm deadband, so
+that eq (11) commands no subunit to move, for this long: three of the shape law's 1 s
+steps, so a subunit that merely passes through its deadband is not taken as settled."""
+
+
+class ShapeTask(Task):
+    """Form ``shape`` centred on ``center_m`` (default: where the robot starts)."""
+
+    name = "shape"
+
+    def __init__(
+        self,
+        shape: shapes.ShapeName,
+        spacing_m: float,
+        center_m: tuple[float, float] | None = None,
+        orientation_rad: float = 0.0,
+    ) -> None:
+        if shape not in shapes.SHAPE_NAMES:
+            raise ValueError(f"unknown shape {shape!r}; expected one of {shapes.SHAPE_NAMES}")
+        self.shape = shape
+        self.spacing_m = spacing_m
+        self.center_m = center_m
+        self.orientation_rad = orientation_rad
+        self.assigned_m = np.zeros((0, 2))
+        self._settled_since_s: float | None = None
+
+    def start(self, state: WorldState) -> None:
+        n = len(state.positions_m)
+        center = self.center_m
+        if center is None:
+            center = tuple(state.positions_m.mean(axis=0))
+        desired = shapes.shape_positions(
+            self.shape, n, self.spacing_m, center, self.orientation_rad
+        )
+        # The coordinator fixes the assignment once: the rotation nearest the start.
+        rotation = shapes.nearest_rotation(state.positions_m, desired)
+        self.assigned_m = shapes.assign(desired, rotation)
+        self._settled_since_s = None
+
+    def update(self, state: WorldState) -> TaskStatus:
+        projection = heading_projection_m(
+            state.positions_m, state.headings_rad, self.assigned_m
+        )
+        live = ~state.failed
+        settled = bool(np.all(np.abs(projection[live]) <= STEP_LENGTH_M / 2.0))
+        if not settled:
+            self._settled_since_s = None
+        elif self._settled_since_s is None:
+            self._settled_since_s = state.time_s
+        done = (
+            self._settled_since_s is not None
+            and state.time_s - self._settled_since_s >= SETTLE_TIME_S - 1e-9
+        )
+        rms = shapes.shape_rms_error_m(state.positions_m, self.assigned_m)
+        return TaskStatus(
+            goal=ShapeGoal(desired_positions_m=self.assigned_m),
+            done=done,
+            metrics={"shape_rms_m": rms},
+        )
+
+    def summary(self, state: WorldState) -> dict[str, float | bool | None]:
+        return {
+            "reached": self._settled_since_s is not None
+            and state.time_s - self._settled_since_s >= SETTLE_TIME_S - 1e-9,
+            "time_s": state.time_s,
+            "mean_speed_mps": None,
+            "final_na": None,
+            "final_shape_rms_m": shapes.shape_rms_error_m(
+                state.positions_m, self.assigned_m
+            ),
+            "shape": self.shape,
+        }
+
+
+

@@ -1,0 +1,81 @@
+"""Target tracking, optionally with alignment, jamming and corridor rocking (Alg. 1)."""
+
+import math
+
+import numpy as np
+
+from agents import algorithm1
+from agents.policy import TrackingGoal
+from agents.tracking import TrackingCost
+from world.simulation import WorldState
+from world.tasks.base import Task, TaskStatus
+
+
+class TrackingTask(Task):
+    """Reach ``target_m``: done when any subunit is within 15 cm of it."""
+
+    name = "track"
+
+    def __init__(
+        self,
+        target_m: tuple[float, float],
+        options: algorithm1.TrackingOptions,
+        cost: TrackingCost = "linearised",
+    ) -> None:
+        self.target_m = (float(target_m[0]), float(target_m[1]))
+        if not all(math.isfinite(v) for v in self.target_m):
+            raise ValueError(f"target must be finite, got {target_m}")
+        self.options = options
+        self.cost = cost
+        self._jammed = False
+        self._initial_distance_m = math.nan
+        self._reached_at_s: float | None = None
+
+    def centroid_distance_m(self, state: WorldState) -> float:
+        """Distance from the robot's centre of geometry to the target."""
+        centre = algorithm1.centre_of_geometry(state.positions_m)
+        return float(math.dist(centre, self.target_m))
+
+    def start(self, state: WorldState) -> None:
+        # A robot that starts jammed (the failure test's jammed circle) stays jammed.
+        self._jammed = state.jam_level > 0.0
+        self._reached_at_s = None
+        self._initial_distance_m = self.centroid_distance_m(state)
+
+    def update(self, state: WorldState) -> TaskStatus:
+        alpha = algorithm1.target_direction_rad(state.positions_m, self.target_m)
+        mode = algorithm1.algorithm1_mode(
+            state.headings_rad, alpha, self.options, self._jammed
+        )
+        self._jammed = mode.jam
+        done = algorithm1.target_reached(state.positions_m, self.target_m)
+        if done and self._reached_at_s is None:
+            self._reached_at_s = state.time_s
+        goal = TrackingGoal(
+            target_direction_rad=alpha, lifters=mode.lifters, jam=mode.jam, cost=self.cost
+        )
+        metrics = {
+            "normalised_alignment": mode.normalised_alignment,
+            "distance_m": self.centroid_distance_m(state),
+            "f_active": algorithm1.active_driving_fraction(
+                state.headings_rad, alpha, ~state.failed
+            ),
+        }
+        return TaskStatus(goal=goal, done=done, metrics=metrics)
+
+    def summary(self, state: WorldState) -> dict[str, float | bool | None]:
+        alpha = algorithm1.target_direction_rad(state.positions_m, self.target_m)
+        final_distance = self.centroid_distance_m(state)
+        elapsed = state.time_s
+        speed = (
+            (self._initial_distance_m - final_distance) / elapsed if elapsed > 0 else 0.0
+        )
+        return {
+            "reached": self._reached_at_s is not None,
+            "time_s": elapsed,
+            "initial_distance_m": self._initial_distance_m,
+            "final_distance_m": final_distance,
+            "mean_speed_mps": speed,
+            "final_na": algorithm1.normalised_alignment_of(state.headings_rad, alpha),
+            "final_shape_rms_m": None,
+        }

@@ -186,3 +186,39 @@ def shape_rms_error_m(positions_m: ArrayLike, assigned_positions_m: ArrayLike) -
     """Root-mean-square distance between subunits and their assigned positions."""
     difference = np.asarray(positions_m, float) - np.asarray(assigned_positions_m, float)
     return float(np.sqrt(np.mean(np.sum(difference**2, axis=1))))
+
+
+def fit_shape(
+    positions_m: ArrayLike,
+    name: ShapeName,
+    spacing_m: float,
+    center_m: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """Each subunit's desired position for ``name``, fitted to the current pose.
+
+    The outline is centred on ``center_m`` (default: the subunits' centroid). Among all
+    cyclic rotations of the assignment, and all turns of the outline about its centre,
+    this takes the one nearest the current positions (least squares; for a given
+    rotation the best turn has a closed form, as in the Kabsch method). Subunits can
+    only move along their headings, so a shape placed without this fit would leave them
+    errors they cannot remove.
+
+    Returns an (N, 2) array whose row i is subunit i's desired position.
+    """
+    positions = np.asarray(positions_m, dtype=float)
+    count = len(positions)
+    center = positions.mean(axis=0) if center_m is None else np.asarray(center_m, float)
+    base = shape_positions(name, count, spacing_m)  # centred on the origin
+    relative = positions - center
+    best_cost, best = math.inf, base
+    for shift in range(count):
+        desired = np.roll(base, -shift, axis=0)
+        dot = float(np.sum(desired * relative))
+        cross = float(np.sum(desired[:, 0] * relative[:, 1] - desired[:, 1] * relative[:, 0]))
+        turn = math.atan2(cross, dot)
+        c, s = math.cos(turn), math.sin(turn)
+        turned = desired @ np.array([[c, s], [-s, c]])
+        cost = float(np.sum((turned - relative) ** 2))
+        if cost < best_cost:
+            best_cost, best = cost, turned
+    return best + center

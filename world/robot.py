@@ -157,8 +157,10 @@ class Robot:
             bend_limit = pymunk.RotaryLimitJoint(
                 before, after, whole_turns - limit, whole_turns + limit
             )
+            # Chipmunk's rotary spring measures a.angle − b.angle (its limit joint
+            # measures b − a), hence the sign.
             spring = pymunk.DampedRotarySpring(
-                before, after, whole_turns + rest, p.soft_bending_stiffness_nm_per_rad,
+                before, after, -(whole_turns + rest), p.soft_bending_stiffness_nm_per_rad,
                 p.soft_bending_damping_nms_per_rad,
             )
             clutch = pymunk.GearJoint(before, after, 0.0, 1.0)

@@ -17,7 +17,10 @@ steps, so a subunit that merely passes through its deadband is not taken as sett
 
 
 class ShapeTask(Task):
-    """Form ``shape`` centred on ``center_m`` (default: where the robot starts)."""
+    """Form ``shape`` centred on ``center_m`` (default: where the robot starts).
+
+    With no ``orientation_rad`` the outline is turned to fit the starting pose best.
+    """
 
     name = "shape"
 
@@ -26,7 +29,7 @@ class ShapeTask(Task):
         shape: shapes.ShapeName,
         spacing_m: float,
         center_m: tuple[float, float] | None = None,
-        orientation_rad: float = 0.0,
+        orientation_rad: float | None = None,
     ) -> None:
         if shape not in shapes.SHAPE_NAMES:
             raise ValueError(f"unknown shape {shape!r}; expected one of {shapes.SHAPE_NAMES}")
@@ -38,16 +41,19 @@ class ShapeTask(Task):
         self._settled_since_s: float | None = None
 
     def start(self, state: WorldState) -> None:
-        n = len(state.positions_m)
-        center = self.center_m
-        if center is None:
-            center = tuple(state.positions_m.mean(axis=0))
-        desired = shapes.shape_positions(
-            self.shape, n, self.spacing_m, center, self.orientation_rad
-        )
-        # The coordinator fixes the assignment once: the rotation nearest the start.
-        rotation = shapes.nearest_rotation(state.positions_m, desired)
-        self.assigned_m = shapes.assign(desired, rotation)
+        # The coordinator fixes the assignment once, fitted to the starting pose.
+        if self.orientation_rad is None:
+            self.assigned_m = shapes.fit_shape(
+                state.positions_m, self.shape, self.spacing_m, self.center_m
+            )
+        else:
+            center = self.center_m or tuple(state.positions_m.mean(axis=0))
+            desired = shapes.shape_positions(
+                self.shape, len(state.positions_m), self.spacing_m, center,
+                self.orientation_rad,
+            )
+            rotation = shapes.nearest_rotation(state.positions_m, desired)
+            self.assigned_m = shapes.assign(desired, rotation)
         self._settled_since_s = None
 
     def update(self, state: WorldState) -> TaskStatus:

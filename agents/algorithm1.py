@@ -16,7 +16,8 @@ from agents.alignment import LifterBehaviour, normalised_alignment
 
 def centre_of_geometry(positions_m: ArrayLike) -> np.ndarray:
     """The robot's centre: the mean of its subunits' positions."""
-    return np.asarray(positions_m, dtype=float).reshape(-1, 2).mean(axis=0)
+    positions = np.asarray(positions_m, dtype=float).reshape(-1, 2)
+    return positions.sum(axis=0) / len(positions)  # faster than mean() on small arrays
 
 
 def target_direction_rad(positions_m: ArrayLike, target_m: ArrayLike) -> float:

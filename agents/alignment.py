@@ -24,7 +24,7 @@ def normalised_alignment(relative_heading_rad: ArrayLike) -> float:
     x = np.asarray(relative_heading_rad, dtype=float)
     if x.size == 0:
         raise ValueError("normalised alignment needs at least one subunit")
-    return float(np.mean(np.abs(np.cos(x))))
+    return float(np.abs(np.cos(x)).sum() / x.size)
 
 
 def rocking_eta(

@@ -6,13 +6,15 @@ between the two act on velocity only (``max_bias = 0`` or zero stiffness), so Ch
 resolves friction and traction inside its solver, not Python.
 
 - Driving (η = ±1): the wheg's geared DC motor has a DC motor's linear force-speed
-  curve, from the stall force f_w = 1.6 N at rest to zero at the 4 cm/s no-load speed.
-  That is a damper of f_w / v_max = 40 N·s/m along the heading toward η·4 cm/s: a
-  DampedSpring of zero stiffness whose axis is the heading. Across the heading the wheg
-  resists sideways slip with a second damper of the same rate, 1.6 N at 4 cm/s of slip.
-  Chipmunk applies dampers implicitly, so they stay stable at any step; a Coulomb law
-  sideways (a capped GrooveJoint) was tried and left the soft loop stuck in most
-  trials, where the real robot moves (Fig 10), so the wheg's sideways grip is viscous.
+  curve, from the stall force f_w = 1.6 N at rest to zero at the 4 cm/s no-load speed:
+  F = f_w (η − v_h / v_max) along the heading, v_h the subunit's speed along it, with
+  the wheg slipping beyond ±f_w. Across the heading the wheg resists sideways slip at the
+  same rate, 1.6 N at 4 cm/s of slip. Both are applied as forces before each physics
+  step (explicit in time: stable while f_w / v_max · step / mass < 2, and exact in
+  steady state under any load). Chipmunk's dampers were tried and rejected: within its
+  iterations they act as stiff velocity constraints, so a loaded wheg ran far faster
+  than its motor curve allows. A Coulomb law sideways (a capped GrooveJoint) was tried
+  too and left the soft loop stuck in most trials, where the real robot moves (Fig 10).
 - Vibrating (η = 0, a lifter): wheg stowed; a PivotJoint holds the subunit still up to
   f_k = 0.76 N in any direction and lets it slide at f_k beyond (Coulomb friction).
 - Failed: the same with the higher friction of a subunit that does not vibrate.
@@ -57,14 +59,14 @@ paper-covered surfaces, as on the paper's test stage (§II-C, §V-B)."""
 DRIVING, VIBRATING, FAILED = 0, 1, 2
 """A subunit's floor contact, from its η and whether it failed."""
 
-_AXIS_LENGTH_M = 1.0
-"""Distance of the dampers' anchors from the subunit: only their direction matters, and
-1 m is far beyond a control period's travel (4 mm), so the axes stay true to within
-0.004 rad between the updates at each control tick."""
 
 
 class _SubunitFloor:
-    """The constraints between one subunit and the floor, switched by its mode."""
+    """The constraints between one subunit and the floor, switched by its mode.
+
+    A driving subunit has only its spin friction here; its wheg acts through forces
+    (``_BodyTable.wheg_forces``).
+    """
 
     def __init__(self, space: pymunk.Space, body: pymunk.Body, p: RobotParameters):
         self.space = space
@@ -74,16 +76,7 @@ class _SubunitFloor:
         control.angle = body.angle
         space.add(control)
         self.control = control
-        damping = p.wheg_traction_n / p.wheg_speed_mps
-        # Driving: the motor's damper along the heading, the grip's across it.
-        self.motor = pymunk.DampedSpring(
-            body, control, (_AXIS_LENGTH_M, 0), (0, 0), _AXIS_LENGTH_M, 0.0, damping
-        )
-        self.grip = pymunk.DampedSpring(
-            body, control, (0, _AXIS_LENGTH_M), (0, 0), _AXIS_LENGTH_M, 0.0,
-            p.wheg_lateral_grip_n / p.wheg_speed_mps,
-        )
-        # Sliding (vibrating or failed): Coulomb friction.
+        # Sliding (vibrating or failed): Coulomb friction in every direction.
         self.slide = pymunk.PivotJoint(control, body, (0, 0), (0, 0))
         self.slide.max_bias = 0.0  # velocity only, never position: this is friction
         self.spin = pymunk.GearJoint(control, body, 0.0, 1.0)
@@ -101,9 +94,7 @@ class _SubunitFloor:
         p = self.parameters
         if mode == DRIVING and self.mode != DRIVING:
             self.space.remove(self.slide)
-            self.space.add(self.motor, self.grip)
         elif mode != DRIVING and self.mode == DRIVING:
-            self.space.remove(self.motor, self.grip)
             self.space.add(self.slide)
         self._set_friction({
             DRIVING: p.wheg_lateral_grip_n,
@@ -141,7 +132,9 @@ class Robot:
             membrane.filter = MEMBRANE_FILTER
             space.add(body, subunit, membrane)
             self.subunits.append(body)
-            self._floors.append(_SubunitFloor(space, body, p))
+        # Control bodies after all subunits, so the subunits' rows in the batched body
+        # table are one contiguous block (see ``_BodyTable``).
+        self._floors = [_SubunitFloor(space, body, p) for body in self.subunits]
 
         limit = p.hinge_bend_limit_rad
         rest = 2.0 * math.pi / n  # the membrane's natural shape is the circle
@@ -179,14 +172,18 @@ class Robot:
         """Apply each subunit's η (−1, 0, +1); failed subunits ignore theirs.
 
         Also moves every control body onto its subunit, turned to its heading and
-        moving at its drive velocity, so each drive points along its subunit's heading.
+        standing still, where the sliding friction holds it.
         """
         modes = np.where(failed, FAILED, np.where(eta != 0, DRIVING, VIBRATING))
         for i in np.flatnonzero(modes != self._modes):
             self._floors[i].set_mode(int(modes[i]))
         self._modes = modes.astype(np.int8)
         self._eta = np.where(modes == DRIVING, eta, 0).astype(np.int8)
-        self._table.follow(self.parameters.wheg_speed_mps * self._eta)
+        self._table.follow()
+
+    def drive(self) -> None:
+        """Apply every driving wheg's force for the next physics step."""
+        self._table.wheg_forces(self._eta, self.parameters)
 
     def set_jam_level(self, level: float) -> None:
         """Set how rigid the membrane is, 0 (soft) to 1 (fully jammed).
@@ -229,6 +226,10 @@ class _BodyTable:
 
     _POSE = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.ANGLE
     _MOTION = _POSE | pymunk.batch.BodyFields.VELOCITY
+    _HEADING_AND_VELOCITY = (
+        pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.VELOCITY
+    )
+    _FORCE = pymunk.batch.BodyFields.FORCE
 
     def __init__(
         self, space: pymunk.Space, subunits: list[pymunk.Body], controls: list[pymunk.Body]
@@ -238,13 +239,20 @@ class _BodyTable:
         pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, buffer)
         ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
         row = {int(body_id): index for index, body_id in enumerate(ids)}
-        self._subunit_rows = np.array([row[b.id] for b in subunits], dtype=np.intp)
+        rows = np.array([row[b.id] for b in subunits], dtype=np.intp)
+        contiguous = np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows)))
+        # A slice is a view, a row list a copy: the hot path prefers the slice.
+        self._subunit_rows = slice(rows[0], rows[0] + len(rows)) if contiguous else rows
         self._control_rows = np.array([row[b.id] for b in controls], dtype=np.intp)
         self._body_count = len(ids)
         self._read = pymunk.batch.Buffer()
         self._write = pymunk.batch.Buffer()
         self._motion = np.zeros((self._body_count, 5))
         self._write.set_float_buf(self._motion.reshape(-1))
+        self._forces = np.zeros((self._body_count, 2))
+        self._complex_forces = self._forces.view(np.complex128).reshape(-1)
+        self._force_write = pymunk.batch.Buffer()
+        self._force_write.set_float_buf(self._forces.reshape(-1))
 
     def _get(self, fields: pymunk.batch.BodyFields, width: int) -> NDArray[np.float64]:
         self._read.clear()
@@ -258,18 +266,82 @@ class _BodyTable:
         table = self._get(self._POSE, 3)[self._subunit_rows]
         return table[:, :2].copy(), table[:, 2].copy()
 
-    def follow(self, drive_speed_mps: NDArray[np.float64]) -> None:
-        """Put each control body on its subunit, at its heading, at its drive speed.
+    def follow(self) -> None:
+        """Put each control body on its subunit, at its heading, standing still.
 
         The batch write sets every body in the space, so the others are written back as
         they were read.
         """
         self._motion[:] = self._get(self._MOTION, 5)
-        subunits = self._motion[self._subunit_rows]
-        heading = subunits[:, 2]
-        controls = np.empty_like(subunits)
-        controls[:, :3] = subunits[:, :3]
-        controls[:, 3] = drive_speed_mps * np.cos(heading)
-        controls[:, 4] = drive_speed_mps * np.sin(heading)
+        controls = self._motion[self._subunit_rows].copy()
+        controls[:, 3:] = 0.0
         self._motion[self._control_rows] = controls
         pymunk.batch.set_space_bodies(self._space, self._MOTION, self._write)
+
+    def wheg_forces(self, eta: NDArray[np.int8], p: RobotParameters) -> None:
+        """Set each driving subunit's wheg force (see the module docstring).
+
+        Runs before every physics step, so it is written for few numpy calls: at a dozen
+        subunits each call's overhead, not the arithmetic, is the cost. Velocities are
+        taken as complex numbers, turned into the subunit's frame by the conjugate of
+        its heading's unit vector, and the force turned back. Chipmunk clears forces
+        after every step, so with no wheg driving there is nothing to write.
+        """
+        if not eta.any():
+            return
+        self._read.clear()
+        pymunk.batch.get_space_bodies(self._space, self._HEADING_AND_VELOCITY, self._read)
+        table = np.frombuffer(self._read.float_buf(), dtype=np.float64)
+        table = table.reshape(self._body_count, 3)[self._subunit_rows]
+        heading = np.exp(1j * table[:, 0])
+        local = table[:, 1:3].view(np.complex128)[:, 0] * heading.conjugate()
+        stall = p.wheg_traction_n
+        # Along: F = f_w (η − v_h / v_max) within ±f_w; across: −grip_rate · v_across.
+        drive = np.minimum(np.maximum(
+            stall * eta - (stall / p.wheg_speed_mps) * local.real, -stall), stall)
+        grip = (p.wheg_lateral_grip_n / p.wheg_speed_mps) * local.imag
+        self._complex_forces[self._subunit_rows] = (drive - 1j * grip) * heading * (
+            eta != 0
+        )
+        pymunk.batch.set_space_bodies(self._space, self._FORCE, self._force_write)
+
+
+class SingleSubunit:
+    """One subunit on its own, with the loop's floor contact and drive.
+
+    For calibration, as the paper measured a lone subunit on a load cell (§II-A): push
+    or pull it with ``apply_force`` and step its space.
+    """
+
+    def __init__(
+        self,
+        parameters: RobotParameters | None = None,
+        position_m: tuple[float, float] = (0.0, 0.0),
+        heading_rad: float = 0.0,
+    ) -> None:
+        self.parameters = p = parameters or RobotParameters()
+        self.space = pymunk.Space()
+        self.body = pymunk.Body()
+        self.body.position = position_m
+        self.body.angle = heading_rad
+        shape = pymunk.Circle(self.body, p.subunit_radius_m)
+        shape.mass = p.subunit_mass_kg
+        self.space.add(self.body, shape)
+        self._floor = _SubunitFloor(self.space, self.body, p)
+        self._table = _BodyTable(self.space, [self.body], [self._floor.control])
+        self._eta = np.zeros(1, dtype=np.int8)
+
+    def command(self, eta: int, failed: bool = False) -> None:
+        """Drive (η = ±1), vibrate (η = 0), or fail."""
+        mode = FAILED if failed else (DRIVING if eta else VIBRATING)
+        if mode != self._floor.mode:
+            self._floor.set_mode(mode)
+        self._eta[0] = eta if mode == DRIVING else 0
+        self._table.follow()
+
+    def step(self, duration_s: float, step_s: float, force_n: tuple[float, float] = (0, 0)):
+        """Advance ``duration_s`` with a constant external force on the subunit."""
+        for _ in range(round(duration_s / step_s)):
+            self._table.wheg_forces(self._eta, self.parameters)
+            self.body.apply_force_at_world_point(force_n, self.body.position)
+            self.space.step(step_s)

@@ -80,7 +80,9 @@ class Simulation:
         self.robot = Robot(self.space, self.robot_parameters, self.layout)
         self.failed = np.zeros(n, dtype=bool)
         self.fail(failed)
+        self.ticks = 0
         self.time_s = 0.0
+        self._arena_moves = type(self.arena).before_step is not Arena.before_step
         self.jam_level = float(jam_level)
         self.robot.set_jam_level(self.jam_level)
         self.robot.set_commands(np.zeros(n, dtype=np.int8), self.failed)
@@ -129,14 +131,20 @@ class Simulation:
         pumps_running = int(np.count_nonzero(pumps & ~self.failed))
         step_s = self.parameters.physics_step_s
         rp = self.robot_parameters
+        jam_changes = pumps_running > 0 or self.jam_level > 0.0
         for _ in range(self.parameters.physics_substeps):
-            self.jam_level = next_jam_level(
-                self.jam_level, pumps_running, n, step_s,
-                rp.jam_transition_s, rp.unjam_transition_s,
-            )
-            self.robot.set_jam_level(self.jam_level)
-            self.arena.before_step(step_s)
+            if jam_changes:
+                self.jam_level = next_jam_level(
+                    self.jam_level, pumps_running, n, step_s,
+                    rp.jam_transition_s, rp.unjam_transition_s,
+                )
+                self.robot.set_jam_level(self.jam_level)
+            self.robot.drive()
+            if self._arena_moves:
+                self.arena.before_step(step_s)
             self.space.step(step_s)
-        self.time_s += self.parameters.control_period_s
+        self.ticks += 1
+        # Counted in ticks, so the clock does not drift by rounding over long runs.
+        self.time_s = self.ticks * self.parameters.control_period_s
         self._readouts = self.arena.readouts(step_s)
         return self.state()

@@ -43,7 +43,9 @@ class TrackingTask(Task):
         self._initial_distance_m = self.centroid_distance_m(state)
 
     def update(self, state: WorldState) -> TaskStatus:
-        alpha = algorithm1.target_direction_rad(state.positions_m, self.target_m)
+        centre = algorithm1.centre_of_geometry(state.positions_m)
+        offset = (self.target_m[0] - centre[0], self.target_m[1] - centre[1])
+        alpha = math.atan2(offset[1], offset[0])
         mode = algorithm1.algorithm1_mode(
             state.headings_rad, alpha, self.options, self._jammed
         )
@@ -56,7 +58,7 @@ class TrackingTask(Task):
         )
         metrics = {
             "normalised_alignment": mode.normalised_alignment,
-            "distance_m": self.centroid_distance_m(state),
+            "distance_m": math.hypot(*offset),
             "f_active": algorithm1.active_driving_fraction(
                 state.headings_rad, alpha, ~state.failed
             ),

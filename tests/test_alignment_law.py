@@ -1,0 +1,475 @@
+"""Alignment, Algorithm 1 and the subunit's tracking decision.
+
+What is checked:
+
+- ``agents.alignment``: ``normalised_alignment`` is mean |cos x| (eq 7), 1 when all
+  subunits face ±t̂, 0 when all are side-on, and raises on no subunits;
+  ``rocking_eta`` has period 5 s (0.2 Hz) and is +1 in the first half of each period,
+  −1 in the second; ``lifter_eta`` gives 0 for "vibrate", +1 for "align" and the
+  rocking η for "rock".
+- ``agents.algorithm1``: ``algorithm1_mode`` follows Algorithm 1, lines 8-16 — below
+  NA_desired with alignment on, lifters "align" and no jamming; at or above NA_desired
+  with jamming on, jam and lifters "vibrate"; jamming stays latched once on even if NA
+  drops; the rock option gives "rock". ``target_reached`` is line 7 (within 15 cm:
+  0.149 m stops, 0.151 m does not). ``active_driving_fraction`` is eq (12): 1 with all
+  active, 0 with none, and equal for failure sets that differ only by side-on subunits
+  (the paper's two-versus-four failed subunits). ``target_direction_rad`` points from
+  the mean position to the target.
+- ``agents.policy.tracking_decision``: pullers keep their tracking η; lifters take the
+  lifter behaviour (align → +1, rock → rocking_eta(t), vibrate → 0); ``decide``
+  dispatches on the goal.
+- Importing every ``agents`` module pulls in neither pymunk nor pettingzoo.
+"""
+
+import math
+import pkgutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+import agents
+from agents import paper
+from agents.algorithm1 import (
+    ModeDecision,
+    TrackingOptions,
+    active_driving_fraction,
+    algorithm1_mode,
+    centre_of_geometry,
+    normalised_alignment_of,
+    target_direction_rad,
+    target_reached,
+)
+from agents.alignment import (
+    LIFTER_BEHAVIOURS,
+    lifter_eta,
+    normalised_alignment,
+    rocking_eta,
+)
+from agents.policy import ShapeGoal, TrackingGoal, decide, tracking_decision
+from agents.shape_control import shape_eta
+from agents.tracking import TRACKING_COSTS, tracking_eta
+
+angle = st.floats(-4 * math.pi, 4 * math.pi, allow_nan=False, allow_infinity=False)
+headings_list = st.lists(angle, min_size=1, max_size=48)
+coordinate = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)
+point = st.tuples(coordinate, coordinate)
+time_s = st.floats(-1000.0, 1000.0, allow_nan=False, allow_infinity=False)
+
+
+# --- normalised alignment, eq (7) -----------------------------------------------------------
+
+
+@given(xs=headings_list)
+def test_normalised_alignment_is_mean_abs_cos(xs):
+    na = normalised_alignment(np.array(xs))
+    assert isinstance(na, float)
+    expected = sum(abs(math.cos(x)) for x in xs) / len(xs)
+    assert na == pytest.approx(expected, abs=1e-12)
+    assert 0.0 <= na <= 1.0
+
+
+@given(xs=headings_list, alpha=angle)
+def test_normalised_alignment_of_uses_relative_heading(xs, alpha):
+    expected = sum(abs(math.cos(x - alpha)) for x in xs) / len(xs)
+    assert normalised_alignment_of(np.array(xs), alpha) == pytest.approx(
+        expected, abs=1e-12
+    )
+
+
+@given(signs=st.lists(st.sampled_from((0.0, math.pi, -math.pi, 2 * math.pi)),
+                      min_size=1, max_size=30))
+def test_normalised_alignment_all_aligned_is_one(signs):
+    assert normalised_alignment(np.array(signs)) == pytest.approx(1.0, abs=1e-12)
+
+
+@given(sides=st.lists(st.sampled_from((math.pi / 2, -math.pi / 2, 3 * math.pi / 2)),
+                      min_size=1, max_size=30))
+def test_normalised_alignment_all_side_on_is_zero(sides):
+    assert normalised_alignment(np.array(sides)) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_normalised_alignment_scalar_and_example():
+    assert normalised_alignment(0.0) == 1.0
+    # Two aligned, two side-on: NA = 1/2.
+    assert normalised_alignment([0.0, math.pi, math.pi / 2, -math.pi / 2]) == (
+        pytest.approx(0.5)
+    )
+    # A circle of N subunits: NA = mean |cos| = 2/π for large N.
+    ring = np.linspace(0, 2 * math.pi, 1200, endpoint=False)
+    assert normalised_alignment(ring) == pytest.approx(2 / math.pi, abs=1e-5)
+
+
+def test_normalised_alignment_raises_on_empty():
+    with pytest.raises(ValueError):
+        normalised_alignment([])
+    with pytest.raises(ValueError):
+        normalised_alignment(np.array([]))
+
+
+# --- rocking and lifter behaviours ---------------------------------------------------------------
+
+
+def test_rocking_frequency_is_paper_value():
+    assert paper.ROCKING_FREQUENCY_HZ == 0.2
+
+
+@settings(max_examples=200)
+@given(t=time_s)
+def test_rocking_half_periods(t):
+    period = 1.0 / paper.ROCKING_FREQUENCY_HZ
+    assert period == pytest.approx(5.0)
+    phase = (t / period) - math.floor(t / period)
+    assume(1e-9 < phase < 0.5 - 1e-9 or 0.5 + 1e-9 < phase < 1 - 1e-9)
+    expected = 1 if phase < 0.5 else -1
+    assert int(rocking_eta(t)) == expected
+
+
+@settings(max_examples=200)
+@given(t=st.floats(-500.0, 500.0, allow_nan=False), k=st.integers(-20, 20))
+def test_rocking_period_is_five_seconds(t, k):
+    phase = (t / 5.0) % 1.0
+    assume(min(phase, abs(phase - 0.5), 1.0 - phase) > 1e-6)
+    assert int(rocking_eta(t + 5.0 * k)) == int(rocking_eta(t))
+    # Half a period later the direction has reversed.
+    assert int(rocking_eta(t + 2.5)) == -int(rocking_eta(t))
+
+
+def test_rocking_examples():
+    expected = {0.0: 1, 1.0: 1, 2.4: 1, 2.6: -1, 4.9: -1, 5.0: 1, 7.4: 1, 7.6: -1,
+                -0.1: -1, -2.6: 1}
+    for t, eta in expected.items():
+        assert int(rocking_eta(t)) == eta, t
+    times = np.arange(0.0, 20.0, 0.01)
+    etas = rocking_eta(times)
+    assert etas.dtype == np.int8
+    assert set(np.unique(etas).tolist()) == {-1, 1}
+    # Each 5 s period is half forward, half backward.
+    for start in range(0, 2000, 500):
+        window = etas[start:start + 500]
+        assert np.sum(window == 1) == pytest.approx(250, abs=1)
+        assert window[0] == 1 and window[-1] == -1
+
+
+@given(t=time_s)
+def test_lifter_eta_behaviours(t):
+    assert int(lifter_eta("vibrate", t)) == 0
+    assert int(lifter_eta("align", t)) == 1
+    assert int(lifter_eta("rock", t)) == int(rocking_eta(t))
+
+
+@given(ts=st.lists(time_s, min_size=1, max_size=20),
+       behaviour=st.sampled_from(LIFTER_BEHAVIOURS))
+def test_lifter_eta_vectorised(ts, behaviour):
+    vector = lifter_eta(behaviour, np.array(ts))
+    assert vector.shape == (len(ts),)
+    assert vector.tolist() == [int(lifter_eta(behaviour, t)) for t in ts]
+
+
+def test_lifter_eta_unknown_raises():
+    with pytest.raises(ValueError):
+        lifter_eta("dance", 0.0)
+
+
+# --- Algorithm 1 -----------------------------------------------------------------------------------
+
+
+def headings_with_alignment(count, fraction_aligned, alpha=0.0):
+    """Headings where a fraction of the subunits face ±t̂ and the rest are side-on."""
+    aligned = round(count * fraction_aligned)
+    return np.array(
+        [alpha + (0.0 if i % 2 else math.pi) for i in range(aligned)]
+        + [alpha + math.pi / 2] * (count - aligned)
+    )
+
+
+@given(xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95))
+def test_algorithm1_below_desired_with_align(xs, alpha, desired):
+    na = normalised_alignment_of(np.array(xs), alpha)
+    assume(na < desired)
+    for jam_option in (False, True):
+        options = TrackingOptions(align=True, jam=jam_option, alignment_desired=desired)
+        mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
+        assert isinstance(mode, ModeDecision)
+        assert mode.normalised_alignment == pytest.approx(na, abs=1e-12)
+        assert mode.lifters == "align"
+        assert mode.jam is False
+
+
+@given(xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95),
+       align=st.booleans())
+def test_algorithm1_at_or_above_desired_with_jam(xs, alpha, desired, align):
+    na = normalised_alignment_of(np.array(xs), alpha)
+    assume(na >= desired)
+    options = TrackingOptions(align=align, jam=True, alignment_desired=desired)
+    mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
+    assert mode.jam is True
+    assert mode.lifters == "vibrate"
+
+
+@given(xs=headings_list, alpha=angle)
+def test_algorithm1_exactly_at_desired_counts_as_aligned(xs, alpha):
+    na = normalised_alignment_of(np.array(xs), alpha)
+    options = TrackingOptions(align=True, jam=True, alignment_desired=na)
+    mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
+    assert mode.jam is True
+    assert mode.lifters == "vibrate"
+
+
+@given(xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95),
+       align=st.booleans())
+def test_algorithm1_above_desired_without_jam(xs, alpha, desired, align):
+    na = normalised_alignment_of(np.array(xs), alpha)
+    assume(na >= desired)
+    options = TrackingOptions(align=align, jam=False, alignment_desired=desired)
+    mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
+    assert mode.jam is False
+    assert mode.lifters == "vibrate"
+
+
+@given(xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95))
+def test_algorithm1_below_desired_without_align_vibrates(xs, alpha, desired):
+    na = normalised_alignment_of(np.array(xs), alpha)
+    assume(na < desired)
+    options = TrackingOptions(align=False, jam=True, alignment_desired=desired)
+    mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
+    assert mode.lifters == "vibrate"
+    assert mode.jam is False
+
+
+def test_algorithm1_jam_latches():
+    options = TrackingOptions(align=True, jam=True, alignment_desired=0.8)
+    aligned = headings_with_alignment(12, 1.0)
+    side_on = headings_with_alignment(12, 0.25)
+    assert normalised_alignment_of(aligned, 0.0) >= 0.8
+    assert normalised_alignment_of(side_on, 0.0) < 0.8
+    first = algorithm1_mode(side_on, 0.0, options, jammed_already=False)
+    assert (first.lifters, first.jam) == ("align", False)
+    second = algorithm1_mode(aligned, 0.0, options, jammed_already=first.jam)
+    assert (second.lifters, second.jam) == ("vibrate", True)
+    # NA drops again under the jammed shape: jamming stays on, lifters keep vibrating.
+    third = algorithm1_mode(side_on, 0.0, options, jammed_already=second.jam)
+    assert third.jam is True
+    assert third.lifters == "vibrate"
+    assert third.normalised_alignment < 0.8
+
+
+@given(xs=headings_list, alpha=angle, options=st.builds(
+    TrackingOptions, align=st.booleans(), jam=st.booleans(),
+    alignment_desired=st.floats(0.05, 0.95)))
+def test_algorithm1_jam_latched_for_any_na(xs, alpha, options):
+    assert algorithm1_mode(xs, alpha, options, jammed_already=True).jam is True
+
+
+@given(xs=headings_list, alpha=angle, align=st.booleans(), jam=st.booleans(),
+       jammed=st.booleans(), desired=st.floats(0.05, 0.95))
+def test_algorithm1_rock_option(xs, alpha, align, jam, jammed, desired):
+    options = TrackingOptions(align=align, jam=jam, rock=True, alignment_desired=desired)
+    assert algorithm1_mode(xs, alpha, options, jammed_already=jammed).lifters == "rock"
+
+
+def test_algorithm1_default_desired_is_simulation_value():
+    assert TrackingOptions().alignment_desired == 0.8
+    assert paper.NORMALISED_ALIGNMENT_DESIRED_EXPERIMENT == 0.75
+
+
+# --- stop condition, target direction and f_active ---------------------------------------------
+
+
+@pytest.mark.parametrize("distance, reached", [(0.149, True), (0.151, False),
+                                               (0.0, True), (1.0, False)])
+@pytest.mark.parametrize("direction", [0.0, 1.0, -2.5])
+def test_target_reached_threshold(distance, reached, direction):
+    target = np.array([1.2, -0.7])
+    near = target + distance * np.array([math.cos(direction), math.sin(direction)])
+    far = target + np.array([3.0, 3.0])
+    positions = np.array([far, near, far + 1.0])
+    assert target_reached(positions, target) is reached
+    # A single subunit works too.
+    assert target_reached(near, target) is reached
+
+
+@given(positions=st.lists(point, min_size=1, max_size=20), target=point)
+def test_target_reached_iff_some_subunit_within_15cm(positions, target):
+    distances = [math.hypot(p[0] - target[0], p[1] - target[1]) for p in positions]
+    assume(all(abs(d - 0.15) > 1e-9 for d in distances))
+    assert target_reached(np.array(positions), target) == any(d < 0.15 for d in distances)
+
+
+@given(positions=st.lists(point, min_size=1, max_size=20), target=point)
+def test_target_direction_points_from_mean_to_target(positions, target):
+    centre = np.mean(np.array(positions), axis=0)
+    assert np.allclose(centre_of_geometry(positions), centre, atol=1e-12)
+    delta = np.asarray(target) - centre
+    distance = float(np.hypot(*delta))
+    assume(distance > 1e-6)
+    alpha = target_direction_rad(positions, target)
+    assert -math.pi <= alpha <= math.pi
+    assert np.allclose(distance * np.array([math.cos(alpha), math.sin(alpha)]), delta,
+                       atol=1e-9)
+
+
+def test_target_direction_examples():
+    square = [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
+    assert target_direction_rad(square, (5.0, 0.0)) == pytest.approx(0.0)
+    assert target_direction_rad(square, (0.0, 5.0)) == pytest.approx(math.pi / 2)
+    assert target_direction_rad(square, (-5.0, -5.0)) == pytest.approx(-3 * math.pi / 4)
+    # The mean, not a subunit: a target right of subunit 0 but left of the centre.
+    assert abs(target_direction_rad([(0, 0), (10, 0)], (2.0, 0.0))) == (
+        pytest.approx(math.pi)
+    )
+
+
+@given(xs=headings_list, alpha=angle)
+def test_active_fraction_all_and_none(xs, alpha):
+    weight = [abs(math.cos(x - alpha)) for x in xs]
+    assume(sum(weight) > 1e-6)
+    n = len(xs)
+    assert active_driving_fraction(xs, alpha, np.ones(n, bool)) == pytest.approx(1.0)
+    assert active_driving_fraction(xs, alpha, np.zeros(n, bool)) == 0.0
+
+
+@given(xs=headings_list, alpha=angle, data=st.data())
+def test_active_fraction_is_eq12(xs, alpha, data):
+    weight = [abs(math.cos(x - alpha)) for x in xs]
+    assume(sum(weight) > 1e-6)
+    active = data.draw(st.lists(st.booleans(), min_size=len(xs), max_size=len(xs)))
+    expected = sum(w for w, a in zip(weight, active) if a) / sum(weight)
+    f = active_driving_fraction(xs, alpha, active)
+    assert f == pytest.approx(expected, abs=1e-12)
+    assert 0.0 <= f <= 1.0 + 1e-12
+
+
+@given(xs=st.lists(angle, min_size=2, max_size=24), alpha=angle, data=st.data())
+def test_active_fraction_ignores_side_on_failures(xs, alpha, data):
+    # Add side-on subunits; failing them as well changes nothing (cos x = 0).
+    side = data.draw(st.integers(1, 4))
+    headings = np.array(xs + [alpha + math.pi / 2 * (1 if k % 2 else -1)
+                              for k in range(side)])
+    n = len(xs)
+    # A float side-on heading has |cos| ~ 1e-15, not 0: keep the total well above it.
+    assume(sum(abs(math.cos(x - alpha)) for x in xs) > 0.1)
+    failed = data.draw(st.lists(st.booleans(), min_size=n, max_size=n))
+    active_few_failed = np.array([not f for f in failed] + [True] * side)
+    active_more_failed = np.array([not f for f in failed] + [False] * side)
+    assert active_driving_fraction(headings, alpha, active_few_failed) == pytest.approx(
+        active_driving_fraction(headings, alpha, active_more_failed), abs=1e-12
+    )
+
+
+def test_active_fraction_two_versus_four_failed_circle():
+    # The paper's Fig 13 argument: a 12-subunit circle moving along +x; two extra failed
+    # subunits perpendicular to the motion leave f_active unchanged.
+    headings = np.linspace(0, 2 * math.pi, 12, endpoint=False)  # outward on a circle
+    alpha = 0.0
+    two = np.ones(12, bool)
+    two[[0, 1]] = False
+    four = two.copy()
+    four[[3, 9]] = False  # θ = 90° and 270°
+    f_two = active_driving_fraction(headings, alpha, two)
+    f_four = active_driving_fraction(headings, alpha, four)
+    assert f_two < 1.0
+    assert f_two == pytest.approx(f_four, abs=1e-12)
+    # Failing an aligned subunit instead does lower it.
+    other = two.copy()
+    other[6] = False
+    assert active_driving_fraction(headings, alpha, other) < f_two - 0.1
+
+
+# --- the subunit's tracking decision -------------------------------------------------------------
+
+
+@settings(max_examples=200)
+@given(
+    xs=headings_list,
+    alpha=angle,
+    t=time_s,
+    lifters=st.sampled_from(LIFTER_BEHAVIOURS),
+    cost=st.sampled_from(TRACKING_COSTS),
+    jam=st.booleans(),
+)
+def test_tracking_decision_pullers_and_lifters(xs, alpha, t, lifters, cost, jam):
+    goal = TrackingGoal(target_direction_rad=alpha, lifters=lifters, jam=jam, cost=cost)
+    headings = np.array(xs)
+    eta = tracking_decision(headings, t, goal)
+    assert eta.shape == headings.shape
+    assert eta.dtype == np.int8
+    tracking = tracking_eta(headings - alpha, cost)
+    lifter_value = {"vibrate": 0, "align": 1, "rock": int(rocking_eta(t))}[lifters]
+    for i in range(len(xs)):
+        if tracking[i] != 0:
+            assert eta[i] == tracking[i]  # pullers keep pulling or pushing
+        else:
+            assert eta[i] == lifter_value  # lifters follow the broadcast behaviour
+    # One subunit alone decides the same as within the loop.
+    for i, x in enumerate(xs):
+        assert int(tracking_decision(x, t, goal)) == eta[i]
+    # decide() dispatches a tracking goal to the same law.
+    assert decide(np.arange(len(xs)), np.zeros((len(xs), 2)), headings, t,
+                  goal).tolist() == eta.tolist()
+
+
+def test_tracking_decision_examples():
+    # Relative headings: 0 (front puller), π (rear pusher), π/2 (lifter).
+    headings = np.array([0.0, math.pi, math.pi / 2]) + 0.3
+    for lifters, t, expected in [
+        ("vibrate", 0.0, [1, -1, 0]),
+        ("align", 0.0, [1, -1, 1]),
+        ("rock", 1.0, [1, -1, 1]),
+        ("rock", 3.0, [1, -1, -1]),
+    ]:
+        goal = TrackingGoal(target_direction_rad=0.3, lifters=lifters)
+        assert tracking_decision(headings, t, goal).tolist() == expected, lifters
+
+
+@given(data=st.lists(st.tuples(point, angle, point), min_size=1, max_size=20),
+       t=time_s, seed=st.integers(0, 2**32 - 1))
+def test_decide_shape_goal_reads_own_row(data, t, seed):
+    positions = np.array([d[0] for d in data])
+    headings = np.array([d[1] for d in data])
+    desired = np.array([d[2] for d in data])
+    goal = ShapeGoal(desired_positions_m=desired)
+    ids = np.arange(len(data))
+    assert decide(ids, positions, headings, t, goal).tolist() == (
+        shape_eta(positions, headings, desired).tolist()
+    )
+    # A subset of subunits, in any order, reads its own rows.
+    perm = np.random.default_rng(seed).permutation(len(data))
+    assert decide(perm, positions[perm], headings[perm], t, goal).tolist() == (
+        shape_eta(positions[perm], headings[perm], desired[perm]).tolist()
+    )
+
+
+# --- agents stays free of the physics -------------------------------------------------------------
+
+
+def test_agents_import_neither_pymunk_nor_pettingzoo():
+    modules = sorted(
+        f"agents.{m.name}" for m in pkgutil.iter_modules(agents.__path__)
+    )
+    assert {"agents.tracking", "agents.shape_control", "agents.shapes",
+            "agents.alignment", "agents.algorithm1", "agents.policy"} <= set(modules)
+    code = (
+        "import importlib, sys\n"
+        f"for name in {modules!r}:\n"
+        "    importlib.import_module(name)\n"
+        "heavy = sorted(m for m in sys.modules\n"
+        "               if m.split('.')[0] in ('pymunk', 'pettingzoo'))\n"
+        "print(len(sys.modules))\n"
+        "assert 'pymunk' not in sys.modules, heavy\n"
+        "assert 'pettingzoo' not in sys.modules, heavy\n"
+        "assert not heavy, heavy\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 0, result.stderr
+    # The check can fail: the same subprocess does see pymunk when it is imported.
+    probe = subprocess.run(
+        [sys.executable, "-c", "import sys, pymunk; assert 'pymunk' in sys.modules"],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert probe.returncode == 0, probe.stderr

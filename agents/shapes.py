@@ -16,18 +16,17 @@ from numpy.typing import ArrayLike, NDArray
 ShapeName = Literal["circle", "line", "c", "triangle"]
 SHAPE_NAMES: tuple[ShapeName, ...] = ("circle", "line", "c", "triangle")
 
-LINE_ROW_SEPARATION_M = 0.20
-"""Distance between the two back-to-back rows of the line shape.
+LINE_ROW_SEPARATION_M = 0.18
+"""Distance between the two back-to-back rows of the line shape: one subunit spacing,
+which is how far apart the rows sit when each end of the flattened loop turns through
+two hinges at their 90° limit (``world.layout.line_turning``)."""
 
-The flattened loop cannot be thinner than two subunits side by side: its subunits'
-contact radius is 4 cm (``world.parameters``) and the membrane around them is 10 cm
-wide, so the rows sit about 20 cm apart.
-"""
+C_SHAPE_OPENING_RAD = math.radians(180.0)
+"""Angle of the C-shape's mouth. The loop folds in half: one half of the circle keeps its
+curvature as the C's back and the other half folds against it (Fig 4b), so the C's outer
+radius stays the circle's and the subunits only have to move along their headings."""
 
-C_SHAPE_OPENING_RAD = math.radians(90.0)
-"""Angle of the C-shape's mouth: wide enough to engulf an object of the robot's size."""
-
-C_SHAPE_BAND_WIDTH_M = 0.20
+C_SHAPE_BAND_WIDTH_M = LINE_ROW_SEPARATION_M
 """Distance between the C's inner and outer arcs: the flattened loop, as for the line."""
 
 _SAMPLES_PER_RAD = 200

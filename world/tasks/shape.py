@@ -2,6 +2,8 @@
 
 
 
+from collections import deque
+
 import numpy as np
 
 from agents import shapes
@@ -11,9 +13,17 @@ from world.simulation import WorldState
 from world.tasks.base import Task, TaskStatus
 
 SETTLE_TIME_S = 3.0
-"""The shape counts as formed once every subunit has been inside its 2 cm deadband, so
-that eq (11) commands no subunit to move, for this long: three of the shape law's 1 s
-steps, so a subunit that merely passes through its deadband is not taken as settled."""
+"""The shape is settled once every subunit has been inside its 2 cm deadband, so that
+eq (11) commands no subunit to move, for this long: three of the shape law's 1 s steps,
+so a subunit that merely passes through its deadband is not taken as settled."""
+
+STALL_WINDOW_S = 10.0
+STALL_IMPROVEMENT_M = 0.001
+"""The shape has also stopped changing when its RMS error improved by less than 1 mm in
+10 s: a subunit whose error lies across its heading cannot remove it, and drives on."""
+
+FORMED_RMS_M = 0.05
+"""A shape counts as formed within 5 cm RMS: under a third of the subunit spacing."""
 
 
 class ShapeTask(Task):
@@ -39,6 +49,8 @@ class ShapeTask(Task):
         self.orientation_rad = orientation_rad
         self.assigned_m = np.zeros((0, 2))
         self._settled_since_s: float | None = None
+        self._rms_history: deque[tuple[float, float]] = deque()
+        self._finished = False
 
     def start(self, state: WorldState) -> None:
         # The coordinator fixes the assignment once, fitted to the starting pose.
@@ -55,22 +67,33 @@ class ShapeTask(Task):
             rotation = shapes.nearest_rotation(state.positions_m, desired)
             self.assigned_m = shapes.assign(desired, rotation)
         self._settled_since_s = None
+        self._rms_history.clear()
+        self._finished = False
 
     def update(self, state: WorldState) -> TaskStatus:
         projection = heading_projection_m(
             state.positions_m, state.headings_rad, self.assigned_m
         )
         live = ~state.failed
-        settled = bool(np.all(np.abs(projection[live]) <= STEP_LENGTH_M / 2.0))
-        if not settled:
+        inside = bool(np.all(np.abs(projection[live]) <= STEP_LENGTH_M / 2.0))
+        if not inside:
             self._settled_since_s = None
         elif self._settled_since_s is None:
             self._settled_since_s = state.time_s
-        done = (
+        rms = shapes.shape_rms_error_m(state.positions_m, self.assigned_m)
+        self._rms_history.append((state.time_s, rms))
+        while self._rms_history[0][0] < state.time_s - STALL_WINDOW_S - 1e-9:
+            self._rms_history.popleft()
+        settled = (
             self._settled_since_s is not None
             and state.time_s - self._settled_since_s >= SETTLE_TIME_S - 1e-9
         )
-        rms = shapes.shape_rms_error_m(state.positions_m, self.assigned_m)
+        stalled = (
+            state.time_s >= STALL_WINDOW_S - 1e-9
+            and max(r for _, r in self._rms_history) - rms < STALL_IMPROVEMENT_M
+        )
+        done = settled or stalled
+        self._finished = done
         return TaskStatus(
             goal=ShapeGoal(desired_positions_m=self.assigned_m),
             done=done,
@@ -78,15 +101,13 @@ class ShapeTask(Task):
         )
 
     def summary(self, state: WorldState) -> dict[str, float | bool | None]:
+        rms = shapes.shape_rms_error_m(state.positions_m, self.assigned_m)
         return {
-            "reached": self._settled_since_s is not None
-            and state.time_s - self._settled_since_s >= SETTLE_TIME_S - 1e-9,
+            "reached": self._finished and rms <= FORMED_RMS_M,
             "time_s": state.time_s,
             "mean_speed_mps": None,
             "final_na": None,
-            "final_shape_rms_m": shapes.shape_rms_error_m(
-                state.positions_m, self.assigned_m
-            ),
+            "final_shape_rms_m": rms,
             "shape": self.shape,
         }
 

@@ -1,0 +1,224 @@
+"""Physics checks of the model against the paper's numbers, with tolerances.
+
+Each test runs the real pymunk model; nothing is mocked.
+"""
+
+import math
+
+import numpy as np
+import pymunk
+import pytest
+
+from agents import paper
+from world.arenas.base import Arena
+from world.parameters import RobotParameters, SimulationParameters
+from world.robot import SingleSubunit
+from world.scenario import ScenarioOptions, build
+from launch.sim import run
+
+STEP_S = SimulationParameters().physics_step_s
+
+
+# ------------------------------------------------------------------ one subunit
+@pytest.mark.parametrize("eta", [1, -1])
+def test_driving_subunit_alone_reaches_wheg_speed(eta: int) -> None:
+    subunit = SingleSubunit(heading_rad=0.7)
+    subunit.command(eta)
+    subunit.step(5.0, STEP_S)
+    velocity = subunit.body.velocity
+    heading = (math.cos(0.7), math.sin(0.7))
+    along = velocity.x * heading[0] + velocity.y * heading[1]
+    assert along == pytest.approx(eta * paper.WHEG_SPEED_MPS, rel=0.02)
+    assert abs(velocity.x * -heading[1] + velocity.y * heading[0]) < 1e-6
+
+
+@pytest.mark.parametrize("load_n", [0.4, 0.8, 1.2])
+def test_loaded_wheg_follows_the_dc_motor_curve(load_n: float) -> None:
+    """Stall force 1.6 N, no-load speed 4 cm/s, linear in between."""
+    subunit = SingleSubunit()
+    subunit.command(1)
+    subunit.step(5.0, STEP_S, force_n=(-load_n, 0.0))
+    expected = paper.WHEG_SPEED_MPS * (1.0 - load_n / paper.WHEG_TRACTION_N)
+    assert subunit.body.velocity.x == pytest.approx(expected, rel=0.02)
+
+
+def test_wheg_stalls_beyond_its_traction() -> None:
+    subunit = SingleSubunit()
+    subunit.command(1)
+    subunit.step(2.0, STEP_S, force_n=(-2.0, 0.0))
+    assert subunit.body.velocity.x < 0.0  # pushed backward: the wheg slips
+
+
+@pytest.mark.parametrize("pull_n", [0.3, 0.7, 0.75])
+def test_vibrating_subunit_holds_below_its_friction(pull_n: float) -> None:
+    subunit = SingleSubunit()
+    subunit.command(0)
+    subunit.step(5.0, STEP_S, force_n=(pull_n, 0.0))
+    assert subunit.body.position.length < 1e-6
+
+
+@pytest.mark.parametrize("pull_n", [0.8, 1.0, 1.5])
+def test_vibrating_subunit_slides_at_its_friction(pull_n: float) -> None:
+    subunit = SingleSubunit()
+    subunit.command(0)
+    subunit.step(2.0, STEP_S, force_n=(pull_n, 0.0))
+    # Newton with kinetic friction f_k = 0.76 N opposing the slide.
+    expected = (pull_n - paper.VIBRATING_FRICTION_N) / paper.SUBUNIT_MASS_KG * 2.0
+    assert subunit.body.velocity.x == pytest.approx(expected, rel=0.02)
+
+
+def test_failed_subunit_holds_where_a_vibrating_one_slides() -> None:
+    pull = (1.2, 0.0)
+    failed, vibrating = SingleSubunit(), SingleSubunit()
+    failed.command(0, failed=True)
+    vibrating.command(0)
+    failed.step(2.0, STEP_S, force_n=pull)
+    vibrating.step(2.0, STEP_S, force_n=pull)
+    assert failed.body.position.length < 1e-6
+    assert vibrating.body.position.x > 0.1
+
+
+# ------------------------------------------------------------------ the loop
+def _hinge_gaps_m(simulation) -> float:
+    """Largest separation of a hinge's two anchors: a closed loop keeps it near 0."""
+    gaps = [
+        (c.a.local_to_world(c.anchor_a) - c.b.local_to_world(c.anchor_b)).length
+        for c in simulation.space.constraints
+        if isinstance(c, pymunk.PivotJoint)
+        and c.a.body_type == c.b.body_type == pymunk.Body.DYNAMIC
+    ]
+    return max(gaps)
+
+
+def test_idle_loop_stays_put() -> None:
+    simulation, _ = build(ScenarioOptions(seed=3))
+    start = simulation.state().positions_m
+    for _ in range(50):
+        state = simulation.step(np.zeros(12, dtype=int), np.zeros(12, dtype=bool))
+    assert np.abs(state.positions_m - start).max() < 1e-9
+
+
+def test_loop_tracks_target_to_the_stop_condition() -> None:
+    result = run(ScenarioOptions(seed=0, max_time_s=200.0))
+    summary = result.summary
+    assert summary["reached"] is True
+    final = result.history.positions_m[-1]
+    distances = np.linalg.norm(final - np.array(summary["target_m"]), axis=1)
+    assert distances.min() <= paper.STOP_DISTANCE_M
+    assert 0.005 < summary["mean_speed_mps"] < paper.WHEG_SPEED_MPS
+
+
+def test_alignment_arrives_faster_than_without() -> None:
+    """Averaged over five seeds (initial rotations), as the paper averages trials."""
+    def mean_time(align: bool) -> float:
+        times = []
+        for seed in range(5):
+            summary = run(ScenarioOptions(seed=seed, align=align, max_time_s=150.0)).summary
+            assert summary["reached"], f"seed {seed} align={align} did not arrive"
+            times.append(summary["time_s"])
+        return float(np.mean(times))
+
+    assert mean_time(align=True) < 0.9 * mean_time(align=False)
+
+
+def test_alignment_raises_normalised_alignment_to_its_setpoint() -> None:
+    result = run(ScenarioOptions(seed=1, align=True, max_time_s=150.0))
+    alignment = np.array(result.history.metrics["normalised_alignment"])
+    assert alignment[0] < 0.7
+    assert alignment.max() >= paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION - 0.01
+
+
+def test_same_seed_same_trajectory_other_seed_other_trajectory() -> None:
+    def trajectory(seed: int) -> np.ndarray:
+        history = run(ScenarioOptions(seed=seed, align=True, max_time_s=10.0)).history
+        return np.array(history.positions_m)
+
+    first, again, other = trajectory(4), trajectory(4), trajectory(5)
+    assert np.array_equal(first, again)
+    assert not np.allclose(first, other)
+
+
+def test_hinges_stay_closed_and_within_bending_limits() -> None:
+    simulation, task = build(ScenarioOptions(seed=2, align=True))
+    from agents.policy import decide
+
+    ids = np.arange(12)
+    state = simulation.state()
+    limit = RobotParameters().hinge_bend_limit_rad
+    for _ in range(300):
+        goal = task.update(state).goal
+        eta = decide(ids, state.positions_m, state.headings_rad, state.time_s, goal)
+        state = simulation.step(eta, np.zeros(12, dtype=bool))
+        bending = np.angle(np.exp(1j * (state.headings_rad - np.roll(state.headings_rad, 1))))
+        assert np.abs(bending).max() <= limit + 0.02
+    assert _hinge_gaps_m(simulation) < 0.002
+
+
+def test_trajectory_converges_as_the_step_shrinks() -> None:
+    def end_point(substeps: int) -> np.ndarray:
+        options = ScenarioOptions(
+            seed=0, align=True, max_time_s=30.0,
+            simulation=SimulationParameters(physics_substeps=substeps),
+        )
+        return np.array(run(options).history.positions_m[-1]).mean(axis=0)
+
+    assert np.linalg.norm(end_point(8) - end_point(16)) < 0.01
+
+
+# ------------------------------------------------------------------ jamming
+def _ramp_time_s(pumps_running: int) -> float:
+    simulation, _ = build(ScenarioOptions())
+    pumps = np.zeros(12, dtype=bool)
+    pumps[:pumps_running] = True
+    while simulation.jam_level < 1.0:
+        simulation.step(np.zeros(12, dtype=int), pumps)
+        assert simulation.time_s < 60.0
+    return simulation.time_s
+
+
+def test_jamming_takes_five_seconds_with_all_pumps_and_longer_with_fewer() -> None:
+    assert _ramp_time_s(12) == pytest.approx(paper.JAM_TRANSITION_S, abs=0.15)
+    assert _ramp_time_s(6) == pytest.approx(2 * paper.JAM_TRANSITION_S, abs=0.15)
+
+
+def test_failed_subunits_pumps_do_not_count() -> None:
+    simulation, _ = build(ScenarioOptions(failed=(0, 1, 2, 3, 4, 5)))
+    simulation.step(np.zeros(12, dtype=int), np.ones(12, dtype=bool))
+    assert simulation.jam_level == pytest.approx(
+        0.1 / (2 * paper.JAM_TRANSITION_S), rel=1e-6
+    )
+
+
+class _SideLoad(Arena):
+    """Pushes one subunit toward the loop's centre with a constant force."""
+
+    def __init__(self, force_n: float) -> None:
+        self.force_n = force_n
+        self.body: pymunk.Body | None = None
+
+    def before_step(self, step_s: float) -> None:
+        assert self.body is not None
+        inward = -self.body.rotation_vector * self.force_n
+        self.body.apply_force_at_world_point(tuple(inward), self.body.position)
+
+
+def _shape_change_m(jammed: bool) -> float:
+    """How far the loop's subunits move relative to each other under a side load."""
+    arena = _SideLoad(force_n=3.0)
+    simulation, _ = build(ScenarioOptions(seed=0, start_jammed=jammed))
+    simulation.arena = arena  # the load acts on the built robot
+    simulation._arena_moves = True
+    arena.body = simulation.robot.subunits[0]
+    start = simulation.state().positions_m
+    pumps = np.full(12, jammed)
+    for _ in range(50):
+        state = simulation.step(np.zeros(12, dtype=int), pumps)
+    relative_start = start - start.mean(axis=0)
+    relative_end = state.positions_m - state.positions_m.mean(axis=0)
+    return float(np.abs(relative_end - relative_start).max())
+
+
+def test_jammed_loop_keeps_its_shape_under_a_load_that_deforms_it_soft() -> None:
+    soft, jammed = _shape_change_m(False), _shape_change_m(True)
+    assert soft > 0.05  # visibly deformed: 5 cm or more
+    assert jammed < 0.005

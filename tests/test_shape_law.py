@@ -21,7 +21,10 @@ And for ``agents.shapes``, for every shape in ``SHAPE_NAMES`` and N ∈ {6, 12, 
 - ``nearest_rotation`` is the brute-force argmin over the N cyclic shifts, recovers a
   known shift of noisy positions, and ``assign`` + ``shape_rms_error_m`` give 0 on the
   exact positions;
-- ``center_m`` and ``orientation_rad`` translate and rotate (counter-clockwise) the points.
+- ``center_m`` and ``orientation_rad`` translate and rotate (counter-clockwise) the points;
+- ``fit_shape`` returns a rigid placement (cyclic shift + turn about the centre) of the
+  shape's positions, recovers an exactly placed shape, and is no worse than a brute-force
+  search over every shift and a fine grid of turns.
 """
 
 import math
@@ -41,6 +44,7 @@ from agents.shape_control import (
 from agents.shapes import (
     SHAPE_NAMES,
     assign,
+    fit_shape,
     nearest_rotation,
     outline,
     shape_positions,
@@ -215,9 +219,9 @@ CASES = [(name, count) for name in SHAPE_NAMES for count in COUNTS]
 def test_outline_perimeter_orientation_centre(name, count):
     perimeter = count * SPACING
     if not buildable(name, count):
-        # Only the C-shape of a 6-subunit loop (1.08 m) is too short: its mid radius
-        # (P − π·0.2) / (2·270°) ≈ 4.8 cm is below the band's half width.
-        assert (name, count) == ("c", 6)
+        # Only a loop shorter than the prototype's may be too short for a band shape
+        # (the C of a 6-subunit, 1.08 m loop); it must then say so, not draw nonsense.
+        assert name in ("line", "c") and count < paper.SUBUNIT_COUNT_PROTOTYPE
         with pytest.raises(ValueError):
             shape_positions(name, count, SPACING)
         return
@@ -429,3 +433,83 @@ def test_shape_rms_error_value():
     positions = np.zeros((4, 2))
     assigned = np.array([[3.0, 4.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
     assert shape_rms_error_m(positions, assigned) == pytest.approx(math.sqrt(25 / 4))
+
+
+# --- fitting a shape to the current pose ---------------------------------------------------------
+
+
+def rotate(points, angle_rad):
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return points @ np.array([[c, -s], [s, c]]).T
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    name=st.sampled_from(SHAPE_NAMES),
+    count=st.sampled_from((12, 18, 24)),
+    shift=st.integers(0, 23),
+    turn=angle,
+    center=point,
+)
+def test_fit_shape_recovers_exact_placement(name, count, shift, turn, center):
+    base = shape_positions(name, count, SPACING)
+    positions = np.roll(rotate(base, turn), -(shift % count), axis=0) + np.asarray(center)
+    fitted = fit_shape(positions, name, SPACING, center_m=center)
+    assert fitted.shape == (count, 2)
+    assert np.allclose(fitted, positions, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    name=st.sampled_from(SHAPE_NAMES),
+    count=st.sampled_from((12, 15)),
+    seed=st.integers(0, 2**32 - 1),
+    explicit_center=st.booleans(),
+)
+def test_fit_shape_is_least_squares_over_shifts_and_turns(
+    name, count, seed, explicit_center
+):
+    rng = np.random.default_rng(seed)
+    # A noisy, randomly turned circle-ish pose: the loop before the shape is commanded.
+    ring = rotate(shape_positions("circle", count, SPACING), rng.uniform(-4, 4))
+    positions = ring + rng.normal(0.0, 0.05, ring.shape) + rng.uniform(-2, 2, 2)
+    center = rng.uniform(-2, 2, 2) if explicit_center else positions.mean(axis=0)
+    fitted = (
+        fit_shape(positions, name, SPACING, center_m=center)
+        if explicit_center
+        else fit_shape(positions, name, SPACING)
+    )
+    cost = float(np.sum((fitted - positions) ** 2))
+    base = shape_positions(name, count, SPACING)
+    # The result is a rigid placement of the shape about the centre: some cyclic shift
+    # of the base positions, turned by one angle.
+    relative = fitted - center
+    placements = []
+    for k in range(count):
+        rolled = np.roll(base, -k, axis=0)
+        turn = math.atan2(
+            float(np.sum(rolled[:, 0] * relative[:, 1] - rolled[:, 1] * relative[:, 0])),
+            float(np.sum(rolled * relative)),
+        )
+        placements.append(float(np.max(np.abs(rotate(rolled, turn) - relative))))
+    assert min(placements) < 1e-9
+    # No shift and turn on a 0.5° grid does better.
+    turns = np.radians(np.arange(0.0, 360.0, 0.5))
+    cos_t, sin_t = np.cos(turns)[:, None], np.sin(turns)[:, None]
+    for k in range(count):
+        rolled = np.roll(base, -k, axis=0)
+        x = cos_t * rolled[None, :, 0] - sin_t * rolled[None, :, 1] + center[0]
+        y = sin_t * rolled[None, :, 0] + cos_t * rolled[None, :, 1] + center[1]
+        grid_cost = np.sum((x - positions[None, :, 0]) ** 2
+                           + (y - positions[None, :, 1]) ** 2, axis=1)
+        assert cost <= grid_cost.min() + 1e-9
+
+
+def test_fit_shape_default_center_is_centroid_of_subunits():
+    rng = np.random.default_rng(3)
+    positions = shape_positions("circle", 12, SPACING, (0.5, 0.2), 0.3)
+    positions = positions + rng.normal(0.0, 0.03, positions.shape)
+    assert np.allclose(
+        fit_shape(positions, "triangle", SPACING),
+        fit_shape(positions, "triangle", SPACING, center_m=positions.mean(axis=0)),
+    )

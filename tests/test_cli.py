@@ -1,0 +1,91 @@
+"""The ``bcsr`` command as a user meets it: real processes, real output files."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from PIL import Image
+
+BCSR = [sys.executable, "-m", "launch"]
+
+
+def bcsr(*arguments: str, check: bool = True) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [*BCSR, *arguments], capture_output=True, text=True, timeout=300, check=check
+    )
+
+
+def test_sim_json_reports_the_run() -> None:
+    result = bcsr("sim", "--json", "--align", "--seed", "2")
+    summary = json.loads(result.stdout)
+    for key in ("reached", "time_s", "mean_speed_mps", "final_na", "final_shape_rms_m"):
+        assert key in summary
+    assert summary["reached"] is True
+    assert summary["mean_speed_mps"] > 0
+    assert result.stderr == ""  # no progress with --json
+
+
+def test_sim_shows_progress_and_a_summary_without_json() -> None:
+    result = bcsr("sim", "--max-time", "20")
+    assert "bcsr sim" in result.stderr and "t =" in result.stderr
+    assert "mean speed" in result.stdout
+
+
+def test_sim_writes_a_gif_and_a_plot(tmp_path) -> None:  # noqa: ANN001
+    out = tmp_path / "run"
+    summary = json.loads(
+        bcsr("sim", "--json", "--max-time", "15", "--fail", "3,7", "--out", str(out)).stdout
+    )
+    with Image.open(out / "run.gif") as gif:
+        assert gif.n_frames > 10
+        assert gif.size == (480, 480)
+    with Image.open(out / "run.png") as plot:
+        assert plot.size[0] > 300
+    assert json.loads((out / "summary.json").read_text())["failed"] == [3, 7]
+    assert summary["failed"] == [3, 7]
+
+
+def test_sim_shape_reports_its_error() -> None:
+    summary = json.loads(bcsr("sim", "--json", "--shape", "triangle").stdout)
+    assert summary["task"] == "shape"
+    assert summary["final_shape_rms_m"] < 0.05
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["--subunits", "3"], "subunits must be at least 6"),
+        (["--subunits", "ten"], "--subunits"),
+        (["--target", "1.5"], "expected X,Y"),
+        (["--target", "nan,0"], "finite"),
+        (["--fail", "12"], "outside 0..11"),
+        (["--fail", "a,b"], "subunit ids"),
+        (["--shape", "star"], "invalid choice"),
+        (["--arena", "moon"], "invalid choice"),
+        (["--max-time", "-1"], "positive"),
+        (["--start", "line", "--subunits", "13"], "even number"),
+        (["--bogus"], "unrecognized arguments"),
+    ],
+)
+def test_bad_options_exit_2_with_a_message(arguments: list[str], message: str) -> None:
+    result = bcsr("sim", *arguments, check=False)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_help_lists_the_options() -> None:
+    text = bcsr("sim", "--help").stdout
+    for option in ("--subunits", "--target", "--align", "--jam", "--arena",
+                   "--corridor-width", "--shape", "--fail", "--seed", "--max-time",
+                   "--out", "--json"):
+        assert option in text
+
+
+def test_bench_physics_prints_real_time_factors() -> None:
+    result = bcsr("bench", "physics", "--seconds", "2", "--json", check=False)
+    assert result.returncode in (0, 1)  # 1 only if a goal is missed on a busy machine
+    figures = json.loads(result.stdout)
+    assert [row["subunits"] for row in figures["physics"]] == [12, 24, 48, 96]
+    assert all(row["real_time_factor"] > 1 for row in figures["physics"])

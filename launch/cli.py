@@ -161,7 +161,7 @@ def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) 
         print(json.dumps(summary))
     else:
         _print_summary(summary)
-    return 0
+    return 130 if summary["interrupted"] else 0
 
 
 def _print_summary(summary: dict[str, object]) -> None:
@@ -178,6 +178,8 @@ def _print_summary(summary: dict[str, object]) -> None:
         lines.append(f"mean speed {100 * float(summary['mean_speed_mps']):.2f} cm/s, "
                      f"final NA {float(summary['final_na']):.2f}, "
                      f"jam level {float(summary['jam_level']):.2f}")
+    if summary.get("interrupted"):
+        lines.append("interrupted: the run stopped early; what it recorded is kept")
     if summary.get("failed"):
         lines.append(f"failed subunits: {summary['failed']}")
     for key in ("gif", "plot"):

@@ -24,6 +24,7 @@ class History:
     headings_rad: list[NDArray[np.float64]] = field(default_factory=list)
     hinge_positions_m: list[NDArray[np.float64]] = field(default_factory=list)
     eta: list[NDArray[np.int8]] = field(default_factory=list)
+    lifters: list[NDArray[np.bool_]] = field(default_factory=list)
     failed: list[NDArray[np.bool_]] = field(default_factory=list)
     jam_level: list[float] = field(default_factory=list)
     metrics: dict[str, list[float]] = field(default_factory=dict)
@@ -35,6 +36,7 @@ class History:
         self,
         state: WorldState,
         eta: NDArray[np.int8],
+        lifters: NDArray[np.bool_],
         metrics: dict[str, float],
         hinge_positions_m: NDArray[np.float64],
         scenery: list[tuple[str, tuple[float, float], float, float]],
@@ -45,6 +47,7 @@ class History:
         self.headings_rad.append(state.headings_rad)
         self.hinge_positions_m.append(hinge_positions_m)
         self.eta.append(np.asarray(eta, dtype=np.int8).copy())
+        self.lifters.append(np.asarray(lifters, dtype=bool).copy())
         self.failed.append(state.failed)
         self.jam_level.append(state.jam_level)
         for key, value in {**metrics, **state.readouts}.items():

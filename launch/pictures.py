@@ -17,8 +17,11 @@ MAX_FRAMES = 240
 """A GIF of more frames plays too long to watch and grows past a few megabytes."""
 FRAME_DURATION_MS = 50
 
-_ROLE_COLOURS = {1: (40, 110, 220), -1: (120, 70, 200), 0: (220, 60, 50)}
-"""Blue pulls forward, purple pushes backward, red lifts (as Fig 3c's blue and red)."""
+_PULL_COLOURS = {1: (40, 110, 220), -1: (120, 70, 200)}
+"""Pullers: blue drives forward, purple backward (pushes), as Fig 3c's blue."""
+_LIFTER_COLOUR = (220, 60, 50)
+"""Lifters, red as in Fig 3c; a lifter that drives (aligning, rocking) gets a white
+core and an arrow."""
 _FAILED_COLOUR = (90, 90, 90)
 _MEMBRANE_COLOUR = (200, 200, 200)
 _JAMMED_COLOUR = (120, 120, 120)
@@ -94,20 +97,33 @@ def write_gif(history: History, path: Path, radius_m: float = 0.04) -> Path:
         r = radius_m * scale
         for i in range(history.subunit_count):
             cx, cy = px(positions[i])
-            colour = (
-                _FAILED_COLOUR if history.failed[tick][i]
-                else _ROLE_COLOURS[int(history.eta[tick][i])]
-            )
+            eta = int(history.eta[tick][i])
+            lifter = bool(history.lifters[tick][i])
+            if history.failed[tick][i]:
+                colour = _FAILED_COLOUR
+            elif lifter:
+                colour = _LIFTER_COLOUR
+            else:
+                colour = _PULL_COLOURS.get(eta, _LIFTER_COLOUR)
             draw.ellipse([cx - r, cy - r, cx + r, cy + r], fill=colour)
-            tip = (cx + 1.6 * r * math.cos(headings[i]), cy - 1.6 * r * math.sin(headings[i]))
+            if lifter and eta != 0:
+                core = r / 2.5
+                draw.ellipse([cx - core, cy - core, cx + core, cy + core], fill="white")
+            cos, sin = math.cos(headings[i]), math.sin(headings[i])
+            tip = (cx + 1.6 * r * cos, cy - 1.6 * r * sin)
             draw.line([(cx, cy), tip], fill=(0, 0, 0), width=2)
+            if eta != 0:  # an arrowhead in the direction the wheg drives
+                ax, ay = cx + eta * 2.2 * r * cos, cy - eta * 2.2 * r * sin
+                draw.line([(cx + eta * 1.2 * r * cos, cy - eta * 1.2 * r * sin), (ax, ay)],
+                          fill=colour, width=2)
         label = f"t = {history.times_s[tick]:5.1f} s   jam {history.jam_level[tick]:.2f}"
         if "normalised_alignment" in history.metrics:
             label += f"   NA {history.metrics['normalised_alignment'][tick]:.2f}"
         draw.text((8, 8), label, fill=(0, 0, 0))
         draw.text(
             (8, FRAME_SIZE_PX - 16),
-            "blue: pull  purple: push  red: lift  grey: failed", fill=(80, 80, 80),
+            "blue: pull  purple: push  red: lift (white core: lifter driving)"
+            "  grey: failed", fill=(80, 80, 80),
         )
         frames.append(image.convert("P", palette=Image.Palette.ADAPTIVE, colors=32))
     path.parent.mkdir(parents=True, exist_ok=True)

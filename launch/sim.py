@@ -13,9 +13,11 @@ import numpy as np
 import pymunk
 
 from agents.policy import TrackingGoal, decide
+from agents.tracking import tracking_eta
 from launch.history import History
 from world.scenario import ScenarioOptions, build
 from world.simulation import Simulation
+from world.tasks import ShapeTask, Task, TrackingTask
 
 
 @dataclass
@@ -41,22 +43,26 @@ def _scenery(simulation: Simulation) -> list[tuple[str, tuple[float, float], flo
     return items
 
 
-def run(
-    options: ScenarioOptions,
-    progress: Callable[[float, dict[str, float]], None] | None = None,
-) -> RunResult:
-    """Run the scenario until its task is done or ``options.max_time_s`` passes."""
-    simulation, task = build(options)
+def _lifters(headings_rad: np.ndarray, eta: np.ndarray, goal: object) -> np.ndarray:
+    """Which subunits are lifters, for the pictures: tracking's role, or η = 0."""
+    if isinstance(goal, TrackingGoal):
+        relative = headings_rad - goal.target_direction_rad
+        return tracking_eta(relative, goal.cost) == 0
+    return eta == 0
+
+
+def _control_loop(
+    simulation: Simulation,
+    task: Task,
+    history: History,
+    max_ticks: int,
+    progress: Callable[[float, dict[str, float]], None] | None,
+) -> None:
+    """Coordinate, decide and step until the task is done or time runs out."""
     n = simulation.subunit_count
-    history = History(subunit_count=n, walls=simulation.arena.walls())
-    if hasattr(task, "target_m"):
-        history.target_m = task.target_m
-    if getattr(task, "assigned_m", None) is not None:
-        history.desired_positions_m = task.assigned_m
     ids = np.arange(n)
     state = simulation.state()
-    max_ticks = math.ceil(options.max_time_s / options.simulation.control_period_s - 1e-9)
-    for _ in range(max_ticks + 1):
+    while True:
         status = task.update(state)
         live = ~state.failed
         eta = np.zeros(n, dtype=np.int8)
@@ -65,23 +71,50 @@ def run(
             status.goal,
         )
         history.append(
-            state, eta, status.metrics, simulation.robot.hinge_positions(), _scenery(simulation)
+            state, eta, _lifters(state.headings_rad, eta, status.goal), status.metrics,
+            simulation.robot.hinge_positions(), _scenery(simulation),
         )
         if progress is not None:
             progress(state.time_s, status.metrics)
-        if status.done or len(history) > max_ticks:
-            break
+        if status.done or simulation.ticks >= max_ticks:
+            return
         pumps = np.full(n, status.goal.jam) & live
         state = simulation.step(eta, pumps)
+
+
+def run(
+    options: ScenarioOptions,
+    progress: Callable[[float, dict[str, float]], None] | None = None,
+) -> RunResult:
+    """Run the scenario until its task is done or ``options.max_time_s`` passes.
+
+    Ctrl-C ends the run early but keeps what it recorded; the summary then says
+    ``"interrupted": true``.
+    """
+    simulation, task = build(options)
+    history = History(subunit_count=simulation.subunit_count,
+                      walls=simulation.arena.walls())
+    if isinstance(task, TrackingTask):
+        history.target_m = task.target_m
+    if isinstance(task, ShapeTask):
+        history.desired_positions_m = task.assigned_m
+    max_ticks = math.ceil(options.max_time_s / options.simulation.control_period_s - 1e-9)
+    interrupted = False
+    try:
+        _control_loop(simulation, task, history, max_ticks, progress)
+    except KeyboardInterrupt:
+        interrupted = True
+    state = simulation.state()
     summary: dict[str, object] = {
-        "subunits": n,
+        "subunits": simulation.subunit_count,
         "seed": options.seed,
-        "task": "shape" if options.shape else "track",
+        "task": task.name,
         "arena": options.arena,
         **task.summary(state),
         "failed": sorted(int(i) for i in np.flatnonzero(state.failed)),
         "jam_level": state.jam_level,
+        "interrupted": interrupted,
     }
-    if isinstance(status.goal, TrackingGoal):
-        summary["target_m"] = list(task.target_m)  # type: ignore[attr-defined]
+    if isinstance(task, TrackingTask):
+        summary["target_m"] = list(task.target_m)
     return RunResult(summary=summary, history=history)

@@ -60,7 +60,7 @@ point = st.tuples(coordinate, coordinate)
 time_s = st.floats(-1000.0, 1000.0, allow_nan=False, allow_infinity=False)
 
 
-# --- normalised alignment, eq (7) -----------------------------------------------------------
+# --- normalised alignment, eq (7) -----------------------------------------------------
 
 
 @given(xs=headings_list)
@@ -110,7 +110,7 @@ def test_normalised_alignment_raises_on_empty():
         normalised_alignment(np.array([]))
 
 
-# --- rocking and lifter behaviours ---------------------------------------------------------------
+# --- rocking and lifter behaviours ----------------------------------------------------
 
 
 def test_rocking_frequency_is_paper_value():
@@ -174,7 +174,7 @@ def test_lifter_eta_unknown_raises():
         lifter_eta("dance", 0.0)
 
 
-# --- Algorithm 1 -----------------------------------------------------------------------------------
+# --- Algorithm 1 ----------------------------------------------------------------------
 
 
 def headings_with_alignment(count, fraction_aligned, alpha=0.0):
@@ -267,7 +267,9 @@ def test_algorithm1_jam_latched_for_any_na(xs, alpha, options):
 @given(xs=headings_list, alpha=angle, align=st.booleans(), jam=st.booleans(),
        jammed=st.booleans(), desired=st.floats(0.05, 0.95))
 def test_algorithm1_rock_option(xs, alpha, align, jam, jammed, desired):
-    options = TrackingOptions(align=align, jam=jam, rock=True, alignment_desired=desired)
+    options = TrackingOptions(
+        align=align, jam=jam, rock=True, alignment_desired=desired
+    )
     assert algorithm1_mode(xs, alpha, options, jammed_already=jammed).lifters == "rock"
 
 
@@ -276,7 +278,7 @@ def test_algorithm1_default_desired_is_simulation_value():
     assert paper.NORMALISED_ALIGNMENT_DESIRED_EXPERIMENT == 0.75
 
 
-# --- stop condition, target direction and f_active ---------------------------------------------
+# --- stop condition, target direction and f_active ------------------------------------
 
 
 @pytest.mark.parametrize("distance, reached", [(0.149, True), (0.151, False),
@@ -296,7 +298,8 @@ def test_target_reached_threshold(distance, reached, direction):
 def test_target_reached_iff_some_subunit_within_15cm(positions, target):
     distances = [math.hypot(p[0] - target[0], p[1] - target[1]) for p in positions]
     assume(all(abs(d - 0.15) > 1e-9 for d in distances))
-    assert target_reached(np.array(positions), target) == any(d < 0.15 for d in distances)
+    expected = any(d < 0.15 for d in distances)
+    assert target_reached(np.array(positions), target) == expected
 
 
 @given(positions=st.lists(point, min_size=1, max_size=20), target=point)
@@ -360,6 +363,10 @@ def test_active_fraction_ignores_side_on_failures(xs, alpha, data):
     )
 
 
+def test_active_fraction_of_no_subunits_is_zero_not_nan():
+    assert active_driving_fraction([], 0.0, []) == 0.0
+
+
 def test_active_fraction_two_versus_four_failed_circle():
     # The paper's Fig 13 argument: a 12-subunit circle moving along +x; two extra failed
     # subunits perpendicular to the motion leave f_active unchanged.
@@ -379,7 +386,7 @@ def test_active_fraction_two_versus_four_failed_circle():
     assert active_driving_fraction(headings, alpha, other) < f_two - 0.1
 
 
-# --- the subunit's tracking decision -------------------------------------------------------------
+# --- the subunit's tracking decision --------------------------------------------------
 
 
 @settings(max_examples=200)
@@ -443,7 +450,7 @@ def test_decide_shape_goal_reads_own_row(data, t, seed):
     )
 
 
-# --- agents stays free of the physics -------------------------------------------------------------
+# --- agents stays free of the physics -------------------------------------------------
 
 
 def test_agents_import_neither_pymunk_nor_pettingzoo():

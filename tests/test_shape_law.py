@@ -10,21 +10,23 @@ What is checked, for ``agents.shape_control``:
   whatever the error across the heading.
 - Vectorised input gives the elementwise result.
 
-And for ``agents.shapes``, for every shape in ``SHAPE_NAMES`` and N ∈ {6, 12, 24, 48, 96}:
+And for ``agents.shapes``, for every shape in ``SHAPE_NAMES`` and
+N ∈ {6, 12, 24, 48, 96}:
 
 - ``outline`` has the requested perimeter (0.5 %), is counter-clockwise (positive signed
   area) and is centred (area centroid at the origin within 1e-9 m);
 - ``shape_positions`` returns N points on the outline, equally spaced by arc length
-  (measured by projecting each point onto the dense outline), in counter-clockwise order,
-  with chords no longer than the spacing; for the circle and the triangle all chords are
-  equal and the angle around the centre increases monotonically;
+  (measured by projecting each point onto the dense outline), in counter-clockwise
+  order, with chords no longer than the spacing; for the circle and the triangle all
+  chords are equal and the angle around the centre increases monotonically;
 - ``nearest_rotation`` is the brute-force argmin over the N cyclic shifts, recovers a
   known shift of noisy positions, and ``assign`` + ``shape_rms_error_m`` give 0 on the
   exact positions;
-- ``center_m`` and ``orientation_rad`` translate and rotate (counter-clockwise) the points;
+- ``center_m`` and ``orientation_rad`` translate and rotate (counter-clockwise) the
+  points;
 - ``fit_shape`` returns a rigid placement (cyclic shift + turn about the centre) of the
-  shape's positions, recovers an exactly placed shape, and is no worse than a brute-force
-  search over every shift and a fine grid of turns.
+  shape's positions, recovers an exactly placed shape, and is no worse than a
+  brute-force search over every shift and a fine grid of turns.
 """
 
 import math
@@ -60,7 +62,7 @@ point = st.tuples(coordinate, coordinate)
 angle = st.floats(-4 * math.pi, 4 * math.pi, allow_nan=False, allow_infinity=False)
 
 
-# --- shape-formation law, eqs (8)-(11) --------------------------------------------------
+# --- shape-formation law, eqs (8)-(11) ------------------------------------------------
 
 
 def test_step_length_is_four_centimetres():
@@ -161,7 +163,7 @@ def test_shape_eta_vectorised_matches_scalar(data):
         assert costs[i] == pytest.approx(float(shape_cost(1, p, h, d)), abs=1e-15)
 
 
-# --- helpers for the shapes ---------------------------------------------------------------
+# --- helpers for the shapes -----------------------------------------------------------
 
 
 def signed_area(points):
@@ -212,7 +214,7 @@ def buildable(name, count):
 CASES = [(name, count) for name in SHAPE_NAMES for count in COUNTS]
 
 
-# --- outlines ------------------------------------------------------------------------------
+# --- outlines -------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("name, count", CASES)
@@ -271,7 +273,7 @@ def test_triangle_outline_is_equilateral():
     assert radius.min() == pytest.approx(circumradius / 2, rel=1e-3)  # inradius
 
 
-# --- desired positions ---------------------------------------------------------------------
+# --- desired positions ----------------------------------------------------------------
 
 
 @pytest.mark.parametrize("name, count", [c for c in CASES if buildable(*c)])
@@ -358,7 +360,7 @@ def test_orientation_is_counter_clockwise():
     assert np.allclose(turned, (1.0, 2.0 + radius), atol=1e-12)
 
 
-# --- assignment -------------------------------------------------------------------------------
+# --- assignment -----------------------------------------------------------------------
 
 
 def brute_force_costs(positions, desired):
@@ -435,7 +437,7 @@ def test_shape_rms_error_value():
     assert shape_rms_error_m(positions, assigned) == pytest.approx(math.sqrt(25 / 4))
 
 
-# --- fitting a shape to the current pose ---------------------------------------------------------
+# --- fitting a shape to the current pose ----------------------------------------------
 
 
 def rotate(points, angle_rad):
@@ -453,7 +455,8 @@ def rotate(points, angle_rad):
 )
 def test_fit_shape_recovers_exact_placement(name, count, shift, turn, center):
     base = shape_positions(name, count, SPACING)
-    positions = np.roll(rotate(base, turn), -(shift % count), axis=0) + np.asarray(center)
+    turned = rotate(base, turn)
+    positions = np.roll(turned, -(shift % count), axis=0) + np.asarray(center)
     fitted = fit_shape(positions, name, SPACING, center_m=center)
     assert fitted.shape == (count, 2)
     assert np.allclose(fitted, positions, atol=1e-9)
@@ -487,10 +490,8 @@ def test_fit_shape_is_least_squares_over_shifts_and_turns(
     placements = []
     for k in range(count):
         rolled = np.roll(base, -k, axis=0)
-        turn = math.atan2(
-            float(np.sum(rolled[:, 0] * relative[:, 1] - rolled[:, 1] * relative[:, 0])),
-            float(np.sum(rolled * relative)),
-        )
+        cross = rolled[:, 0] * relative[:, 1] - rolled[:, 1] * relative[:, 0]
+        turn = math.atan2(float(np.sum(cross)), float(np.sum(rolled * relative)))
         placements.append(float(np.max(np.abs(rotate(rolled, turn) - relative))))
     assert min(placements) < 1e-9
     # No shift and turn on a 0.5° grid does better.

@@ -50,10 +50,12 @@ def test_paper_constants():
 @given(x=headings, eta=st.sampled_from(ETAS), fw=traction, ratio=friction_ratio)
 def test_exact_cost_is_eq3(x, eta, fw, ratio):
     fk = ratio * fw
-    # f_i = η f_w (cos x t̂ + sin x n̂), f_k,i = (1 − |η|) f_k t̂, J = |f·n̂| − f·t̂ + f_k·t̂.
+    # f_i = η f_w (cos x t̂ + sin x n̂), f_k,i = (1 − |η|) f_k t̂,
+    # J = |f·n̂| − f·t̂ + f_k·t̂.
     f_t, f_n = eta * fw * math.cos(x), eta * fw * math.sin(x)
     expected = abs(f_n) - f_t + (1 - abs(eta)) * fk
-    assert float(subunit_cost_exact(eta, x, fw, fk)) == pytest.approx(expected, abs=1e-12)
+    cost = float(subunit_cost_exact(eta, x, fw, fk))
+    assert cost == pytest.approx(expected, abs=1e-12)
 
 
 @given(x=headings, eta=st.sampled_from(ETAS), fw=traction, ratio=friction_ratio)
@@ -79,7 +81,7 @@ def test_exact_cost_with_sign_convention_is_eq4(x):
     assert float(subunit_cost_exact(eta, x)) == pytest.approx(eq4, abs=1e-12)
 
 
-# --- brute-force optimality -------------------------------------------------------------
+# --- brute-force optimality -----------------------------------------------------------
 
 
 @given(x=headings)
@@ -129,10 +131,11 @@ def test_exact_and_linearised_share_the_sign_rule(x, fw, ratio):
     exa = abs(math.cos(x)) - abs(math.sin(x)) - threshold
     assume(abs(lin) > 1e-9 and abs(exa) > 1e-9)
     assume((lin > 0) == (exa > 0))
-    assert int(tracking_eta(x, "exact", fw, fk)) == int(tracking_eta(x, "linearised", fw, fk))
+    exact = int(tracking_eta(x, "exact", fw, fk))
+    assert exact == int(tracking_eta(x, "linearised", fw, fk))
 
 
-# --- the paper's closed-form threshold ---------------------------------------------------
+# --- the paper's closed-form threshold ------------------------------------------------
 
 
 @settings(max_examples=200)
@@ -196,7 +199,7 @@ def test_unknown_cost_raises():
         tracking_eta(0.0, "quadratic")
 
 
-# --- vectorisation ------------------------------------------------------------------------
+# --- vectorisation --------------------------------------------------------------------
 
 
 @given(
@@ -224,4 +227,5 @@ def test_vectorised_costs_match_scalar(xs, eta):
     lin = subunit_cost_linearised(np.full(len(xs), eta), np.array(xs))
     for i, x in enumerate(xs):
         assert exact[i] == pytest.approx(float(subunit_cost_exact(eta, x)), abs=1e-15)
-        assert lin[i] == pytest.approx(float(subunit_cost_linearised(eta, x)), abs=1e-15)
+        scalar = float(subunit_cost_linearised(eta, x))
+        assert lin[i] == pytest.approx(scalar, abs=1e-15)

@@ -1,9 +1,10 @@
 """The robot in a pymunk space: subunits, membrane hinges, floor friction and jamming.
 
-Top view, no gravity in the plane. Floor friction and wheg drive follow pymunk's
-top-down tank example: each subunit has a kinematic "control body", and constraints
-between the two act on velocity only (``max_bias = 0`` or zero stiffness), so Chipmunk
-resolves friction and traction inside its solver, not Python.
+Top view, no gravity in the plane. Floor friction follows pymunk's top-down tank
+example: a PivotJoint and a GearJoint from each subunit to the floor with
+``max_bias = 0`` act on velocity only, up to ``max_force``, so Chipmunk resolves Coulomb
+friction inside its solver. The tank example's kinematic control body carries the
+drive; here the drive is a force, so the floor is the space's static body.
 
 - Driving (η = ±1): the wheg's geared DC motor has a DC motor's linear force-speed
   curve, from the stall force f_w = 1.6 N at rest to zero at the 4 cm/s no-load speed:
@@ -71,15 +72,13 @@ class _SubunitFloor:
     def __init__(self, space: pymunk.Space, body: pymunk.Body, p: RobotParameters):
         self.space = space
         self.parameters = p
-        control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        control.position = body.position
-        control.angle = body.angle
-        space.add(control)
-        self.control = control
+        floor = space.static_body
         # Sliding (vibrating or failed): Coulomb friction in every direction.
-        self.slide = pymunk.PivotJoint(control, body, (0, 0), (0, 0))
+        # With max_bias = 0 the anchors' positions never matter: only the subunit's
+        # velocity at its centre, held against the floor's zero.
+        self.slide = pymunk.PivotJoint(floor, body, (0, 0), (0, 0))
         self.slide.max_bias = 0.0  # velocity only, never position: this is friction
-        self.spin = pymunk.GearJoint(control, body, 0.0, 1.0)
+        self.spin = pymunk.GearJoint(floor, body, 0.0, 1.0)
         self.spin.max_bias = 0.0
         space.add(self.spin, self.slide)
         self.mode = VIBRATING
@@ -132,8 +131,6 @@ class Robot:
             membrane.filter = MEMBRANE_FILTER
             space.add(body, subunit, membrane)
             self.subunits.append(body)
-        # Control bodies after all subunits, so the subunits' rows in the batched body
-        # table are one contiguous block (see ``_BodyTable``).
         self._floors = [_SubunitFloor(space, body, p) for body in self.subunits]
 
         limit = p.hinge_bend_limit_rad
@@ -166,20 +163,18 @@ class Robot:
         self._eta = np.zeros(n, dtype=np.int8)
         self._jam_level = 0.0
         self._clutches_in_space = False
-        self._table = _BodyTable(space, self.subunits, [f.control for f in self._floors])
+        self._table = _BodyTable(space, self.subunits)
 
     def set_commands(self, eta: NDArray[np.integer], failed: NDArray[np.bool_]) -> None:
-        """Apply each subunit's η (−1, 0, +1); failed subunits ignore theirs.
-
-        Also moves every control body onto its subunit, turned to its heading and
-        standing still, where the sliding friction holds it.
-        """
-        modes = np.where(failed, FAILED, np.where(eta != 0, DRIVING, VIBRATING))
-        for i in np.flatnonzero(modes != self._modes):
+        """Apply each subunit's η (−1, 0, +1); failed subunits ignore theirs."""
+        modes = np.full(len(eta), VIBRATING, dtype=np.int8)
+        modes[eta != 0] = DRIVING
+        modes[failed] = FAILED
+        changed = np.flatnonzero(modes != self._modes)
+        for i in changed:
             self._floors[i].set_mode(int(modes[i]))
-        self._modes = modes.astype(np.int8)
-        self._eta = np.where(modes == DRIVING, eta, 0).astype(np.int8)
-        self._table.follow()
+        self._modes = modes
+        self._eta = eta * (modes == DRIVING)
 
     def drive(self) -> None:
         """Apply every driving wheg's force for the next physics step."""
@@ -225,14 +220,13 @@ class _BodyTable:
     """
 
     _POSE = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.ANGLE
-    _MOTION = _POSE | pymunk.batch.BodyFields.VELOCITY
     _HEADING_AND_VELOCITY = (
         pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.VELOCITY
     )
     _FORCE = pymunk.batch.BodyFields.FORCE
 
     def __init__(
-        self, space: pymunk.Space, subunits: list[pymunk.Body], controls: list[pymunk.Body]
+        self, space: pymunk.Space, subunits: list[pymunk.Body]
     ) -> None:
         self._space = space
         buffer = pymunk.batch.Buffer()
@@ -243,12 +237,8 @@ class _BodyTable:
         contiguous = np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows)))
         # A slice is a view, a row list a copy: the hot path prefers the slice.
         self._subunit_rows = slice(rows[0], rows[0] + len(rows)) if contiguous else rows
-        self._control_rows = np.array([row[b.id] for b in controls], dtype=np.intp)
         self._body_count = len(ids)
         self._read = pymunk.batch.Buffer()
-        self._write = pymunk.batch.Buffer()
-        self._motion = np.zeros((self._body_count, 5))
-        self._write.set_float_buf(self._motion.reshape(-1))
         self._forces = np.zeros((self._body_count, 2))
         self._complex_forces = self._forces.view(np.complex128).reshape(-1)
         self._force_write = pymunk.batch.Buffer()
@@ -265,18 +255,6 @@ class _BodyTable:
     def subunit_poses(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         table = self._get(self._POSE, 3)[self._subunit_rows]
         return table[:, :2].copy(), table[:, 2].copy()
-
-    def follow(self) -> None:
-        """Put each control body on its subunit, at its heading, standing still.
-
-        The batch write sets every body in the space, so the others are written back as
-        they were read.
-        """
-        self._motion[:] = self._get(self._MOTION, 5)
-        controls = self._motion[self._subunit_rows].copy()
-        controls[:, 3:] = 0.0
-        self._motion[self._control_rows] = controls
-        pymunk.batch.set_space_bodies(self._space, self._MOTION, self._write)
 
     def wheg_forces(self, eta: NDArray[np.int8], p: RobotParameters) -> None:
         """Set each driving subunit's wheg force (see the module docstring).
@@ -296,13 +274,15 @@ class _BodyTable:
         heading = np.exp(1j * table[:, 0])
         local = table[:, 1:3].view(np.complex128)[:, 0] * heading.conjugate()
         stall = p.wheg_traction_n
-        # Along: F = f_w (η − v_h / v_max) within ±f_w; across: −grip_rate · v_across.
-        drive = np.minimum(np.maximum(
-            stall * eta - (stall / p.wheg_speed_mps) * local.real, -stall), stall)
-        grip = (p.wheg_lateral_grip_n / p.wheg_speed_mps) * local.imag
-        self._complex_forces[self._subunit_rows] = (drive - 1j * grip) * heading * (
-            eta != 0
-        )
+        # In the subunit's frame, along: F = f_w (η − v_h / v_max), within ±f_w where
+        # the wheg slips; across: −(grip / v_max) v_across. Real part along, imaginary
+        # part across.
+        force = stall * eta - (stall / p.wheg_speed_mps) * local.real
+        np.clip(force, -stall, stall, out=force)
+        force = force - (1j * p.wheg_lateral_grip_n / p.wheg_speed_mps) * local.imag
+        force *= heading
+        force[eta == 0] = 0.0
+        self._complex_forces[self._subunit_rows] = force
         pymunk.batch.set_space_bodies(self._space, self._FORCE, self._force_write)
 
 
@@ -328,7 +308,7 @@ class SingleSubunit:
         shape.mass = p.subunit_mass_kg
         self.space.add(self.body, shape)
         self._floor = _SubunitFloor(self.space, self.body, p)
-        self._table = _BodyTable(self.space, [self.body], [self._floor.control])
+        self._table = _BodyTable(self.space, [self.body])
         self._eta = np.zeros(1, dtype=np.int8)
 
     def command(self, eta: int, failed: bool = False) -> None:
@@ -337,7 +317,6 @@ class SingleSubunit:
         if mode != self._floor.mode:
             self._floor.set_mode(mode)
         self._eta[0] = eta if mode == DRIVING else 0
-        self._table.follow()
 
     def step(self, duration_s: float, step_s: float, force_n: tuple[float, float] = (0, 0)):
         """Advance ``duration_s`` with a constant external force on the subunit."""

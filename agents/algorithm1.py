@@ -27,10 +27,14 @@ def target_direction_rad(positions_m: ArrayLike, target_m: ArrayLike) -> float:
 
 
 def target_reached(
-    positions_m: ArrayLike, target_m: ArrayLike, stop_distance_m: float = paper.STOP_DISTANCE_M
+    positions_m: ArrayLike,
+    target_m: ArrayLike,
+    stop_distance_m: float = paper.STOP_DISTANCE_M,
 ) -> bool:
     """Algorithm 1, line 7: done when any subunit is within 15 cm of the target."""
-    offsets = np.asarray(positions_m, float).reshape(-1, 2) - np.asarray(target_m, float)
+    offsets = np.asarray(positions_m, float).reshape(-1, 2) - np.asarray(
+        target_m, float
+    )
     return bool(np.min(np.hypot(offsets[:, 0], offsets[:, 1])) <= stop_distance_m)
 
 
@@ -92,4 +96,6 @@ def algorithm1_mode(
 
 def normalised_alignment_of(headings_rad: ArrayLike, target_direction: float) -> float:
     """NA, eq (7), from absolute headings and α."""
-    return normalised_alignment(np.asarray(headings_rad, dtype=float) - target_direction)
+    return normalised_alignment(
+        np.asarray(headings_rad, dtype=float) - target_direction
+    )

@@ -39,9 +39,7 @@ def rocking_eta(
     return np.where(phase < 0.5, 1, -1).astype(np.int8)
 
 
-def lifter_eta(
-    behaviour: LifterBehaviour, time_s: ArrayLike = 0.0
-) -> NDArray[np.int8]:
+def lifter_eta(behaviour: LifterBehaviour, time_s: ArrayLike = 0.0) -> NDArray[np.int8]:
     """η of a subunit whose tracking role is lifter, for the given behaviour."""
     if behaviour == "vibrate":
         return np.zeros_like(np.asarray(time_s, dtype=float), dtype=np.int8)

@@ -23,7 +23,9 @@ def heading_projection_m(
     """
     displacement = np.asarray(desired_position_m, float) - np.asarray(position_m, float)
     heading = np.asarray(heading_rad, dtype=float)
-    return displacement[..., 0] * np.cos(heading) + displacement[..., 1] * np.sin(heading)
+    return displacement[..., 0] * np.cos(heading) + displacement[..., 1] * np.sin(
+        heading
+    )
 
 
 def shape_cost(

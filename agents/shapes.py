@@ -46,7 +46,9 @@ def _arc(
     return np.asarray(center) + radius * np.stack([np.cos(angles), np.sin(angles)], 1)
 
 
-def _segment(start: NDArray[np.float64], end: NDArray[np.float64]) -> NDArray[np.float64]:
+def _segment(
+    start: NDArray[np.float64], end: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Dense points of a straight segment (end excluded)."""
     count = max(8, int(_SAMPLES_PER_M * float(np.linalg.norm(end - start))))
     s = np.linspace(0.0, 1.0, count, endpoint=False)[:, None]
@@ -80,12 +82,14 @@ def outline(name: ShapeName, perimeter_m: float) -> NDArray[np.float64]:
         if straight <= 0:
             raise ValueError(f"a loop of {perimeter_m} m is too short for a line shape")
         x = straight / 2.0
-        points = np.concatenate([
-            _segment(np.array([-x, -half_width]), np.array([x, -half_width])),
-            _arc((x, 0.0), half_width, -math.pi / 2.0, math.pi / 2.0),
-            _segment(np.array([x, half_width]), np.array([-x, half_width])),
-            _arc((-x, 0.0), half_width, math.pi / 2.0, 3.0 * math.pi / 2.0),
-        ])
+        points = np.concatenate(
+            [
+                _segment(np.array([-x, -half_width]), np.array([x, -half_width])),
+                _arc((x, 0.0), half_width, -math.pi / 2.0, math.pi / 2.0),
+                _segment(np.array([x, half_width]), np.array([-x, half_width])),
+                _arc((-x, 0.0), half_width, math.pi / 2.0, 3.0 * math.pi / 2.0),
+            ]
+        )
     elif name == "c":
         # A band bent into an arc with its mouth toward +x, with round ends:
         # perimeter = outer arc + inner arc + two half circles = 2·R·sweep + π·band.
@@ -98,12 +102,14 @@ def outline(name: ShapeName, perimeter_m: float) -> NDArray[np.float64]:
         end = start + sweep
         end_center = mid_radius * np.array([math.cos(end), math.sin(end)])
         start_center = mid_radius * np.array([math.cos(start), math.sin(start)])
-        points = np.concatenate([
-            _arc((0.0, 0.0), mid_radius + half_width, start, end),
-            _arc(end_center, half_width, end, end + math.pi),
-            _arc((0.0, 0.0), mid_radius - half_width, end, start),
-            _arc(start_center, half_width, start + math.pi, start + 2.0 * math.pi),
-        ])
+        points = np.concatenate(
+            [
+                _arc((0.0, 0.0), mid_radius + half_width, start, end),
+                _arc(end_center, half_width, end, end + math.pi),
+                _arc((0.0, 0.0), mid_radius - half_width, end, start),
+                _arc(start_center, half_width, start + math.pi, start + 2.0 * math.pi),
+            ]
+        )
     else:
         raise ValueError(f"unknown shape {name!r}; expected one of {SHAPE_NAMES}")
     return points - _polygon_centroid(points)
@@ -119,10 +125,12 @@ def _polygon_centroid(points: NDArray[np.float64]) -> NDArray[np.float64]:
     x_next, y_next = np.roll(x, -1), np.roll(y, -1)
     cross = x * y_next - x_next * y
     area = cross.sum() / 2.0
-    return np.array([
-        ((x + x_next) * cross).sum() / (6.0 * area),
-        ((y + y_next) * cross).sum() / (6.0 * area),
-    ])
+    return np.array(
+        [
+            ((x + x_next) * cross).sum() / (6.0 * area),
+            ((y + y_next) * cross).sum() / (6.0 * area),
+        ]
+    )
 
 
 def equally_spaced(points: NDArray[np.float64], count: int) -> NDArray[np.float64]:
@@ -132,8 +140,11 @@ def equally_spaced(points: NDArray[np.float64], count: int) -> NDArray[np.float6
     arc_length = np.concatenate([[0.0], np.cumsum(segment)])
     wanted = np.arange(count) * (arc_length[-1] / count)
     return np.stack(
-        [np.interp(wanted, arc_length, closed[:, 0]),
-         np.interp(wanted, arc_length, closed[:, 1])], axis=1
+        [
+            np.interp(wanted, arc_length, closed[:, 0]),
+            np.interp(wanted, arc_length, closed[:, 1]),
+        ],
+        axis=1,
     )
 
 
@@ -156,9 +167,7 @@ def shape_positions(
     return base @ rotation.T + np.asarray(center_m, dtype=float)
 
 
-def nearest_rotation(
-    positions_m: ArrayLike, desired_positions_m: ArrayLike
-) -> int:
+def nearest_rotation(positions_m: ArrayLike, desired_positions_m: ArrayLike) -> int:
     """The cyclic shift k minimising Σ_i ||X_i − D_(i+k) mod N||², keeping the order.
 
     Subunit i is then assigned ``desired[(i + k) % N]``.
@@ -183,7 +192,9 @@ def assign(desired_positions_m: ArrayLike, rotation: int) -> NDArray[np.float64]
 
 def shape_rms_error_m(positions_m: ArrayLike, assigned_positions_m: ArrayLike) -> float:
     """Root-mean-square distance between subunits and their assigned positions."""
-    difference = np.asarray(positions_m, float) - np.asarray(assigned_positions_m, float)
+    difference = np.asarray(positions_m, float) - np.asarray(
+        assigned_positions_m, float
+    )
     return float(np.sqrt(np.mean(np.sum(difference**2, axis=1))))
 
 
@@ -213,7 +224,9 @@ def fit_shape(
     for shift in range(count):
         desired = np.roll(base, -shift, axis=0)
         dot = float(np.sum(desired * relative))
-        cross = float(np.sum(desired[:, 0] * relative[:, 1] - desired[:, 1] * relative[:, 0]))
+        cross = float(
+            np.sum(desired[:, 0] * relative[:, 1] - desired[:, 1] * relative[:, 0])
+        )
         turn = math.atan2(cross, dot)
         c, s = math.cos(turn), math.sin(turn)
         turned = desired @ np.array([[c, s], [-s, c]])

@@ -80,7 +80,9 @@ def is_puller(
         return np.cos(2.0 * x) >= threshold
     if cost == "exact":
         return np.abs(np.cos(x)) - np.abs(np.sin(x)) >= threshold
-    raise ValueError(f"unknown tracking cost {cost!r}; expected one of {TRACKING_COSTS}")
+    raise ValueError(
+        f"unknown tracking cost {cost!r}; expected one of {TRACKING_COSTS}"
+    )
 
 
 def puller_direction(relative_heading_rad: ArrayLike) -> NDArray[np.int8]:

@@ -29,7 +29,11 @@ def measure_physics(
     """
     base = options or ScenarioOptions()
     options = replace(
-        base, subunits=subunits, align=True, target_m=(100.0, 0.0), max_time_s=simulated_s
+        base,
+        subunits=subunits,
+        align=True,
+        target_m=(100.0, 0.0),
+        max_time_s=simulated_s,
     )
     simulation, task = build(options)
     n = simulation.subunit_count
@@ -40,7 +44,9 @@ def measure_physics(
     start = time.perf_counter()
     for _ in range(ticks):
         status = task.update(state)
-        eta = decide(ids, state.positions_m, state.headings_rad, state.time_s, status.goal)
+        eta = decide(
+            ids, state.positions_m, state.headings_rad, state.time_s, status.goal
+        )
         pumps = np.full(n, status.goal.jam)
         physics_start = time.perf_counter()
         state = simulation.step(eta, pumps)
@@ -68,7 +74,8 @@ def bench_physics(simulated_s: float = 60.0, emit_json: bool = False) -> int:
             verdict = ""
             if goal is not None:
                 verdict = "  goal ≥ %g×: %s" % (
-                    goal, "met" if row["real_time_factor"] >= goal else "MISSED"
+                    goal,
+                    "met" if row["real_time_factor"] >= goal else "MISSED",
                 )
             print(
                 f"N = {subunits:3d}: {row['real_time_factor']:7.1f}× real time "
@@ -80,11 +87,15 @@ def bench_physics(simulated_s: float = 60.0, emit_json: bool = False) -> int:
     growth = cost_per_subunit[-1] / cost_per_subunit[0]
     met = all(
         row["real_time_factor"] >= PHYSICS_GOALS[row["subunits"]]
-        for row in rows if row["subunits"] in PHYSICS_GOALS
+        for row in rows
+        if row["subunits"] in PHYSICS_GOALS
     )
     if emit_json:
-        print(json.dumps({"physics": rows, "cost_per_subunit_growth": growth,
-                          "goals_met": met}))
+        print(
+            json.dumps(
+                {"physics": rows, "cost_per_subunit_growth": growth, "goals_met": met}
+            )
+        )
     else:
         print(
             f"cost per subunit at N = 96 is {growth:.2f}× that at N = 12 "

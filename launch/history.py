@@ -17,7 +17,9 @@ class History:
 
     subunit_count: int
     target_m: tuple[float, float] | None = None
-    walls: list[tuple[tuple[float, float], tuple[float, float]]] = field(default_factory=list)
+    walls: list[tuple[tuple[float, float], tuple[float, float]]] = field(
+        default_factory=list
+    )
     desired_positions_m: NDArray[np.float64] | None = None
     times_s: list[float] = field(default_factory=list)
     positions_m: list[NDArray[np.float64]] = field(default_factory=list)

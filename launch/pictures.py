@@ -90,8 +90,10 @@ def write_gif(history: History, path: Path, radius_m: float = 0.04) -> Path:
         membrane.append(membrane[0])
         jammed = history.jam_level[tick] >= 0.999
         draw.line(
-            membrane, fill=_JAMMED_COLOUR if jammed else _MEMBRANE_COLOUR,
-            width=max(2, int(0.1 * scale)), joint="curve",
+            membrane,
+            fill=_JAMMED_COLOUR if jammed else _MEMBRANE_COLOUR,
+            width=max(2, int(0.1 * scale)),
+            joint="curve",
         )
         headings = history.headings_rad[tick]
         r = radius_m * scale
@@ -114,22 +116,32 @@ def write_gif(history: History, path: Path, radius_m: float = 0.04) -> Path:
             draw.line([(cx, cy), tip], fill=(0, 0, 0), width=2)
             if eta != 0:  # an arrowhead in the direction the wheg drives
                 ax, ay = cx + eta * 2.2 * r * cos, cy - eta * 2.2 * r * sin
-                draw.line([(cx + eta * 1.2 * r * cos, cy - eta * 1.2 * r * sin), (ax, ay)],
-                          fill=colour, width=2)
-        label = f"t = {history.times_s[tick]:5.1f} s   jam {history.jam_level[tick]:.2f}"
+                draw.line(
+                    [(cx + eta * 1.2 * r * cos, cy - eta * 1.2 * r * sin), (ax, ay)],
+                    fill=colour,
+                    width=2,
+                )
+        label = (
+            f"t = {history.times_s[tick]:5.1f} s   jam {history.jam_level[tick]:.2f}"
+        )
         if "normalised_alignment" in history.metrics:
             label += f"   NA {history.metrics['normalised_alignment'][tick]:.2f}"
         draw.text((8, 8), label, fill=(0, 0, 0))
         draw.text(
             (8, FRAME_SIZE_PX - 16),
             "blue: pull  purple: push  red: lift (white core: lifter driving)"
-            "  grey: failed", fill=(80, 80, 80),
+            "  grey: failed",
+            fill=(80, 80, 80),
         )
         frames.append(image.convert("P", palette=Image.Palette.ADAPTIVE, colors=32))
     path.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(
-        path, save_all=True, append_images=frames[1:], duration=FRAME_DURATION_MS,
-        loop=0, optimize=False,
+        path,
+        save_all=True,
+        append_images=frames[1:],
+        duration=FRAME_DURATION_MS,
+        loop=0,
+        optimize=False,
     )
     return path
 
@@ -144,13 +156,19 @@ def _draw_scenery(draw, px, scale, kind, position, angle, size) -> None:  # noqa
         corners = [(h, h), (-h, h), (-h, -h), (h, -h)]
         c, s = math.cos(angle), math.sin(angle)
         draw.polygon(
-            [px((position[0] + c * a - s * b, position[1] + s * a + c * b))
-             for a, b in corners], fill=(240, 180, 40),
+            [
+                px((position[0] + c * a - s * b, position[1] + s * a + c * b))
+                for a, b in corners
+            ],
+            fill=(240, 180, 40),
         )
     elif kind == "plate":
         h = size / 2.0
-        draw.line([px((position[0], position[1] - h)), px((position[0], position[1] + h))],
-                  fill=(60, 60, 160), width=5)
+        draw.line(
+            [px((position[0], position[1] - h)), px((position[0], position[1] + h))],
+            fill=(60, 60, 160),
+            width=5,
+        )
 
 
 def write_plot(history: History, path: Path) -> Path:
@@ -162,8 +180,17 @@ def write_plot(history: History, path: Path) -> Path:
 
     times = np.asarray(history.times_s)
     metrics = history.metrics
-    panels = [key for key in ("distance_m", "normalised_alignment", "shape_rms_m",
-                              "load_cell_force_n", "plate_force_n") if key in metrics]
+    panels = [
+        key
+        for key in (
+            "distance_m",
+            "normalised_alignment",
+            "shape_rms_m",
+            "load_cell_force_n",
+            "plate_force_n",
+        )
+        if key in metrics
+    ]
     labels = {
         "distance_m": "distance to target (m)",
         "normalised_alignment": "normalised alignment NA",
@@ -172,7 +199,11 @@ def write_plot(history: History, path: Path) -> Path:
         "plate_force_n": "plate force (N)",
     }
     figure, axes = plt.subplots(
-        len(panels), 1, figsize=(6.4, 2.4 * len(panels) + 0.4), sharex=True, squeeze=False
+        len(panels),
+        1,
+        figsize=(6.4, 2.4 * len(panels) + 0.4),
+        sharex=True,
+        squeeze=False,
     )
     for axis, key in zip(axes[:, 0], panels, strict=True):
         axis.plot(times, metrics[key], color="tab:blue")
@@ -180,8 +211,16 @@ def write_plot(history: History, path: Path) -> Path:
         axis.grid(alpha=0.3)
         jam = np.asarray(history.jam_level)
         if jam.max() > 0:
-            axis.fill_between(times, 0, 1, where=jam >= 0.999, color="grey", alpha=0.15,
-                              transform=axis.get_xaxis_transform(), label="jammed")
+            axis.fill_between(
+                times,
+                0,
+                1,
+                where=jam >= 0.999,
+                color="grey",
+                alpha=0.15,
+                transform=axis.get_xaxis_transform(),
+                label="jammed",
+            )
     failures = np.asarray(history.failed)
     newly_failed = np.flatnonzero(np.any(failures[1:] & ~failures[:-1], axis=1)) + 1
     for tick in newly_failed:

@@ -22,8 +22,11 @@ class Progress:
             from tqdm import tqdm
 
             self._bar = tqdm(
-                total=round(total_s, 1), desc=description, unit="sim s",
-                file=self.stream, leave=False,
+                total=round(total_s, 1),
+                desc=description,
+                unit="sim s",
+                file=self.stream,
+                leave=False,
                 bar_format="{desc}: {bar} {n:.1f}/{total:.0f} sim s {postfix}",
             )
         else:

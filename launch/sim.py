@@ -28,7 +28,9 @@ class RunResult:
     history: History
 
 
-def _scenery(simulation: Simulation) -> list[tuple[str, tuple[float, float], float, float]]:
+def _scenery(
+    simulation: Simulation,
+) -> list[tuple[str, tuple[float, float], float, float]]:
     """Moving scenery for the pictures: (kind, position, angle, size)."""
     items = []
     for body in simulation.arena.bodies_to_draw():
@@ -39,7 +41,9 @@ def _scenery(simulation: Simulation) -> list[tuple[str, tuple[float, float], flo
                 size = max(abs(v.x) for v in shape.get_vertices()) * 2.0
                 items.append(("box", tuple(body.position), body.angle, size))
             elif isinstance(shape, pymunk.Segment):
-                items.append(("plate", tuple(body.position), body.angle, shape.b.y - shape.a.y))
+                items.append(
+                    ("plate", tuple(body.position), body.angle, shape.b.y - shape.a.y)
+                )
     return items
 
 
@@ -67,12 +71,19 @@ def _control_loop(
         live = ~state.failed
         eta = np.zeros(n, dtype=np.int8)
         eta[live] = decide(
-            ids[live], state.positions_m[live], state.headings_rad[live], state.time_s,
+            ids[live],
+            state.positions_m[live],
+            state.headings_rad[live],
+            state.time_s,
             status.goal,
         )
         history.append(
-            state, eta, _lifters(state.headings_rad, eta, status.goal), status.metrics,
-            simulation.robot.hinge_positions(), _scenery(simulation),
+            state,
+            eta,
+            _lifters(state.headings_rad, eta, status.goal),
+            status.metrics,
+            simulation.robot.hinge_positions(),
+            _scenery(simulation),
         )
         if progress is not None:
             progress(state.time_s, status.metrics)
@@ -92,13 +103,16 @@ def run(
     ``"interrupted": true``.
     """
     simulation, task = build(options)
-    history = History(subunit_count=simulation.subunit_count,
-                      walls=simulation.arena.walls())
+    history = History(
+        subunit_count=simulation.subunit_count, walls=simulation.arena.walls()
+    )
     if isinstance(task, TrackingTask):
         history.target_m = task.target_m
     if isinstance(task, ShapeTask):
         history.desired_positions_m = task.assigned_m
-    max_ticks = math.ceil(options.max_time_s / options.simulation.control_period_s - 1e-9)
+    max_ticks = math.ceil(
+        options.max_time_s / options.simulation.control_period_s - 1e-9
+    )
     interrupted = False
     try:
         _control_loop(simulation, task, history, max_ticks, progress)

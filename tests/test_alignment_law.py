@@ -80,14 +80,22 @@ def test_normalised_alignment_of_uses_relative_heading(xs, alpha):
     )
 
 
-@given(signs=st.lists(st.sampled_from((0.0, math.pi, -math.pi, 2 * math.pi)),
-                      min_size=1, max_size=30))
+@given(
+    signs=st.lists(
+        st.sampled_from((0.0, math.pi, -math.pi, 2 * math.pi)), min_size=1, max_size=30
+    )
+)
 def test_normalised_alignment_all_aligned_is_one(signs):
     assert normalised_alignment(np.array(signs)) == pytest.approx(1.0, abs=1e-12)
 
 
-@given(sides=st.lists(st.sampled_from((math.pi / 2, -math.pi / 2, 3 * math.pi / 2)),
-                      min_size=1, max_size=30))
+@given(
+    sides=st.lists(
+        st.sampled_from((math.pi / 2, -math.pi / 2, 3 * math.pi / 2)),
+        min_size=1,
+        max_size=30,
+    )
+)
 def test_normalised_alignment_all_side_on_is_zero(sides):
     assert normalised_alignment(np.array(sides)) == pytest.approx(0.0, abs=1e-12)
 
@@ -139,8 +147,18 @@ def test_rocking_period_is_five_seconds(t, k):
 
 
 def test_rocking_examples():
-    expected = {0.0: 1, 1.0: 1, 2.4: 1, 2.6: -1, 4.9: -1, 5.0: 1, 7.4: 1, 7.6: -1,
-                -0.1: -1, -2.6: 1}
+    expected = {
+        0.0: 1,
+        1.0: 1,
+        2.4: 1,
+        2.6: -1,
+        4.9: -1,
+        5.0: 1,
+        7.4: 1,
+        7.6: -1,
+        -0.1: -1,
+        -2.6: 1,
+    }
     for t, eta in expected.items():
         assert int(rocking_eta(t)) == eta, t
     times = np.arange(0.0, 20.0, 0.01)
@@ -149,7 +167,7 @@ def test_rocking_examples():
     assert set(np.unique(etas).tolist()) == {-1, 1}
     # Each 5 s period is half forward, half backward.
     for start in range(0, 2000, 500):
-        window = etas[start:start + 500]
+        window = etas[start : start + 500]
         assert np.sum(window == 1) == pytest.approx(250, abs=1)
         assert window[0] == 1 and window[-1] == -1
 
@@ -161,8 +179,10 @@ def test_lifter_eta_behaviours(t):
     assert int(lifter_eta("rock", t)) == int(rocking_eta(t))
 
 
-@given(ts=st.lists(time_s, min_size=1, max_size=20),
-       behaviour=st.sampled_from(LIFTER_BEHAVIOURS))
+@given(
+    ts=st.lists(time_s, min_size=1, max_size=20),
+    behaviour=st.sampled_from(LIFTER_BEHAVIOURS),
+)
 def test_lifter_eta_vectorised(ts, behaviour):
     vector = lifter_eta(behaviour, np.array(ts))
     assert vector.shape == (len(ts),)
@@ -199,8 +219,9 @@ def test_algorithm1_below_desired_with_align(xs, alpha, desired):
         assert mode.jam is False
 
 
-@given(xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95),
-       align=st.booleans())
+@given(
+    xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95), align=st.booleans()
+)
 def test_algorithm1_at_or_above_desired_with_jam(xs, alpha, desired, align):
     na = normalised_alignment_of(np.array(xs), alpha)
     assume(na >= desired)
@@ -219,8 +240,9 @@ def test_algorithm1_exactly_at_desired_counts_as_aligned(xs, alpha):
     assert mode.lifters == "vibrate"
 
 
-@given(xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95),
-       align=st.booleans())
+@given(
+    xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95), align=st.booleans()
+)
 def test_algorithm1_above_desired_without_jam(xs, alpha, desired, align):
     na = normalised_alignment_of(np.array(xs), alpha)
     assume(na >= desired)
@@ -257,15 +279,28 @@ def test_algorithm1_jam_latches():
     assert third.normalised_alignment < 0.8
 
 
-@given(xs=headings_list, alpha=angle, options=st.builds(
-    TrackingOptions, align=st.booleans(), jam=st.booleans(),
-    alignment_desired=st.floats(0.05, 0.95)))
+@given(
+    xs=headings_list,
+    alpha=angle,
+    options=st.builds(
+        TrackingOptions,
+        align=st.booleans(),
+        jam=st.booleans(),
+        alignment_desired=st.floats(0.05, 0.95),
+    ),
+)
 def test_algorithm1_jam_latched_for_any_na(xs, alpha, options):
     assert algorithm1_mode(xs, alpha, options, jammed_already=True).jam is True
 
 
-@given(xs=headings_list, alpha=angle, align=st.booleans(), jam=st.booleans(),
-       jammed=st.booleans(), desired=st.floats(0.05, 0.95))
+@given(
+    xs=headings_list,
+    alpha=angle,
+    align=st.booleans(),
+    jam=st.booleans(),
+    jammed=st.booleans(),
+    desired=st.floats(0.05, 0.95),
+)
 def test_algorithm1_rock_option(xs, alpha, align, jam, jammed, desired):
     options = TrackingOptions(
         align=align, jam=jam, rock=True, alignment_desired=desired
@@ -281,8 +316,9 @@ def test_algorithm1_default_desired_is_simulation_value():
 # --- stop condition, target direction and f_active ------------------------------------
 
 
-@pytest.mark.parametrize("distance, reached", [(0.149, True), (0.151, False),
-                                               (0.0, True), (1.0, False)])
+@pytest.mark.parametrize(
+    "distance, reached", [(0.149, True), (0.151, False), (0.0, True), (1.0, False)]
+)
 @pytest.mark.parametrize("direction", [0.0, 1.0, -2.5])
 def test_target_reached_threshold(distance, reached, direction):
     target = np.array([1.2, -0.7])
@@ -311,8 +347,9 @@ def test_target_direction_points_from_mean_to_target(positions, target):
     assume(distance > 1e-6)
     alpha = target_direction_rad(positions, target)
     assert -math.pi <= alpha <= math.pi
-    assert np.allclose(distance * np.array([math.cos(alpha), math.sin(alpha)]), delta,
-                       atol=1e-9)
+    assert np.allclose(
+        distance * np.array([math.cos(alpha), math.sin(alpha)]), delta, atol=1e-9
+    )
 
 
 def test_target_direction_examples():
@@ -350,8 +387,9 @@ def test_active_fraction_is_eq12(xs, alpha, data):
 def test_active_fraction_ignores_side_on_failures(xs, alpha, data):
     # Add side-on subunits; failing them as well changes nothing (cos x = 0).
     side = data.draw(st.integers(1, 4))
-    headings = np.array(xs + [alpha + math.pi / 2 * (1 if k % 2 else -1)
-                              for k in range(side)])
+    headings = np.array(
+        xs + [alpha + math.pi / 2 * (1 if k % 2 else -1) for k in range(side)]
+    )
     n = len(xs)
     # A float side-on heading has |cos| ~ 1e-15, not 0: keep the total well above it.
     assume(sum(abs(math.cos(x - alpha)) for x in xs) > 0.1)
@@ -415,8 +453,10 @@ def test_tracking_decision_pullers_and_lifters(xs, alpha, t, lifters, cost, jam)
     for i, x in enumerate(xs):
         assert int(tracking_decision(x, t, goal)) == eta[i]
     # decide() dispatches a tracking goal to the same law.
-    assert decide(np.arange(len(xs)), np.zeros((len(xs), 2)), headings, t,
-                  goal).tolist() == eta.tolist()
+    assert (
+        decide(np.arange(len(xs)), np.zeros((len(xs), 2)), headings, t, goal).tolist()
+        == eta.tolist()
+    )
 
 
 def test_tracking_decision_examples():
@@ -432,8 +472,11 @@ def test_tracking_decision_examples():
         assert tracking_decision(headings, t, goal).tolist() == expected, lifters
 
 
-@given(data=st.lists(st.tuples(point, angle, point), min_size=1, max_size=20),
-       t=time_s, seed=st.integers(0, 2**32 - 1))
+@given(
+    data=st.lists(st.tuples(point, angle, point), min_size=1, max_size=20),
+    t=time_s,
+    seed=st.integers(0, 2**32 - 1),
+)
 def test_decide_shape_goal_reads_own_row(data, t, seed):
     positions = np.array([d[0] for d in data])
     headings = np.array([d[1] for d in data])
@@ -454,11 +497,15 @@ def test_decide_shape_goal_reads_own_row(data, t, seed):
 
 
 def test_agents_import_neither_pymunk_nor_pettingzoo():
-    modules = sorted(
-        f"agents.{m.name}" for m in pkgutil.iter_modules(agents.__path__)
-    )
-    assert {"agents.tracking", "agents.shape_control", "agents.shapes",
-            "agents.alignment", "agents.algorithm1", "agents.policy"} <= set(modules)
+    modules = sorted(f"agents.{m.name}" for m in pkgutil.iter_modules(agents.__path__))
+    assert {
+        "agents.tracking",
+        "agents.shape_control",
+        "agents.shapes",
+        "agents.alignment",
+        "agents.algorithm1",
+        "agents.policy",
+    } <= set(modules)
     code = (
         "import importlib, sys\n"
         f"for name in {modules!r}:\n"
@@ -477,6 +524,8 @@ def test_agents_import_neither_pymunk_nor_pettingzoo():
     # The check can fail: the same subprocess does see pymunk when it is imported.
     probe = subprocess.run(
         [sys.executable, "-c", "import sys, pymunk; assert 'pymunk' in sys.modules"],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert probe.returncode == 0, probe.stderr

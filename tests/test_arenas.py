@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
+from launch.sim import run
 from world.arenas import ARENAS, make_arena
 from world.arenas.load_cell import LOAD_CELL_STIFFNESS_N_PER_M
 from world.parameters import RobotParameters
 from world.scenario import ScenarioOptions, build
 from world.simulation import Simulation
-from launch.sim import run
 
 
 @pytest.mark.parametrize("name", sorted(ARENAS))
@@ -39,7 +39,9 @@ def test_corridor_is_narrower_than_the_robot_and_blocks_it() -> None:
 def test_load_cell_reads_the_tether_tension() -> None:
     simulation = Simulation(arena="cube")
     arena = simulation.arena
-    assert simulation.state().readouts["load_cell_force_n"] == pytest.approx(0.0, abs=1e-9)
+    assert simulation.state().readouts["load_cell_force_n"] == pytest.approx(
+        0.0, abs=1e-9
+    )
     # Pull the object 2 cm away from the anchor by hand: the reading is k × stretch.
     arena.object.position = (arena.object_position_m[0] - 0.02, 0.0)
     reading = arena.readouts(simulation.parameters.physics_step_s)["load_cell_force_n"]
@@ -55,7 +57,9 @@ def test_compression_plates_read_force_only_in_contact() -> None:
     plates.plate_speed_mps = 0.05
     forces = []
     for _ in range(60):
-        forces.append(simulation.step(idle, np.zeros(12, dtype=bool)).readouts["plate_force_n"])
+        forces.append(
+            simulation.step(idle, np.zeros(12, dtype=bool)).readouts["plate_force_n"]
+        )
     assert plates.gap_m < plates.initial_gap_m - 0.25
     assert max(forces) > 0.5
 

@@ -35,7 +35,9 @@ def test_sim_shows_progress_and_a_summary_without_json() -> None:
 def test_sim_writes_a_gif_and_a_plot(tmp_path) -> None:  # noqa: ANN001
     out = tmp_path / "run"
     summary = json.loads(
-        bcsr("sim", "--json", "--max-time", "15", "--fail", "3,7", "--out", str(out)).stdout
+        bcsr(
+            "sim", "--json", "--max-time", "15", "--fail", "3,7", "--out", str(out)
+        ).stdout
     )
     with Image.open(out / "run.gif") as gif:
         assert gif.n_frames > 10
@@ -77,9 +79,20 @@ def test_bad_options_exit_2_with_a_message(arguments: list[str], message: str) -
 
 def test_help_lists_the_options() -> None:
     text = bcsr("sim", "--help").stdout
-    for option in ("--subunits", "--target", "--align", "--jam", "--arena",
-                   "--corridor-width", "--shape", "--fail", "--seed", "--max-time",
-                   "--out", "--json"):
+    for option in (
+        "--subunits",
+        "--target",
+        "--align",
+        "--jam",
+        "--arena",
+        "--corridor-width",
+        "--shape",
+        "--fail",
+        "--seed",
+        "--max-time",
+        "--out",
+        "--json",
+    ):
         assert option in text
 
 

@@ -10,11 +10,11 @@ import pymunk
 import pytest
 
 from agents import paper
+from launch.sim import run
 from world.arenas.base import Arena
 from world.parameters import RobotParameters, SimulationParameters
 from world.robot import SingleSubunit
 from world.scenario import ScenarioOptions, build
-from launch.sim import run
 
 STEP_S = SimulationParameters().physics_step_s
 
@@ -110,10 +110,13 @@ def test_loop_tracks_target_to_the_stop_condition() -> None:
 
 def test_alignment_arrives_faster_than_without() -> None:
     """Averaged over five seeds (initial rotations), as the paper averages trials."""
+
     def mean_time(align: bool) -> float:
         times = []
         for seed in range(5):
-            summary = run(ScenarioOptions(seed=seed, align=align, max_time_s=150.0)).summary
+            summary = run(
+                ScenarioOptions(seed=seed, align=align, max_time_s=150.0)
+            ).summary
             assert summary["reached"], f"seed {seed} align={align} did not arrive"
             times.append(summary["time_s"])
         return float(np.mean(times))
@@ -149,7 +152,9 @@ def test_hinges_stay_closed_and_within_bending_limits() -> None:
         goal = task.update(state).goal
         eta = decide(ids, state.positions_m, state.headings_rad, state.time_s, goal)
         state = simulation.step(eta, np.zeros(12, dtype=bool))
-        bending = np.angle(np.exp(1j * (state.headings_rad - np.roll(state.headings_rad, 1))))
+        bending = np.angle(
+            np.exp(1j * (state.headings_rad - np.roll(state.headings_rad, 1)))
+        )
         assert np.abs(bending).max() <= limit + 0.02
     assert _hinge_gaps_m(simulation) < 0.002
 
@@ -157,7 +162,9 @@ def test_hinges_stay_closed_and_within_bending_limits() -> None:
 def test_trajectory_converges_as_the_step_shrinks() -> None:
     def end_point(substeps: int) -> np.ndarray:
         options = ScenarioOptions(
-            seed=0, align=True, max_time_s=30.0,
+            seed=0,
+            align=True,
+            max_time_s=30.0,
             simulation=SimulationParameters(physics_substeps=substeps),
         )
         return np.array(run(options).history.positions_m[-1]).mean(axis=0)

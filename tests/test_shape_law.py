@@ -306,8 +306,11 @@ def test_circle_and_triangle_equal_chords_and_monotone_angle(name, count):
         # lies along a side: chord = spacing exactly.
         assert np.allclose(chords, SPACING, atol=1e-9)
     else:
-        assert np.allclose(chords, 2 * (count * SPACING / (2 * math.pi)) *
-                           math.sin(math.pi / count), atol=1e-5)
+        assert np.allclose(
+            chords,
+            2 * (count * SPACING / (2 * math.pi)) * math.sin(math.pi / count),
+            atol=1e-5,
+        )
     angles = np.unwrap(np.arctan2(points[:, 1], points[:, 0]))
     steps = np.diff(angles)
     assert np.all(steps > 0.0)
@@ -335,13 +338,18 @@ def test_center_and_orientation_translate_and_rotate(name, count, center, orient
     moved = shape_positions(name, count, SPACING, center, orientation)
     c, s = math.cos(orientation), math.sin(orientation)
     expected = np.stack(
-        [c * base[:, 0] - s * base[:, 1] + center[0],
-         s * base[:, 0] + c * base[:, 1] + center[1]],
+        [
+            c * base[:, 0] - s * base[:, 1] + center[0],
+            s * base[:, 0] + c * base[:, 1] + center[1],
+        ],
         axis=1,
     )
     assert np.allclose(moved, expected, atol=1e-12)
-    assert np.allclose(moved.mean(axis=0) - base.mean(axis=0) @ np.array(
-        [[c, s], [-s, c]]), center, atol=1e-9)
+    assert np.allclose(
+        moved.mean(axis=0) - base.mean(axis=0) @ np.array([[c, s], [-s, c]]),
+        center,
+        atol=1e-9,
+    )
     # Rigid motion: pairwise distances are unchanged, orientation stays CCW.
     assert np.allclose(
         np.linalg.norm(moved - moved[0], axis=1),
@@ -501,8 +509,9 @@ def test_fit_shape_is_least_squares_over_shifts_and_turns(
         rolled = np.roll(base, -k, axis=0)
         x = cos_t * rolled[None, :, 0] - sin_t * rolled[None, :, 1] + center[0]
         y = sin_t * rolled[None, :, 0] + cos_t * rolled[None, :, 1] + center[1]
-        grid_cost = np.sum((x - positions[None, :, 0]) ** 2
-                           + (y - positions[None, :, 1]) ** 2, axis=1)
+        grid_cost = np.sum(
+            (x - positions[None, :, 0]) ** 2 + (y - positions[None, :, 1]) ** 2, axis=1
+        )
         assert cost <= grid_cost.min() + 1e-9
 
 

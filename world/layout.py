@@ -47,7 +47,7 @@ def line_turning(parameters: RobotParameters) -> NDArray[np.float64]:
     hinges_per_end = math.ceil(math.pi / parameters.hinge_bend_limit_rad - 1e-9)
     half = np.zeros(n // 2)
     first = n // 4 - (hinges_per_end - 1) // 2
-    half[first:first + hinges_per_end] = math.pi / hinges_per_end
+    half[first : first + hinges_per_end] = math.pi / hinges_per_end
     return np.concatenate([half, half])
 
 

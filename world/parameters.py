@@ -88,8 +88,12 @@ class RobotParameters:
             value = getattr(self, field.name)
             if field.name == "subunit_count":
                 continue
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{field.name} must be a positive number, got {value!r}")
+            if not (
+                isinstance(value, int | float) and math.isfinite(value) and value > 0
+            ):
+                raise ValueError(
+                    f"{field.name} must be a positive number, got {value!r}"
+                )
         if 2 * self.subunit_radius_m >= self.subunit_spacing_m:
             raise ValueError("subunits are wider than their spacing")
 

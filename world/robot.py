@@ -61,7 +61,6 @@ DRIVING, VIBRATING, FAILED = 0, 1, 2
 """A subunit's floor contact, from its η and whether it failed."""
 
 
-
 class _SubunitFloor:
     """The constraints between one subunit and the floor, switched by its mode.
 
@@ -95,11 +94,13 @@ class _SubunitFloor:
             self.space.remove(self.slide)
         elif mode != DRIVING and self.mode == DRIVING:
             self.space.add(self.slide)
-        self._set_friction({
-            DRIVING: p.wheg_lateral_grip_n,
-            VIBRATING: p.vibrating_friction_n,
-            FAILED: p.failed_friction_n,
-        }[mode])
+        self._set_friction(
+            {
+                DRIVING: p.wheg_lateral_grip_n,
+                VIBRATING: p.vibrating_friction_n,
+                FAILED: p.failed_friction_n,
+            }[mode]
+        )
         self.mode = mode
 
 
@@ -150,7 +151,10 @@ class Robot:
             # Chipmunk's rotary spring measures a.angle − b.angle (its limit joint
             # measures b − a), hence the sign.
             spring = pymunk.DampedRotarySpring(
-                before, after, -(whole_turns + rest), p.soft_bending_stiffness_nm_per_rad,
+                before,
+                after,
+                -(whole_turns + rest),
+                p.soft_bending_stiffness_nm_per_rad,
                 p.soft_bending_damping_nms_per_rad,
             )
             clutch = pymunk.GearJoint(before, after, 0.0, 1.0)
@@ -209,7 +213,9 @@ class Robot:
         positions, angles = self._table.subunit_poses()
         half_side = self.parameters.subunit_spacing_m / 2.0
         # The hinge is half a side behind each subunit along the membrane (−local y).
-        return positions + half_side * np.stack([np.sin(angles), -np.cos(angles)], axis=1)
+        return positions + half_side * np.stack(
+            [np.sin(angles), -np.cos(angles)], axis=1
+        )
 
 
 class _BodyTable:
@@ -225,9 +231,7 @@ class _BodyTable:
     )
     _FORCE = pymunk.batch.BodyFields.FORCE
 
-    def __init__(
-        self, space: pymunk.Space, subunits: list[pymunk.Body]
-    ) -> None:
+    def __init__(self, space: pymunk.Space, subunits: list[pymunk.Body]) -> None:
         self._space = space
         buffer = pymunk.batch.Buffer()
         pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, buffer)
@@ -268,7 +272,9 @@ class _BodyTable:
         if not eta.any():
             return
         self._read.clear()
-        pymunk.batch.get_space_bodies(self._space, self._HEADING_AND_VELOCITY, self._read)
+        pymunk.batch.get_space_bodies(
+            self._space, self._HEADING_AND_VELOCITY, self._read
+        )
         table = np.frombuffer(self._read.float_buf(), dtype=np.float64)
         table = table.reshape(self._body_count, 3)[self._subunit_rows]
         heading = np.exp(1j * table[:, 0])
@@ -318,7 +324,9 @@ class SingleSubunit:
             self._floor.set_mode(mode)
         self._eta[0] = eta if mode == DRIVING else 0
 
-    def step(self, duration_s: float, step_s: float, force_n: tuple[float, float] = (0, 0)):
+    def step(
+        self, duration_s: float, step_s: float, force_n: tuple[float, float] = (0, 0)
+    ):
         """Advance ``duration_s`` with a constant external force on the subunit."""
         for _ in range(round(duration_s / step_s)):
             self._table.wheg_forces(self._eta, self.parameters)

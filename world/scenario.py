@@ -44,28 +44,32 @@ class ScenarioOptions:
         if self.subunits < 6:
             problems.append(f"subunits must be at least 6, got {self.subunits}")
         if self.arena not in ARENAS:
-            problems.append(f"arena must be one of {', '.join(ARENAS)}, got {self.arena!r}")
+            problems.append(
+                f"arena must be one of {', '.join(ARENAS)}, got {self.arena!r}"
+            )
         if self.shape is not None and self.shape not in SHAPE_NAMES:
             problems.append(
                 f"shape must be one of {', '.join(SHAPE_NAMES)}, got {self.shape!r}"
             )
         if self.start not in STARTS:
-            problems.append(f"start must be one of {', '.join(STARTS)}, got {self.start!r}")
+            problems.append(
+                f"start must be one of {', '.join(STARTS)}, got {self.start!r}"
+            )
         if self.start == "line" and self.subunits % 2:
             problems.append("a line start needs an even number of subunits")
         if self.cost not in TRACKING_COSTS:
             problems.append(f"cost must be one of {', '.join(TRACKING_COSTS)}")
         bad_ids = [i for i in self.failed if not 0 <= i < self.subunits]
         if bad_ids:
-            problems.append(
-                f"failed ids {bad_ids} are outside 0..{self.subunits - 1}"
-            )
+            problems.append(f"failed ids {bad_ids} are outside 0..{self.subunits - 1}")
         if self.target_m is not None and not all(map(math.isfinite, self.target_m)):
             problems.append(f"target must be finite, got {self.target_m}")
         if not (math.isfinite(self.max_time_s) and self.max_time_s > 0):
             problems.append(f"max time must be positive, got {self.max_time_s}")
         if not (math.isfinite(self.corridor_width_m) and self.corridor_width_m > 0):
-            problems.append(f"corridor width must be positive, got {self.corridor_width_m}")
+            problems.append(
+                f"corridor width must be positive, got {self.corridor_width_m}"
+            )
         if not 0.0 < self.alignment_desired <= 1.0:
             problems.append("alignment_desired must be within (0, 1]")
         if problems:
@@ -80,7 +84,9 @@ class ScenarioOptions:
 def build(options: ScenarioOptions) -> tuple[Simulation, Task]:
     """The simulation and the task for ``options``, both at their initial state."""
     robot = RobotParameters(subunit_count=options.subunits)
-    arena_options = {"width_m": options.corridor_width_m} if options.arena == "corridor" else {}
+    arena_options = (
+        {"width_m": options.corridor_width_m} if options.arena == "corridor" else {}
+    )
     arena = make_arena(options.arena, **arena_options)
     simulation = Simulation(
         robot,

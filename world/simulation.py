@@ -86,7 +86,9 @@ class Simulation:
         self.jam_level = float(jam_level)
         self.robot.set_jam_level(self.jam_level)
         self.robot.set_commands(np.zeros(n, dtype=np.int8), self.failed)
-        self._readouts: dict[str, float] = self.arena.readouts(self.parameters.physics_step_s)
+        self._readouts: dict[str, float] = self.arena.readouts(
+            self.parameters.physics_step_s
+        )
 
     @property
     def subunit_count(self) -> int:
@@ -125,7 +127,9 @@ class Simulation:
         if eta.shape != (n,) or pumps.shape != (n,):
             raise ValueError(f"need one η and one pump switch per subunit ({n})")
         eta_int = eta.astype(np.int8)
-        if not (np.array_equal(eta_int, eta) and -1 <= eta_int.min() <= eta_int.max() <= 1):
+        if not (
+            np.array_equal(eta_int, eta) and -1 <= eta_int.min() <= eta_int.max() <= 1
+        ):
             raise ValueError("η must be −1, 0 or +1")
         self.robot.set_commands(eta_int, self.failed)
         pumps_running = int(np.count_nonzero(pumps & ~self.failed))
@@ -135,8 +139,12 @@ class Simulation:
         for _ in range(self.parameters.physics_substeps):
             if jam_changes:
                 self.jam_level = next_jam_level(
-                    self.jam_level, pumps_running, n, step_s,
-                    rp.jam_transition_s, rp.unjam_transition_s,
+                    self.jam_level,
+                    pumps_running,
+                    n,
+                    step_s,
+                    rp.jam_transition_s,
+                    rp.unjam_transition_s,
                 )
                 self.robot.set_jam_level(self.jam_level)
             self.robot.drive()

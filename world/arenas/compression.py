@@ -51,7 +51,9 @@ class CompressionPlates(Arena):
         total = 0.0
         for plate in self.plates:
             impulses: list[float] = []
-            plate.each_arbiter(lambda arbiter: impulses.append(abs(arbiter.total_impulse.x)))
+            plate.each_arbiter(
+                lambda arbiter: impulses.append(abs(arbiter.total_impulse.x))
+            )
             total += sum(impulses)
         return {"plate_force_n": total / 2.0 / step_s, "plate_gap_m": self.gap_m}
 

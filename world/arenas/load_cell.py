@@ -36,7 +36,9 @@ class LoadCell(Arena):
 
     def __init__(self, object_shape: str = "cube") -> None:
         if object_shape not in ("cube", "cylinder"):
-            raise ValueError(f"object_shape must be cube or cylinder, not {object_shape!r}")
+            raise ValueError(
+                f"object_shape must be cube or cylinder, not {object_shape!r}"
+            )
         self.name = object_shape
         self.object_shape = object_shape
         self.object_position_m = (0.8, 0.0)
@@ -63,8 +65,13 @@ class LoadCell(Arena):
         spin.max_bias = 0.0
         spin.max_force = floor.max_force * OBJECT_SIZE_M / 3.0
         tether = pymunk.DampedSpring(
-            space.static_body, body, self.anchor_m, (0, 0), TETHER_LENGTH_M,
-            LOAD_CELL_STIFFNESS_N_PER_M, LOAD_CELL_DAMPING_NS_PER_M,
+            space.static_body,
+            body,
+            self.anchor_m,
+            (0, 0),
+            TETHER_LENGTH_M,
+            LOAD_CELL_STIFFNESS_N_PER_M,
+            LOAD_CELL_DAMPING_NS_PER_M,
         )
         space.add(floor, spin, tether)
         self.object = body

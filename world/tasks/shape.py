@@ -1,14 +1,12 @@
 """Shape formation (Fig 9): the loop takes a circle, line, C or triangle outline."""
 
-
-
 from collections import deque
 
 import numpy as np
 
 from agents import shapes
 from agents.policy import ShapeGoal
-from agents.shape_control import heading_projection_m, STEP_LENGTH_M
+from agents.shape_control import STEP_LENGTH_M, heading_projection_m
 from world.simulation import WorldState
 from world.tasks.base import Task, TaskStatus
 
@@ -42,7 +40,9 @@ class ShapeTask(Task):
         orientation_rad: float | None = None,
     ) -> None:
         if shape not in shapes.SHAPE_NAMES:
-            raise ValueError(f"unknown shape {shape!r}; expected one of {shapes.SHAPE_NAMES}")
+            raise ValueError(
+                f"unknown shape {shape!r}; expected one of {shapes.SHAPE_NAMES}"
+            )
         self.shape = shape
         self.spacing_m = spacing_m
         self.center_m = center_m
@@ -61,7 +61,10 @@ class ShapeTask(Task):
         else:
             center = self.center_m or tuple(state.positions_m.mean(axis=0))
             desired = shapes.shape_positions(
-                self.shape, len(state.positions_m), self.spacing_m, center,
+                self.shape,
+                len(state.positions_m),
+                self.spacing_m,
+                center,
                 self.orientation_rad,
             )
             rotation = shapes.nearest_rotation(state.positions_m, desired)
@@ -110,6 +113,3 @@ class ShapeTask(Task):
             "final_shape_rms_m": rms,
             "shape": self.shape,
         }
-
-
-

@@ -2,8 +2,6 @@
 
 import math
 
-import numpy as np
-
 from agents import algorithm1
 from agents.policy import TrackingGoal
 from agents.tracking import TrackingCost
@@ -54,7 +52,10 @@ class TrackingTask(Task):
         if done and self._reached_at_s is None:
             self._reached_at_s = state.time_s
         goal = TrackingGoal(
-            target_direction_rad=alpha, lifters=mode.lifters, jam=mode.jam, cost=self.cost
+            target_direction_rad=alpha,
+            lifters=mode.lifters,
+            jam=mode.jam,
+            cost=self.cost,
         )
         metrics = {
             "normalised_alignment": mode.normalised_alignment,
@@ -70,7 +71,9 @@ class TrackingTask(Task):
         final_distance = self.centroid_distance_m(state)
         elapsed = state.time_s
         speed = (
-            (self._initial_distance_m - final_distance) / elapsed if elapsed > 0 else 0.0
+            (self._initial_distance_m - final_distance) / elapsed
+            if elapsed > 0
+            else 0.0
         )
         return {
             "reached": self._reached_at_s is not None,

@@ -76,11 +76,11 @@ def algorithm1_mode(
 ) -> ModeDecision:
     """Algorithm 1, lines 8-16, for one tick.
 
-    NA < NA_desired: lifters drive forward if alignment is on (line 10). NA ≥ NA_desired:
-    lifters vibrate, and jamming is switched on if included (lines 12-13). Jamming then
-    stays on: it was switched on to preserve the aligned shape, and NA that dips below
-    NA_desired under a jammed shape is noise, not a reason to soften. In a corridor the
-    lifters rock at 0.2 Hz instead (§III-A-b).
+    NA < NA_desired: lifters drive forward if alignment is on (line 10).
+    NA ≥ NA_desired: lifters vibrate, and jamming is switched on if included (lines
+    12-13). Jamming then stays on: it was switched on to preserve the aligned shape,
+    and NA that dips below NA_desired under a jammed shape is noise, not a reason to
+    soften. In a corridor the lifters rock at 0.2 Hz instead (§III-A-b).
     """
     na = normalised_alignment_of(headings_rad, target_direction)
     aligned = na >= options.alignment_desired

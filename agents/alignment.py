@@ -20,7 +20,7 @@ LIFTER_BEHAVIOURS: tuple[LifterBehaviour, ...] = ("vibrate", "align", "rock")
 
 
 def normalised_alignment(relative_heading_rad: ArrayLike) -> float:
-    """NA = Σ|cos x_i| / N, eq (7): 1 when every subunit faces ±t̂, 0 when all side-on."""
+    """NA = Σ|cos x_i| / N, eq (7): 1 if every subunit faces ±t̂, 0 if all side-on."""
     x = np.asarray(relative_heading_rad, dtype=float)
     if x.size == 0:
         raise ValueError("normalised alignment needs at least one subunit")

@@ -20,7 +20,8 @@ WHEG_TRACTION_N = 1.6
 """Wheg traction force f_w (§II-A, eq 1)."""
 
 VIBRATING_FRICTION_N = 0.76
-"""Kinetic friction f_k of a subunit with its wheg stowed and vibrating (§II-A, eq 2)."""
+"""Kinetic friction f_k of a subunit with its wheg stowed and vibrating
+(§II-A, eq 2)."""
 
 WHEG_SPEED_MPS = 0.04
 """Wheg no-load speed: 60 rpm times a 4 cm periphery (§III-B)."""
@@ -29,7 +30,8 @@ SHAPE_TIME_STEP_S = 1.0
 """δt of the shape-formation law, eq (9)-(11) (§III-B)."""
 
 SHAPE_DEADBAND_M = WHEG_SPEED_MPS * SHAPE_TIME_STEP_S / 2.0
-"""Half of ||V||_max·δt = 4 cm: a subunit moves only if its error projects beyond 2 cm."""
+"""Half of ||V||_max·δt = 4 cm: a subunit moves only if its error projects beyond
+2 cm."""
 
 STOP_DISTANCE_M = 0.15
 """Algorithm 1, line 7: the task ends when any subunit is this close to the target."""

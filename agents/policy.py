@@ -1,9 +1,9 @@
 """A subunit's whole decision: from what it knows to its η and its pump switch.
 
-The pure core of the agent process and of the in-process simulator alike. Inputs are what
-one subunit can know: its own pose, the world clock and the coordinator's broadcast goal.
-Arrays of subunits work too (every law here is elementwise), so the simulator decides
-for the whole loop in one call with the same arithmetic as a single agent.
+The pure core of the agent process and of the in-process simulator alike. Inputs are
+what one subunit can know: its own pose, the world clock and the coordinator's broadcast
+goal. Arrays of subunits work too (every law here is elementwise), so the simulator
+decides for the whole loop in one call with the same arithmetic as a single agent.
 """
 
 from dataclasses import dataclass

@@ -22,12 +22,14 @@ which is how far apart the rows sit when each end of the flattened loop turns th
 two hinges at their 90° limit (``world.layout.line_turning``)."""
 
 C_SHAPE_OPENING_RAD = math.radians(180.0)
-"""Angle of the C-shape's mouth. The loop folds in half: one half of the circle keeps its
-curvature as the C's back and the other half folds against it (Fig 4b), so the C's outer
-radius stays the circle's and the subunits only have to move along their headings."""
+"""Angle of the C-shape's mouth. The loop folds in half: one half of the circle keeps
+its curvature as the C's back and the other half folds against it (Fig 4b), so the C's
+outer radius stays the circle's and the subunits only have to move along their
+headings."""
 
 C_SHAPE_BAND_WIDTH_M = LINE_ROW_SEPARATION_M
-"""Distance between the C's inner and outer arcs: the flattened loop, as for the line."""
+"""Distance between the C's inner and outer arcs: the flattened loop, as for the
+line."""
 
 _SAMPLES_PER_RAD = 200
 _SAMPLES_PER_M = 2000
@@ -120,7 +122,7 @@ def _perimeter(points: NDArray[np.float64]) -> float:
 
 
 def _polygon_centroid(points: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Area centroid of a closed polygon (the shape's centre, not its vertices' mean)."""
+    """Area centroid of a closed polygon: the shape's centre, not its vertices' mean."""
     x, y = points[:, 0], points[:, 1]
     x_next, y_next = np.roll(x, -1), np.roll(y, -1)
     cross = x * y_next - x_next * y

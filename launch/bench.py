@@ -63,7 +63,10 @@ def measure_physics(
 
 
 def bench_physics(simulated_s: float = 60.0, emit_json: bool = False) -> int:
-    """Print the physics benchmark; return the exit status (0, or 1 if a goal is missed)."""
+    """Print the physics benchmark; return the exit status.
+
+    The exit status is 0, or 1 if a goal is missed.
+    """
     rows = []
     for subunits in PHYSICS_SUBUNIT_COUNTS:
         measure_physics(subunits, 2.0)  # warm caches and allocations first
@@ -73,10 +76,8 @@ def bench_physics(simulated_s: float = 60.0, emit_json: bool = False) -> int:
             goal = PHYSICS_GOALS.get(subunits)
             verdict = ""
             if goal is not None:
-                verdict = "  goal ≥ %g×: %s" % (
-                    goal,
-                    "met" if row["real_time_factor"] >= goal else "MISSED",
-                )
+                met = "met" if row["real_time_factor"] >= goal else "MISSED"
+                verdict = f"  goal ≥ {goal:g}×: {met}"
             print(
                 f"N = {subunits:3d}: {row['real_time_factor']:7.1f}× real time "
                 f"(physics alone {row['physics_real_time_factor']:7.1f}×, "

@@ -1,6 +1,8 @@
-"""The ``bcsr`` command: ``bcsr sim`` runs the robot in one process, ``bcsr bench``
-measures speed. Every subcommand prints ``--help``; bad options exit with status 2 and
-a message that names them.
+"""The ``bcsr`` command and its subcommands.
+
+``bcsr sim`` runs the robot in one process, ``bcsr bench`` measures speed. Every
+subcommand prints ``--help``; bad options exit with status 2 and a message that names
+them.
 """
 
 import argparse

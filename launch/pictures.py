@@ -54,7 +54,7 @@ def frame_indices(count: int, max_frames: int = MAX_FRAMES) -> list[int]:
 
 
 def write_gif(history: History, path: Path, radius_m: float = 0.04) -> Path:
-    """An animated GIF of the run: membrane, subunits coloured by role, target, walls."""
+    """Animated GIF of the run: membrane, subunits coloured by role, target, walls."""
     from PIL import Image, ImageDraw
 
     x0, y0, x1, y1 = _view_box(history)

@@ -377,7 +377,7 @@ def test_active_fraction_is_eq12(xs, alpha, data):
     weight = [abs(math.cos(x - alpha)) for x in xs]
     assume(sum(weight) > 1e-6)
     active = data.draw(st.lists(st.booleans(), min_size=len(xs), max_size=len(xs)))
-    expected = sum(w for w, a in zip(weight, active) if a) / sum(weight)
+    expected = sum(w for w, a in zip(weight, active, strict=True) if a) / sum(weight)
     f = active_driving_fraction(xs, alpha, active)
     assert f == pytest.approx(expected, abs=1e-12)
     assert 0.0 <= f <= 1.0 + 1e-12

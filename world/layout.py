@@ -38,8 +38,8 @@ def line_turning(parameters: RobotParameters) -> NDArray[np.float64]:
     """The loop flattened into two straight back-to-back rows (Fig 9b, Fig 12a).
 
     Each end turns the path by π over the fewest hinges the bending limit allows,
-    centred on one subunit (or hinge), the line's tip. The pattern repeats after half the
-    loop, which closes the polygon for any even N.
+    centred on one subunit (or hinge), the line's tip. The pattern repeats after half
+    the loop, which closes the polygon for any even N.
     """
     n = parameters.subunit_count
     if n % 2:

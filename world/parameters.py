@@ -32,9 +32,10 @@ class RobotParameters:
     vibrating_friction_n: float = paper.VIBRATING_FRICTION_N
 
     failed_friction_n: float = paper.WHEG_TRACTION_N
-    """A failed subunit (battery off) neither drives nor vibrates. Its geared motor is not
-    back-drivable, so its wheg locks and the subunit slides only when a load overcomes
-    the grip the paper measured as 1.6 N: higher than the 0.76 N of vibrating."""
+    """A failed subunit (battery off) neither drives nor vibrates. Its geared motor is
+    not back-drivable, so its wheg locks and the subunit slides only when a load
+    overcomes the grip the paper measured as 1.6 N: higher than the 0.76 N of
+    vibrating."""
 
     subunit_radius_m: float = 0.04
     """Contact radius of a subunit seen from above. The paper gives no diameter; the
@@ -59,10 +60,12 @@ class RobotParameters:
     soft_bending_stiffness_nm_per_rad: float = 0.02
     """Weak elastic return of the soft membrane toward its natural loop shape. The paper
     only says the soft membrane conforms easily; at 0.02 N·m/rad a hinge bent by 90°
-    pushes back with 0.03 N·m, a fifth of one wheg's moment over one gap (1.6 N × 9 cm)."""
+    pushes back with 0.03 N·m, a fifth of one wheg's moment over one gap
+    (1.6 N × 9 cm)."""
 
     soft_bending_damping_nms_per_rad: float = 0.01
-    """Viscous loss of granules flowing in the soft membrane; it damps hinge swinging."""
+    """Viscous loss of granules flowing in the soft membrane; it damps hinge
+    swinging."""
 
     jam_transition_s: float = paper.JAM_TRANSITION_S
     """Soft to rigid with every pump running (§II-A). With k of N pumps running the flow
@@ -76,8 +79,8 @@ class RobotParameters:
     jam_yield_torque_nm: float = 2.0
     """Bending moment a fully jammed hinge holds before the granules shear. It exceeds
     what the subunits' own traction puts on one hinge in locomotion (three subunits at
-    0.18, 0.36 and 0.54 m pulling 1.6 N each: about 1.7 N·m), so a jammed robot keeps its
-    shape while it drives, as in the paper, and yields to larger external loads."""
+    0.18, 0.36 and 0.54 m pulling 1.6 N each: about 1.7 N·m), so a jammed robot keeps
+    its shape while it drives, as in the paper, and yields to larger external loads."""
 
     def __post_init__(self) -> None:
         if self.subunit_count < 6:

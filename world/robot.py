@@ -9,8 +9,8 @@ drive; here the drive is a force, so the floor is the space's static body.
 - Driving (η = ±1): the wheg's geared DC motor has a DC motor's linear force-speed
   curve, from the stall force f_w = 1.6 N at rest to zero at the 4 cm/s no-load speed:
   F = f_w (η − v_h / v_max) along the heading, v_h the subunit's speed along it, with
-  the wheg slipping beyond ±f_w. Across the heading the wheg resists sideways slip at the
-  same rate, 1.6 N at 4 cm/s of slip. Both are applied as forces before each physics
+  the wheg slipping beyond ±f_w. Across the heading the wheg resists sideways slip at
+  the same rate, 1.6 N at 4 cm/s of slip. Both are applied as forces before each physics
   step (explicit in time: stable while f_w / v_max · step / mass < 2, and exact in
   steady state under any load). Chipmunk's dampers were tried and rejected: within its
   iterations they act as stiff velocity constraints, so a loaded wheg ran far faster
@@ -54,8 +54,8 @@ MEMBRANE_FILTER = pymunk.ShapeFilter(
 SCENERY_FILTER = pymunk.ShapeFilter(categories=SCENERY_CATEGORY)
 
 CONTACT_FRICTION = 0.5
-"""Coulomb coefficient between the robot and scenery (walls, objects, plates): polymer on
-paper-covered surfaces, as on the paper's test stage (§II-C, §V-B)."""
+"""Coulomb coefficient between the robot and scenery (walls, objects, plates): polymer
+on paper-covered surfaces, as on the paper's test stage (§II-C, §V-B)."""
 
 DRIVING, VIBRATING, FAILED = 0, 1, 2
 """A subunit's floor contact, from its η and whether it failed."""
@@ -140,8 +140,8 @@ class Robot:
         headings = np.asarray(layout.subunit_headings_rad, dtype=float)
         for i in range(n):
             before, after = self.subunits[i - 1], self.subunits[i]
-            # after.angle − before.angle is hinge i's bending plus a whole turn where the
-            # loop closes (body angles are continuous around the loop, not wrapped).
+            # after.angle − before.angle is hinge i's bending plus a whole turn where
+            # the loop closes (body angles are continuous around the loop, not wrapped).
             whole_turns = headings[i] - headings[i - 1] - layout.turning_rad[i]
             hinge = pymunk.PivotJoint(before, after, (0, half_side), (0, -half_side))
             hinge.collide_bodies = False
@@ -204,7 +204,7 @@ class Robot:
         self._jam_level = level
 
     def subunit_poses(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Positions (N, 2) in metres and headings (N,) in radians, wrapped to (−π, π]."""
+        """Positions (N, 2) in metres, headings (N,) in radians wrapped to (−π, π]."""
         positions, angles = self._table.subunit_poses()
         return positions, np.arctan2(np.sin(angles), np.cos(angles))
 

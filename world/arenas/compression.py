@@ -27,6 +27,7 @@ class CompressionPlates(Arena):
         self.default_target_m = (0.0, 0.0)
 
     def build(self, space: pymunk.Space) -> None:
+        """Add the two kinematic plates, parallel to y at x = ±initial_gap/2."""
         for side in (-1.0, 1.0):
             body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
             body.position = (side * self.initial_gap_m / 2.0, 0.0)
@@ -43,6 +44,7 @@ class CompressionPlates(Arena):
         return self.plates[1].position.x - self.plates[0].position.x
 
     def before_step(self, step_s: float) -> None:
+        """Close the plates symmetrically at ``plate_speed_mps``."""
         for side, plate in zip((1.0, -1.0), self.plates, strict=True):
             plate.velocity = (side * self.plate_speed_mps, 0.0)
 
@@ -50,12 +52,16 @@ class CompressionPlates(Arena):
         """Mean normal force on the two plates over the last physics step, newtons."""
         total = 0.0
         for plate in self.plates:
-            impulses: list[float] = []
-            plate.each_arbiter(
-                lambda arbiter: impulses.append(abs(arbiter.total_impulse.x))
-            )
-            total += sum(impulses)
+            total += _normal_impulse(plate)
         return {"plate_force_n": total / 2.0 / step_s, "plate_gap_m": self.gap_m}
 
     def bodies_to_draw(self) -> list[pymunk.Body]:
+        """The two plates."""
         return list(self.plates)
+
+
+def _normal_impulse(body: pymunk.Body) -> float:
+    """Sum of |x impulse| over the body's contacts in the last physics step."""
+    impulses: list[float] = []
+    body.each_arbiter(lambda arbiter: impulses.append(abs(arbiter.total_impulse.x)))
+    return sum(impulses)

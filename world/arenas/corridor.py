@@ -1,4 +1,4 @@
-"""A corridor narrower than the robot, through a barrier it cannot go around (Fig 12)."""
+"""A corridor narrower than the robot, through a barrier it can't go around (Fig 12)."""
 
 import pymunk
 
@@ -11,7 +11,7 @@ the only way to the target is through the corridor."""
 
 
 class Corridor(Arena):
-    """A straight corridor along +x; the robot starts before it, the target lies past it.
+    """A straight corridor along +x; the robot starts before it, the target is past it.
 
     The entrance is 0.7 m from the start, clear of the robot's 0.39 m outer radius, and
     the target 0.5 m past the exit, so the stop condition means the robot came through.
@@ -29,6 +29,7 @@ class Corridor(Arena):
         self.default_target_m = (self.exit_x_m + 0.5, 0.0)
 
     def walls(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """The corridor's side walls and, at both its ends, the barrier out to ±2 m."""
         x0, x1, half = self.entrance_x_m, self.exit_x_m, self.width_m / 2.0
         far = BARRIER_HALF_SPAN_M
         segments = []
@@ -39,5 +40,6 @@ class Corridor(Arena):
         return segments
 
     def build(self, space: pymunk.Space) -> None:
+        """Add the corridor's and the barrier's walls as static scenery."""
         for start, end in self.walls():
             add_wall(space, start, end, WALL_THICKNESS_M)

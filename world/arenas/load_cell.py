@@ -18,8 +18,8 @@ OBJECT_FLOOR_FRICTION = 0.3
 """Paper-covered object on the paper-covered stage (§V-B): μ of paper on paper."""
 
 LOAD_CELL_STIFFNESS_N_PER_M = 500.0
-"""The force sensor's tether: stiff, so 17 N (the paper's best pull) stretches it 3.4 cm,
-less than the object's own size."""
+"""The force sensor's tether: stiff, so 17 N (the paper's best pull) stretches it
+3.4 cm, less than the object's own size."""
 
 LOAD_CELL_DAMPING_NS_PER_M = 5.0
 """Damping of the tether, so the reading does not ring."""
@@ -48,6 +48,7 @@ class LoadCell(Arena):
         self._tether: pymunk.DampedSpring | None = None
 
     def build(self, space: pymunk.Space) -> None:
+        """Add the object, its floor friction and its tether to the anchor."""
         body = pymunk.Body()
         body.position = self.object_position_m
         if self.object_shape == "cube":
@@ -86,4 +87,5 @@ class LoadCell(Arena):
         return {"load_cell_force_n": max(0.0, LOAD_CELL_STIFFNESS_N_PER_M * stretch)}
 
     def bodies_to_draw(self) -> list[pymunk.Body]:
+        """The tethered object, once built."""
         return [self.object] if self.object is not None else []

@@ -24,7 +24,7 @@ class Task:
         """Called once with the initial state."""
 
     def update(self, state: WorldState) -> TaskStatus:
-        """The goal to broadcast for this state, whether the task is done, and metrics."""
+        """Goal to broadcast for this state, whether the task is done, and metrics."""
         raise NotImplementedError
 
     def summary(self, state: WorldState) -> dict[str, float | bool | None]:

@@ -53,6 +53,7 @@ class ShapeTask(Task):
         self._finished = False
 
     def start(self, state: WorldState) -> None:
+        """Fit the shape's outline to the starting pose and fix the assignment."""
         # The coordinator fixes the assignment once, fitted to the starting pose.
         if self.orientation_rad is None:
             self.assigned_m = shapes.fit_shape(
@@ -74,6 +75,7 @@ class ShapeTask(Task):
         self._finished = False
 
     def update(self, state: WorldState) -> TaskStatus:
+        """Broadcast the assignment; done once the shape has settled or stalled."""
         projection = heading_projection_m(
             state.positions_m, state.headings_rad, self.assigned_m
         )
@@ -104,6 +106,7 @@ class ShapeTask(Task):
         )
 
     def summary(self, state: WorldState) -> dict[str, float | bool | None]:
+        """Report whether the shape formed within 5 cm RMS, and its final RMS error."""
         rms = shapes.shape_rms_error_m(state.positions_m, self.assigned_m)
         return {
             "reached": self._finished and rms <= FORMED_RMS_M,

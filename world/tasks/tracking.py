@@ -35,12 +35,14 @@ class TrackingTask(Task):
         return float(math.dist(centre, self.target_m))
 
     def start(self, state: WorldState) -> None:
+        """Note the initial distance and whether the robot starts jammed."""
         # A robot that starts jammed (the failure test's jammed circle) stays jammed.
         self._jammed = state.jam_level > 0.0
         self._reached_at_s = None
         self._initial_distance_m = self.centroid_distance_m(state)
 
     def update(self, state: WorldState) -> TaskStatus:
+        """Broadcast the target direction and Algorithm 1's modes; done on arrival."""
         centre = algorithm1.centre_of_geometry(state.positions_m)
         offset = (self.target_m[0] - centre[0], self.target_m[1] - centre[1])
         alpha = math.atan2(offset[1], offset[0])
@@ -67,6 +69,7 @@ class TrackingTask(Task):
         return TaskStatus(goal=goal, done=done, metrics=metrics)
 
     def summary(self, state: WorldState) -> dict[str, float | bool | None]:
+        """Whether the target was reached, the mean approach speed and the final NA."""
         alpha = algorithm1.target_direction_rad(state.positions_m, self.target_m)
         final_distance = self.centroid_distance_m(state)
         elapsed = state.time_s

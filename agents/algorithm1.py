@@ -96,6 +96,5 @@ def algorithm1_mode(
 
 def normalised_alignment_of(headings_rad: ArrayLike, target_direction: float) -> float:
     """NA, eq (7), from absolute headings and α."""
-    return normalised_alignment(
-        np.asarray(headings_rad, dtype=float) - target_direction
-    )
+    relative = np.asarray(headings_rad, dtype=float) - target_direction
+    return normalised_alignment(relative.tolist())

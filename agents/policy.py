@@ -1,15 +1,13 @@
 """A subunit's whole decision: from what it knows to its η and its pump switch.
 
-The pure core of the agent process and of the in-process simulator alike. Inputs are
-what one subunit can know: its own pose, the world clock and the coordinator's broadcast
-goal. Arrays of subunits work too (every law here is elementwise), so the simulator
-decides for the whole loop in one call with the same arithmetic as a single agent.
+The pure core of the agent process and of the in-process simulator alike: the simulator
+calls ``decide`` once per subunit, the agent process once for itself. Inputs are what one
+subunit can know: its own pose, the world clock and the coordinator's broadcast goal.
+Plain Python, no numpy (see ``agents.tracking``).
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-
-import numpy as np
-from numpy.typing import ArrayLike, NDArray
 
 from agents.alignment import LifterBehaviour, lifter_eta
 from agents.shape_control import shape_eta
@@ -37,43 +35,48 @@ class ShapeGoal:
     A subunit reads its own row of ``desired_positions_m`` (assigned in loop order).
     """
 
-    desired_positions_m: NDArray[np.float64]  # (N, 2)
+    desired_positions_m: Sequence[Sequence[float]]  # N rows of (x, y)
     jam: bool = False
-
-
-def tracking_decision(
-    heading_rad: ArrayLike, time_s: float, goal: TrackingGoal
-) -> NDArray[np.int8]:
-    """η for target tracking: pullers pull or push, lifters follow the goal's behaviour.
-
-    Eqs (5)-(6) (or (4)) pick the role; alignment and rocking change only the lifters.
-    """
-    relative_heading = np.asarray(heading_rad, dtype=float) - goal.target_direction_rad
-    eta = tracking_eta(relative_heading, goal.cost)
-    if goal.lifters == "vibrate":
-        return eta
-    return np.where(eta != 0, eta, lifter_eta(goal.lifters, time_s)).astype(np.int8)
-
-
-def shape_decision(
-    position_m: ArrayLike, heading_rad: ArrayLike, desired_position_m: ArrayLike
-) -> NDArray[np.int8]:
-    """η for shape formation, eq (11)."""
-    return shape_eta(position_m, heading_rad, desired_position_m)
 
 
 Goal = TrackingGoal | ShapeGoal
 
 
+def tracking_decision(heading_rad: float, time_s: float, goal: TrackingGoal) -> int:
+    """η for target tracking: pullers pull or push, lifters follow the goal's behaviour.
+
+    Eqs (5)-(6) (or (4)) pick the role; alignment and rocking change only the lifters.
+    """
+    eta = tracking_eta(heading_rad - goal.target_direction_rad, goal.cost)
+    if eta != 0:
+        return eta
+    return lifter_eta(goal.lifters, time_s)
+
+
 def decide(
-    subunit_ids: ArrayLike,
-    position_m: ArrayLike,
-    heading_rad: ArrayLike,
+    subunit_id: int,
+    position_m: Sequence[float],
+    heading_rad: float,
     time_s: float,
     goal: Goal,
-) -> NDArray[np.int8]:
-    """η of the given subunits under the broadcast goal (one subunit or many)."""
+) -> int:
+    """η of one subunit under the broadcast goal."""
     if isinstance(goal, TrackingGoal):
         return tracking_decision(heading_rad, time_s, goal)
-    desired = np.asarray(goal.desired_positions_m)[np.asarray(subunit_ids)]
-    return shape_decision(position_m, heading_rad, desired)
+    return shape_eta(position_m, heading_rad, goal.desired_positions_m[subunit_id])
+
+
+def decide_all(
+    positions_m: Sequence[Sequence[float]],
+    headings_rad: Sequence[float],
+    live: Sequence[bool],
+    time_s: float,
+    goal: Goal,
+) -> list[int]:
+    """η of every subunit, 0 for the ones not live: what N agents would answer."""
+    return [
+        decide(i, position, heading, time_s, goal) if alive else 0
+        for i, (position, heading, alive) in enumerate(
+            zip(positions_m, headings_rad, live, strict=True)
+        )
+    ]

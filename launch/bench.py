@@ -9,9 +9,8 @@ import json
 import time
 from dataclasses import replace
 
-import numpy as np
-
-from agents.policy import decide
+from launch.history import History
+from launch.sim import _control_loop
 from world.scenario import ScenarioOptions, build
 
 PHYSICS_SUBUNIT_COUNTS = (12, 24, 48, 96)
@@ -22,42 +21,40 @@ PHYSICS_GOALS = {12: 300.0, 96: 30.0}
 def measure_physics(
     subunits: int, simulated_s: float, options: ScenarioOptions | None = None
 ) -> dict[str, float]:
-    """Run tracking with alignment for ``simulated_s`` and time the loop's parts.
+    """Run ``bcsr sim``'s loop (tracking with alignment) and time it and its physics.
 
     The target sits far away so the task never ends early and the work per tick is the
     steady work of a moving robot.
     """
     base = options or ScenarioOptions()
     options = replace(
-        base,
-        subunits=subunits,
-        align=True,
-        target_m=(100.0, 0.0),
+        base, subunits=subunits, align=True, target_m=(100.0, 0.0),
         max_time_s=simulated_s,
     )
     simulation, task = build(options)
-    n = simulation.subunit_count
-    ids = np.arange(n)
-    state = simulation.state()
-    ticks = round(simulated_s / options.simulation.control_period_s)
+    history = History(simulation.subunit_count,
+                      simulation.robot_parameters.subunit_spacing_m)
     physics_s = 0.0
+    step = simulation.step
+
+    def timed_step(eta, pumps):  # noqa: ANN001, ANN202 - same signature as step
+        nonlocal physics_s
+        started = time.perf_counter()
+        state = step(eta, pumps)
+        physics_s += time.perf_counter() - started
+        return state
+
+    simulation.step = timed_step  # type: ignore[method-assign]
+    ticks = round(simulated_s / options.simulation.control_period_s)
     start = time.perf_counter()
-    for _ in range(ticks):
-        status = task.update(state)
-        eta = decide(
-            ids, state.positions_m, state.headings_rad, state.time_s, status.goal
-        )
-        pumps = np.full(n, status.goal.jam)
-        physics_start = time.perf_counter()
-        state = simulation.step(eta, pumps)
-        physics_s += time.perf_counter() - physics_start
+    _control_loop(simulation, task, history, ticks, None)
     wall_s = time.perf_counter() - start
     return {
         "subunits": subunits,
-        "simulated_s": state.time_s,
+        "simulated_s": simulation.time_s,
         "wall_s": wall_s,
-        "real_time_factor": state.time_s / wall_s,
-        "physics_real_time_factor": state.time_s / physics_s,
+        "real_time_factor": simulation.time_s / wall_s,
+        "physics_real_time_factor": simulation.time_s / physics_s,
         "wall_ms_per_tick": 1e3 * wall_s / ticks,
     }
 

@@ -6,17 +6,11 @@ them.
 """
 
 import argparse
+import importlib
 import json
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-
-from agents import paper
-from agents.shapes import SHAPE_NAMES
-from agents.tracking import TRACKING_COSTS
-from world.arenas import ARENAS
-from world.simulation import STARTS
 
 SHORT_NAMES = {
     "distance_m": "distance m",
@@ -26,164 +20,16 @@ SHORT_NAMES = {
     "plate_force_n": "plate N",
 }
 
-
-def _point(text: str) -> tuple[float, float]:
-    """Parse ``X,Y`` in metres."""
-    try:
-        x_text, y_text = text.split(",")
-        point = (float(x_text), float(y_text))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected X,Y in metres such as 1.5,0 — got {text!r}"
-        ) from None
-    if not all(math.isfinite(v) for v in point):
-        raise argparse.ArgumentTypeError(f"coordinates must be finite, got {text!r}")
-    return point
-
-
-def _ids(text: str) -> tuple[int, ...]:
-    """Parse ``ID,ID,...`` of subunits."""
-    try:
-        ids = tuple(int(part) for part in text.split(",") if part.strip())
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected subunit ids such as 0,3,7 — got {text!r}"
-        ) from None
-    if not ids:
-        raise argparse.ArgumentTypeError("expected at least one subunit id")
-    return ids
-
-
-def _positive(kind: type) -> "callable":  # type: ignore[valid-type]
-    def parse(text: str) -> float:
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"expected a number, got {text!r}"
-            ) from None
-        if not (math.isfinite(value) and value > 0):
-            raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
-        return value
-
-    return parse
-
-
-def add_scenario_options(parser: argparse.ArgumentParser) -> None:
-    """The task options shared by every command that runs the robot."""
-    task = parser.add_argument_group("task")
-    task.add_argument(
-        "--subunits",
-        type=_positive(int),
-        default=paper.SUBUNIT_COUNT_PROTOTYPE,
-        metavar="N",
-        help="number of subunits, at least 6 (default: %(default)s)",
-    )
-    task.add_argument(
-        "--target",
-        type=_point,
-        metavar="X,Y",
-        help="target position in metres (default: the arena's, 1.5,0 on the "
-        "open floor); for --shape, the shape's centre",
-    )
-    task.add_argument(
-        "--align",
-        action="store_true",
-        help="lifters drive forward while NA < NA_desired (Algorithm 1)",
-    )
-    task.add_argument(
-        "--jam", action="store_true", help="jam once NA ≥ NA_desired (Algorithm 1)"
-    )
-    task.add_argument(
-        "--rock",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="lifters rock at 0.2 Hz (default: on in a corridor only)",
-    )
-    task.add_argument(
-        "--na-desired",
-        type=_positive(float),
-        default=paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION,
-        metavar="NA",
-        help="NA_desired of Algorithm 1 (default: %(default)s, the paper's simulation)",
-    )
-    task.add_argument(
-        "--cost",
-        choices=TRACKING_COSTS,
-        default="linearised",
-        help="role rule: eq (5) linearised (default) or eq (4) exact",
-    )
-    task.add_argument(
-        "--shape", choices=SHAPE_NAMES, help="form a shape instead of tracking a target"
-    )
-    world = parser.add_argument_group("world")
-    world.add_argument(
-        "--arena",
-        choices=tuple(ARENAS),
-        default="open",
-        help="surroundings (default: %(default)s)",
-    )
-    world.add_argument(
-        "--corridor-width",
-        type=_positive(float),
-        default=0.4,
-        metavar="M",
-        help="corridor width in metres (default: %(default)s)",
-    )
-    world.add_argument(
-        "--start",
-        choices=STARTS,
-        default="circle",
-        help="initial configuration (default: %(default)s)",
-    )
-    world.add_argument(
-        "--start-jammed",
-        action="store_true",
-        help="start fully jammed (the failure test's jammed circle)",
-    )
-    world.add_argument(
-        "--fail",
-        type=_ids,
-        default=(),
-        metavar="ID,...",
-        help="subunits failed from the start",
-    )
-    world.add_argument(
-        "--seed",
-        type=int,
-        default=0,
-        help="seed of the initial rotation (default: %(default)s)",
-    )
-    world.add_argument(
-        "--max-time",
-        type=_positive(float),
-        default=300.0,
-        metavar="S",
-        help="simulated seconds before giving up (default: %(default)s)",
-    )
-
-
-def scenario_from_arguments(arguments: argparse.Namespace):  # noqa: ANN201
-    """Build the checked ScenarioOptions; raises ValueError naming what is wrong."""
-    from world.scenario import ScenarioOptions
-
-    return ScenarioOptions(
-        subunits=arguments.subunits,
-        target_m=arguments.target,
-        align=arguments.align,
-        jam=arguments.jam,
-        rock=arguments.rock,
-        arena=arguments.arena,
-        corridor_width_m=arguments.corridor_width,
-        shape=arguments.shape,
-        failed=arguments.fail,
-        seed=arguments.seed,
-        start=arguments.start,
-        start_jammed=arguments.start_jammed,
-        cost=arguments.cost,
-        alignment_desired=arguments.na_desired,
-        max_time_s=arguments.max_time,
-    )
+PROCESSES = {
+    "agent": ("agents.agent_process", "run one subunit's controller as its own process"),
+    "world": ("world.world_process", "run the simulated robot as the world process"),
+    "coordinator": ("launch.coordinator", "publish goals from the world's state frames"),
+    "launch": ("launch.launcher", "start the world, the coordinator and N agents"),
+    "render": ("launch.replay", "draw a recorded run as a GIF"),
+    "plot": ("launch.replay", "plot a recorded run"),
+}
+"""Subcommands that are programs of their own, imported only when run: an agent
+process must not pay for pymunk or numpy."""
 
 
 def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
@@ -191,6 +37,8 @@ def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) 
     from launch.pictures import write_gif, write_plot
     from launch.progress import Progress
     from launch.sim import run
+
+    from launch.options import scenario_from_arguments
 
     try:
         options = scenario_from_arguments(arguments)
@@ -278,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run, simulate and study boundary-constrained modular soft robots.",
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (_, summary) in PROCESSES.items():
+        # Listed for --help; main() hands their arguments to their own parser.
+        commands.add_parser(name, help=summary, add_help=False)
 
     sim = commands.add_parser(
         "sim",
@@ -286,7 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
         "Prints a summary (or one JSON object with --json); with --out, "
         "writes run.gif, run.png and summary.json there.",
     )
-    add_scenario_options(sim)
+    from launch.options import add_scenario_arguments
+
+    add_scenario_arguments(sim)
     output = sim.add_argument_group("output")
     output.add_argument(
         "--out", metavar="DIR", help="write a GIF, a plot and the summary"
@@ -308,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("what", choices=("physics",), help="what to measure")
     bench.add_argument(
         "--seconds",
-        type=_positive(float),
+        type=float,
         default=60.0,
         help="simulated seconds per measurement (default: %(default)s)",
     )
@@ -319,6 +172,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``bcsr`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in PROCESSES:
+        module = importlib.import_module(PROCESSES[argv[0]][0])
+        if argv[0] in ("render", "plot"):
+            return module.main(argv)
+        return module.main(argv[1:])
     parser = build_parser()
     arguments = parser.parse_args(argv)
     try:

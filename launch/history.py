@@ -1,6 +1,8 @@
-"""What a run leaves behind: every control tick's state, goal and commands, in memory.
+"""What a run leaves behind: every control tick's state, goal and commands.
 
-Pictures and reports are drawn from it after the run.
+Pictures and reports are drawn from it after the run. It holds only what the controller
+saw and did (poses, η, the goal's α), so a run recorded from the distributed runtime
+makes the same History; anything derived (hinges, roles) is computed when drawing.
 """
 
 from dataclasses import dataclass, field
@@ -8,53 +10,75 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from world.simulation import WorldState
+Scenery = list[tuple[str, tuple[float, float], float, float]]
+"""Moving scenery for the pictures: (kind, position, angle, size)."""
 
 
 @dataclass
 class History:
-    """Per-tick arrays, appended as the run goes."""
+    """Per-tick records, appended as the run goes."""
 
     subunit_count: int
+    subunit_spacing_m: float
     target_m: tuple[float, float] | None = None
     walls: list[tuple[tuple[float, float], tuple[float, float]]] = field(
         default_factory=list
     )
     desired_positions_m: NDArray[np.float64] | None = None
+    cost: str = "linearised"
     times_s: list[float] = field(default_factory=list)
     positions_m: list[NDArray[np.float64]] = field(default_factory=list)
     headings_rad: list[NDArray[np.float64]] = field(default_factory=list)
-    hinge_positions_m: list[NDArray[np.float64]] = field(default_factory=list)
     eta: list[NDArray[np.int8]] = field(default_factory=list)
-    lifters: list[NDArray[np.bool_]] = field(default_factory=list)
+    target_direction_rad: list[float | None] = field(default_factory=list)
     failed: list[NDArray[np.bool_]] = field(default_factory=list)
     jam_level: list[float] = field(default_factory=list)
     metrics: dict[str, list[float]] = field(default_factory=dict)
-    scenery: list[list[tuple[str, tuple[float, float], float, float]]] = field(
-        default_factory=list
-    )
+    scenery: list[Scenery] = field(default_factory=list)
 
     def append(
         self,
-        state: WorldState,
+        time_s: float,
+        positions_m: NDArray[np.float64],
+        headings_rad: NDArray[np.float64],
         eta: NDArray[np.int8],
-        lifters: NDArray[np.bool_],
+        failed: NDArray[np.bool_],
+        jam_level: float,
+        target_direction_rad: float | None,
         metrics: dict[str, float],
-        hinge_positions_m: NDArray[np.float64],
-        scenery: list[tuple[str, tuple[float, float], float, float]],
+        scenery: Scenery | None = None,
     ) -> None:
         """Record one tick: the state the controller saw and what it commanded."""
-        self.times_s.append(state.time_s)
-        self.positions_m.append(state.positions_m)
-        self.headings_rad.append(state.headings_rad)
-        self.hinge_positions_m.append(hinge_positions_m)
-        self.eta.append(np.asarray(eta, dtype=np.int8).copy())
-        self.lifters.append(np.asarray(lifters, dtype=bool).copy())
-        self.failed.append(state.failed)
-        self.jam_level.append(state.jam_level)
-        for key, value in {**metrics, **state.readouts}.items():
+        self.times_s.append(time_s)
+        self.positions_m.append(positions_m)
+        self.headings_rad.append(headings_rad)
+        self.eta.append(eta)
+        self.failed.append(failed)
+        self.jam_level.append(jam_level)
+        self.target_direction_rad.append(target_direction_rad)
+        for key, value in metrics.items():
             self.metrics.setdefault(key, []).append(float(value))
-        self.scenery.append(scenery)
+        self.scenery.append(scenery or [])
 
     def __len__(self) -> int:
         return len(self.times_s)
+
+    def hinge_positions_m(self, tick: int) -> NDArray[np.float64]:
+        """Where each hinge is at ``tick``: half a spacing behind each subunit along the
+        membrane (a subunit's local y axis is the membrane's direction)."""
+        headings = self.headings_rad[tick]
+        half = self.subunit_spacing_m / 2.0
+        tangent = np.stack([-np.sin(headings), np.cos(headings)], axis=1)
+        return self.positions_m[tick] - half * tangent
+
+    def lifters(self, tick: int) -> NDArray[np.bool_]:
+        """Which subunits are lifters at ``tick``: tracking's role, or η = 0 for shapes."""
+        from agents.tracking import tracking_eta
+
+        alpha = self.target_direction_rad[tick]
+        if alpha is None:
+            return self.eta[tick] == 0
+        return np.array([
+            tracking_eta(heading - alpha, self.cost) == 0  # type: ignore[arg-type]
+            for heading in self.headings_rad[tick].tolist()
+        ])

@@ -82,7 +82,7 @@ def write_gif(history: History, path: Path, radius_m: float = 0.04) -> Path:
         for kind, position, angle, size in history.scenery[tick]:
             _draw_scenery(draw, px, scale, kind, position, angle, size)
         positions = history.positions_m[tick]
-        hinges = history.hinge_positions_m[tick]
+        hinges = history.hinge_positions_m(tick)
         # The membrane path: hinge i, subunit i, hinge i + 1, ...
         membrane = []
         for i in range(history.subunit_count):
@@ -96,11 +96,12 @@ def write_gif(history: History, path: Path, radius_m: float = 0.04) -> Path:
             joint="curve",
         )
         headings = history.headings_rad[tick]
+        lifters = history.lifters(tick)
         r = radius_m * scale
         for i in range(history.subunit_count):
             cx, cy = px(positions[i])
             eta = int(history.eta[tick][i])
-            lifter = bool(history.lifters[tick][i])
+            lifter = bool(lifters[i])
             if history.failed[tick][i]:
                 colour = _FAILED_COLOUR
             elif lifter:

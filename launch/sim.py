@@ -12,8 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from agents.policy import TrackingGoal, decide
-from agents.tracking import tracking_eta
+from agents.policy import TrackingGoal, decide_all
 from launch.history import History
 from world.scenario import ScenarioOptions, build
 from world.simulation import Simulation
@@ -47,14 +46,6 @@ def _scenery(
     return items
 
 
-def _lifters(headings_rad: np.ndarray, eta: np.ndarray, goal: object) -> np.ndarray:
-    """Which subunits are lifters, for the pictures: tracking's role, or η = 0."""
-    if isinstance(goal, TrackingGoal):
-        relative = headings_rad - goal.target_direction_rad
-        return tracking_eta(relative, goal.cost) == 0
-    return eta == 0
-
-
 def _control_loop(
     simulation: Simulation,
     task: Task,
@@ -64,26 +55,24 @@ def _control_loop(
 ) -> None:
     """Coordinate, decide and step until the task is done or time runs out."""
     n = simulation.subunit_count
-    ids = np.arange(n)
     state = simulation.state()
     while True:
         status = task.update(state)
         live = ~state.failed
-        eta = np.zeros(n, dtype=np.int8)
-        eta[live] = decide(
-            ids[live],
-            state.positions_m[live],
-            state.headings_rad[live],
-            state.time_s,
-            status.goal,
+        eta = np.array(
+            decide_all(state.positions_m.tolist(), state.headings_rad.tolist(),
+                       live.tolist(), state.time_s, status.goal),
+            dtype=np.int8,
+        )
+        alpha = (
+            status.goal.target_direction_rad
+            if isinstance(status.goal, TrackingGoal)
+            else None
         )
         history.append(
-            state,
-            eta,
-            _lifters(state.headings_rad, eta, status.goal),
-            status.metrics,
-            simulation.robot.hinge_positions(),
-            _scenery(simulation),
+            state.time_s, state.positions_m, state.headings_rad, eta, state.failed,
+            state.jam_level, alpha, {**status.metrics, **state.readouts},
+            _scenery(simulation) if simulation.arena.bodies_to_draw() else None,
         )
         if progress is not None:
             progress(state.time_s, status.metrics)
@@ -104,7 +93,10 @@ def run(
     """
     simulation, task = build(options)
     history = History(
-        subunit_count=simulation.subunit_count, walls=simulation.arena.walls()
+        subunit_count=simulation.subunit_count,
+        subunit_spacing_m=simulation.robot_parameters.subunit_spacing_m,
+        walls=simulation.arena.walls(),
+        cost=options.cost,
     )
     if isinstance(task, TrackingTask):
         history.target_m = task.target_m

@@ -143,14 +143,16 @@ def test_same_seed_same_trajectory_other_seed_other_trajectory() -> None:
 
 def test_hinges_stay_closed_and_within_bending_limits() -> None:
     simulation, task = build(ScenarioOptions(seed=2, align=True))
-    from agents.policy import decide
+    from agents.policy import decide_all
 
-    ids = np.arange(12)
     state = simulation.state()
     limit = RobotParameters().hinge_bend_limit_rad
     for _ in range(300):
         goal = task.update(state).goal
-        eta = decide(ids, state.positions_m, state.headings_rad, state.time_s, goal)
+        eta = decide_all(
+            state.positions_m.tolist(), state.headings_rad.tolist(), [True] * 12,
+            state.time_s, goal,
+        )
         state = simulation.step(eta, np.zeros(12, dtype=bool))
         bending = np.angle(
             np.exp(1j * (state.headings_rad - np.roll(state.headings_rad, 1)))

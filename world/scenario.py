@@ -81,33 +81,44 @@ class ScenarioOptions:
         return self.arena == "corridor" if self.rock is None else self.rock
 
 
-def build(options: ScenarioOptions) -> tuple[Simulation, Task]:
-    """The simulation and the task for ``options``, both at their initial state."""
+def build_simulation(options: ScenarioOptions) -> Simulation:
+    """The simulation for ``options`` at its initial state (what the world owns)."""
     robot = RobotParameters(subunit_count=options.subunits)
     arena_options = (
         {"width_m": options.corridor_width_m} if options.arena == "corridor" else {}
     )
-    arena = make_arena(options.arena, **arena_options)
-    simulation = Simulation(
+    return Simulation(
         robot,
         options.simulation,
-        arena,
+        make_arena(options.arena, **arena_options),
         start=options.start,
         rotation_rad=initial_rotation_rad(options.seed),
         failed=options.failed,
         jam_level=1.0 if options.start_jammed else 0.0,
     )
-    task: Task
+
+
+def build_task(options: ScenarioOptions) -> Task:
+    """The task for ``options`` (what the coordinator runs); call ``start`` on it."""
     if options.shape is not None:
-        task = ShapeTask(options.shape, robot.subunit_spacing_m, options.target_m)
-    else:
-        tracking = algorithm1.TrackingOptions(
-            align=options.align,
-            jam=options.jam,
-            rock=options.rocking,
-            alignment_desired=options.alignment_desired,
-        )
-        target = options.target_m or arena.default_target_m
-        task = TrackingTask(target, tracking, options.cost)
+        spacing = RobotParameters(subunit_count=options.subunits).subunit_spacing_m
+        return ShapeTask(options.shape, spacing, options.target_m)
+    tracking = algorithm1.TrackingOptions(
+        align=options.align,
+        jam=options.jam,
+        rock=options.rocking,
+        alignment_desired=options.alignment_desired,
+    )
+    arena_options = (
+        {"width_m": options.corridor_width_m} if options.arena == "corridor" else {}
+    )
+    target = options.target_m or make_arena(options.arena, **arena_options).default_target_m
+    return TrackingTask(target, tracking, options.cost)
+
+
+def build(options: ScenarioOptions) -> tuple[Simulation, Task]:
+    """The simulation and the task for ``options``, both at their initial state."""
+    simulation = build_simulation(options)
+    task = build_task(options)
     task.start(simulation.state())
     return simulation, task

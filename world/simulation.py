@@ -104,6 +104,11 @@ class Simulation:
                 )
             self.failed[int(subunit_id)] = True
 
+    def restore(self, subunit_ids: Iterable[int]) -> None:
+        """Bring failed subunits back (their agent rejoined)."""
+        for subunit_id in subunit_ids:
+            self.failed[int(subunit_id)] = False
+
     def state(self) -> WorldState:
         """The current state; arrays are fresh copies."""
         positions, headings = self.robot.subunit_poses()
@@ -116,10 +121,14 @@ class Simulation:
             readouts=dict(self._readouts),
         )
 
-    def step(self, eta: ArrayLike, pumps_on: ArrayLike) -> WorldState:
+    def step(
+        self, eta: ArrayLike, pumps_on: ArrayLike, stopped: ArrayLike | None = None
+    ) -> WorldState:
         """Apply every subunit's η and pump for one control period, then advance.
 
         ``eta`` holds −1, 0 or +1 per subunit; failed subunits' commands are ignored.
+        ``stopped`` marks subunits told to stop safely (no drive, no vibration), as a
+        failed one, for this period only.
         """
         eta = np.asarray(eta)
         pumps = np.asarray(pumps_on, dtype=bool)
@@ -131,7 +140,8 @@ class Simulation:
             np.array_equal(eta_int, eta) and -1 <= eta_int.min() <= eta_int.max() <= 1
         ):
             raise ValueError("η must be −1, 0 or +1")
-        self.robot.set_commands(eta_int, self.failed)
+        inert = self.failed if stopped is None else self.failed | np.asarray(stopped, bool)
+        self.robot.set_commands(eta_int, inert)
         pumps_running = int(np.count_nonzero(pumps & ~self.failed))
         step_s = self.parameters.physics_step_s
         rp = self.robot_parameters

@@ -76,11 +76,14 @@ class ShapeTask(Task):
 
     def update(self, state: WorldState) -> TaskStatus:
         """Broadcast the assignment; done once the shape has settled or stalled."""
-        projection = heading_projection_m(
-            state.positions_m, state.headings_rad, self.assigned_m
+        inside = all(
+            abs(heading_projection_m(position, heading, desired)) <= STEP_LENGTH_M / 2.0
+            for position, heading, desired, failed in zip(
+                state.positions_m.tolist(), state.headings_rad.tolist(),
+                self.assigned_m.tolist(), state.failed.tolist(), strict=True,
+            )
+            if not failed
         )
-        live = ~state.failed
-        inside = bool(np.all(np.abs(projection[live]) <= STEP_LENGTH_M / 2.0))
         if not inside:
             self._settled_since_s = None
         elif self._settled_since_s is None:

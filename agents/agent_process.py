@@ -1,0 +1,213 @@
+"""``bcsr agent --id I``: one subunit's own process.
+
+It hears the world's state frames and the coordinator's goal, decides its η with the
+control laws (``agents.policy``), switches its own pump, and publishes its command. It
+holds a liveliness token, so the world notices at once when it dies. It imports neither
+pymunk, pettingzoo nor numpy: it could run on the subunit's own microcontroller board.
+
+The loop, per state frame: in lockstep (the frame says so) wait for the goal computed
+from this very frame, so the run is the same as ``bcsr sim``; in realtime use the latest
+goal. With no state frame for longer than the watchdog it commands a safe stop (no
+drive, no vibration, pump off) and keeps doing so until frames come back.
+"""
+
+import argparse
+import logging
+import signal
+import sys
+import time
+from collections.abc import Sequence
+
+import zenoh
+
+from agents import protocol
+from agents.bus import Inbox, add_bus_arguments, bus_options, open_session
+from agents.policy import Goal, ShapeGoal, TrackingGoal, decide
+
+log = logging.getLogger("bcsr.agent")
+
+WATCHDOG_S = 2.0
+"""No state frame for this long and the agent commands a safe stop. Longer than the
+world's lockstep timeout (1 s), so a slow neighbour holding up a lockstep tick does not
+stop everyone, and far shorter than the time a subunit takes to travel its own size."""
+
+DUPLICATE_CHECK_S = 1.0
+"""How long to look for another live agent with the same id before joining."""
+
+
+def goal_for_policy(goal: protocol.GoalMessage) -> Goal:
+    """The control laws' view of a goal message."""
+    if goal.task == "shape":
+        assert goal.desired_m is not None
+        return ShapeGoal(desired_positions_m=goal.desired_m, jam=goal.jam)
+    return TrackingGoal(
+        target_direction_rad=goal.alpha_rad,
+        lifters=goal.lifters,  # type: ignore[arg-type]
+        jam=goal.jam,
+        cost=goal.cost,  # type: ignore[arg-type]
+    )
+
+
+class Agent:
+    """One subunit's decision loop on the bus."""
+
+    def __init__(self, session: zenoh.Session, keys: protocol.Keys, subunit_id: int,
+                 watchdog_s: float = WATCHDOG_S) -> None:
+        self.session = session
+        self.keys = keys
+        self.subunit_id = subunit_id
+        self.watchdog_s = watchdog_s
+        self.states = Inbox(keep_latest=True)
+        self.goals = Inbox(keep_latest=False)
+        self.dropped = 0
+        self.goal: protocol.GoalMessage | None = None
+        self.commands_sent = 0
+        self.running = True
+        self._subscribers = [
+            session.declare_subscriber(keys.state, self.states.callback),
+            session.declare_subscriber(keys.goal, self.goals.callback),
+        ]
+        self.publisher = session.declare_publisher(keys.command(subunit_id), express=True)
+
+    def _take_goals(self) -> None:
+        for _, payload, _ in self.goals.drain():
+            decoded = protocol.decode_goal(payload)
+            if decoded.message is None:
+                self.dropped += 1
+                log.debug("dropped goal: %s", decoded.error)
+            elif self.goal is None or decoded.message.seq >= self.goal.seq:
+                self.goal = decoded.message
+
+    def _wait_goal_for(self, state_seq: int, timeout_s: float) -> None:
+        """In lockstep: wait until the goal computed from ``state_seq`` has arrived."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            self._take_goals()
+            if self.goal is not None and self.goal.state_seq >= state_seq:
+                return
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or not self.running:
+                return
+            item = self.goals.get(remaining)
+            if item is not None:
+                self.goals.put_back(item)
+
+    def publish(self, state_seq: int, eta: int, pump_on: bool, safe_stop: bool) -> None:
+        command = protocol.CommandMessage(
+            subunit_id=self.subunit_id, seq=self.commands_sent, state_seq=state_seq,
+            eta=eta, pump_on=pump_on, safe_stop=safe_stop,
+        )
+        self.publisher.put(protocol.encode(command))
+        self.commands_sent += 1
+
+    def run(self) -> None:
+        """Answer state frames until stopped."""
+        last_seq = -1
+        stopped = False
+        while self.running:
+            item = self.states.get(self.watchdog_s)
+            if item is None:
+                if not stopped:
+                    log.warning("no state for %.1f s: safe stop", self.watchdog_s)
+                    stopped = True
+                self.publish(max(last_seq, 0), 0, False, True)
+                continue
+            decoded = protocol.decode_state(item[1])
+            state = decoded.message
+            if state is None or self.subunit_id >= state.subunit_count:
+                self.dropped += 1
+                log.debug("dropped state: %s", decoded.error or "too few subunits")
+                continue
+            if state.seq <= last_seq and state.seq != 0:
+                continue  # a duplicate or an old frame
+            if stopped:
+                log.info("state frames are back")
+                stopped = False
+            last_seq = state.seq
+            if state.lockstep:
+                self._wait_goal_for(state.seq, self.watchdog_s)
+            else:
+                self._take_goals()
+            goal = self.goal
+            if goal is None or (goal.task == "shape" and (
+                    goal.desired_m is None or len(goal.desired_m) <= self.subunit_id)):
+                self.publish(state.seq, 0, False, False)  # no goal yet: lift, pump off
+                continue
+            i = self.subunit_id
+            position = (state.x_m[i], state.y_m[i])
+            eta = decide(i, position, state.heading_rad[i], state.time_s,
+                         goal_for_policy(goal))
+            self.publish(state.seq, eta, goal.jam, False)
+
+    def close(self) -> None:
+        for subscriber in self._subscribers:
+            subscriber.undeclare()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bcsr agent",
+        description="Run one subunit's controller as its own process. It decides its "
+                    "η from its own pose and the coordinator's goal, and stops safely "
+                    "when it loses the world.",
+    )
+    parser.add_argument("--id", type=int, required=True, metavar="I",
+                        help="this subunit's id, 0..N-1")
+    parser.add_argument("--watchdog", type=float, default=WATCHDOG_S, metavar="S",
+                        help="seconds without state before a safe stop "
+                             "(default: %(default)s)")
+    parser.add_argument("--log-level", default="WARNING",
+                        choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    add_bus_arguments(parser)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    arguments = parser.parse_args(argv)
+    logging.basicConfig(level=arguments.log_level,
+                        format=f"agent {arguments.id}: %(levelname)s %(message)s")
+    if arguments.id < 0 or arguments.id >= protocol.MAX_SUBUNITS:
+        parser.error(f"--id must be within 0..{protocol.MAX_SUBUNITS - 1}")
+    if not arguments.watchdog > 0:
+        parser.error("--watchdog must be positive")
+    try:
+        keys = protocol.Keys(arguments.robot)
+        options = bus_options(arguments)
+        session = open_session(
+            options, on_retry=lambda attempt, error: log.info(
+                "world not reachable yet (attempt %d): %s", attempt, error),
+        )
+    except ValueError as error:
+        parser.error(str(error))
+    with session:
+        token_key = keys.alive_agent(arguments.id)
+        others = [reply for reply in session.liveliness().get(
+            token_key, timeout=DUPLICATE_CHECK_S) if reply.ok is not None]
+        if others:
+            print(f"bcsr agent: error: subunit {arguments.id} of robot "
+                  f"{arguments.robot!r} already has a live agent", file=sys.stderr)
+            return 2
+        # Subscribe before announcing ourselves, so the first frame after the world
+        # sees our token reaches us.
+        agent = Agent(session, keys, arguments.id, arguments.watchdog)
+        token = session.liveliness().declare_token(token_key)
+
+        def stop(signum: int, frame: object) -> None:
+            agent.running = False
+            agent.states.wake()
+            agent.goals.wake()
+
+        signal.signal(signal.SIGTERM, stop)
+        signal.signal(signal.SIGINT, stop)
+        log.info("joined robot %s as subunit %d", arguments.robot, arguments.id)
+        try:
+            agent.run()
+        finally:
+            agent.close()
+            token.undeclare()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

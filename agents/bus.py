@@ -1,0 +1,171 @@
+"""Opening a zenoh session the same way in every bcsr process.
+
+On one machine everything runs with no router and no configuration: the world listens
+on a loopback endpoint and every other process connects to it as a zenoh client, with
+multicast scouting off (nothing leaves 127.0.0.1). Across machines the same flags point
+the processes at each other or at a zenoh router, or ``--config FILE.json5`` takes a
+full zenoh configuration, as zenoh's own tools do.
+"""
+
+import argparse
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import zenoh
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+"""Where the world listens and the others connect unless told otherwise."""
+
+CONNECT_RETRY_S = (0.05, 1.0)
+"""First and longest wait between connection attempts while the world is not up."""
+
+
+@dataclass(frozen=True)
+class BusOptions:
+    """Where a process finds the bus."""
+
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    config_file: str | None = None
+    robot: str = "robot"
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--robot``, ``--listen``, ``--connect`` and ``--config``, for every process."""
+    bus = parser.add_argument_group("bus (zenoh)")
+    bus.add_argument("--robot", default="robot",
+                     help="robot name: every key is under bcsr/<robot>/ "
+                          "(default: %(default)s)")
+    bus.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                     help="zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 "
+                          "(repeatable)")
+    bus.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                     help="zenoh endpoint to connect to, e.g. tcp/192.168.1.5:7447 "
+                          f"(repeatable; default: {DEFAULT_ENDPOINT})")
+    bus.add_argument("--config", metavar="FILE.json5",
+                     help="a zenoh configuration file; --listen/--connect add to it")
+
+
+def bus_options(arguments: argparse.Namespace) -> BusOptions:
+    """The BusOptions from parsed ``add_bus_arguments`` flags."""
+    return BusOptions(tuple(arguments.listen), tuple(arguments.connect),
+                      arguments.config, arguments.robot)
+
+
+def make_config(options: BusOptions, serves: bool) -> zenoh.Config:
+    """The zenoh configuration of a process.
+
+    ``serves``: the world (or bridge), which others connect to. With no endpoints
+    given it listens on ``DEFAULT_ENDPOINT`` as a peer; every other process connects
+    there as a client. A ``--config`` file is used as it is, plus the endpoints given.
+    """
+    if options.config_file is not None:
+        try:
+            conf = zenoh.Config.from_file(options.config_file)
+        except Exception as error:  # zenoh raises ZError on bad files
+            raise ValueError(f"cannot read zenoh config {options.config_file}: {error}")
+    else:
+        conf = zenoh.Config()
+        conf.insert_json5("mode", json.dumps("peer" if serves else "client"))
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        if serves and not options.listen:
+            conf.insert_json5("listen/endpoints", json.dumps([DEFAULT_ENDPOINT]))
+        if not serves and not options.connect:
+            conf.insert_json5("connect/endpoints", json.dumps([DEFAULT_ENDPOINT]))
+    try:
+        if options.listen:
+            conf.insert_json5("listen/endpoints", json.dumps(list(options.listen)))
+        if options.connect:
+            conf.insert_json5("connect/endpoints", json.dumps(list(options.connect)))
+    except Exception as error:
+        raise ValueError(f"bad zenoh endpoint: {error}") from None
+    return conf
+
+
+def open_session(
+    options: BusOptions,
+    serves: bool = False,
+    give_up_after_s: float | None = None,
+    on_retry=None,  # noqa: ANN001 - a callable(attempt: int, error: str)
+) -> zenoh.Session:
+    """Open a session, retrying until whoever we connect to is up.
+
+    Processes may start in any order: an agent started before the world keeps trying,
+    with a growing wait, until the world listens (or ``give_up_after_s`` passes).
+    """
+    conf = make_config(options, serves)
+    wait_s, longest_s = CONNECT_RETRY_S
+    started = time.monotonic()
+    attempt = 0
+    while True:
+        try:
+            return zenoh.open(conf)
+        except zenoh.ZError as error:
+            attempt += 1
+            if give_up_after_s is not None and time.monotonic() - started > give_up_after_s:
+                raise ConnectionError(f"no zenoh peer reachable: {error}") from None
+            if on_retry is not None:
+                on_retry(attempt, str(error))
+            time.sleep(wait_s)
+            wait_s = min(longest_s, wait_s * 1.5)
+            conf = make_config(options, serves)  # a Config is consumed by open
+
+
+def endpoint_list(values: Sequence[str]) -> list[str]:
+    """Endpoints as given on the command line."""
+    return [value for value in values if value]
+
+
+class Inbox:
+    """Samples from a zenoh callback, handed to the control loop.
+
+    zenoh callbacks must not block or call zenoh (``docs/concepts.rst``), so the
+    callback only appends the raw payload; the loop decodes. ``keep_latest`` keeps only
+    the newest sample (like zenoh's RingChannel of size 1) and lets the loop wait for
+    one with a timeout, which zenoh's channels do not offer.
+    """
+
+    def __init__(self, keep_latest: bool) -> None:
+        import collections
+        import threading
+
+        self._condition = threading.Condition()
+        self._items: collections.deque = collections.deque(maxlen=1 if keep_latest else None)
+        self.received = 0
+
+    def callback(self, sample: "zenoh.Sample") -> None:
+        """The zenoh callback: store (key, payload bytes, kind) and wake the loop."""
+        item = (str(sample.key_expr), sample.payload.to_bytes(), sample.kind)
+        with self._condition:
+            self._items.append(item)
+            self.received += 1
+            self._condition.notify_all()
+
+    def get(self, timeout_s: float | None) -> tuple[str, bytes, object] | None:
+        """The oldest item (or the newest, with ``keep_latest``), waiting up to timeout."""
+        with self._condition:
+            if not self._items and timeout_s is not None and timeout_s > 0:
+                self._condition.wait(timeout_s)
+            elif not self._items and timeout_s is None:
+                while not self._items:
+                    self._condition.wait()
+            return self._items.popleft() if self._items else None
+
+    def put_back(self, item: tuple[str, bytes, object]) -> None:
+        """Return an item taken with ``get`` to the front."""
+        with self._condition:
+            self._items.appendleft(item)
+
+    def wake(self) -> None:
+        """Wake a loop waiting in ``get`` (to let it see it should stop)."""
+        with self._condition:
+            self._condition.notify_all()
+
+    def drain(self) -> list[tuple[str, bytes, object]]:
+        """Every item waiting now."""
+        with self._condition:
+            items = list(self._items)
+            self._items.clear()
+            return items

@@ -1,0 +1,405 @@
+"""The bcsr wire protocol: zenoh key expressions and msgpack messages.
+
+Every process imports this module and nothing else to speak to the others, so a
+hardware bridge can stand in for the world process by speaking it. ``docs/protocol.md``
+describes the same in prose. Decoding never raises on bad input: it returns ``None``
+and says why, so a receiver can drop the message and count it.
+
+Keys, all under ``bcsr/<robot>/`` so several robots share one bus:
+
+| key | publisher | message |
+| --- | --- | --- |
+| ``world/state`` | world (or bridge) | ``StateFrame`` every control tick |
+| ``coordinator/goal`` | coordinator | ``GoalMessage`` |
+| ``agent/<id>/command`` | agent ``id`` | ``CommandMessage`` |
+| ``world/event`` | world | ``EventMessage`` (failures, rejoins, drops) |
+| ``coordinator/outcome`` | coordinator | ``OutcomeMessage`` when the task ends |
+| ``alive/world``, ``alive/coordinator``, ``alive/agent/<id>`` | each process | liveliness tokens |
+"""
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgpack
+
+PROTOCOL_VERSION = 1
+"""Bumped whenever a message's fields change meaning; receivers drop other versions."""
+
+MAX_SUBUNITS = 1024
+"""Largest robot a message may describe: bounds every array a receiver accepts."""
+
+_ROBOT_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+LIFTER_BEHAVIOURS = ("vibrate", "align", "rock")
+TASKS = ("track", "shape")
+COSTS = ("linearised", "exact")
+
+
+def check_robot_name(robot: str) -> str:
+    """A robot name usable as one key-expression chunk: letters, digits, _ and -."""
+    if not _ROBOT_NAME.match(robot):
+        raise ValueError(
+            f"robot name {robot!r} must be 1-64 letters, digits, '_' or '-'"
+        )
+    return robot
+
+
+@dataclass(frozen=True)
+class Keys:
+    """The key expressions of one robot."""
+
+    robot: str = "robot"
+
+    def __post_init__(self) -> None:
+        check_robot_name(self.robot)
+
+    @property
+    def prefix(self) -> str:
+        """Every key of this robot starts with this."""
+        return f"bcsr/{self.robot}"
+
+    @property
+    def state(self) -> str:
+        """World state frames."""
+        return f"{self.prefix}/world/state"
+
+    @property
+    def event(self) -> str:
+        """World events: failures detected, subunits rejoining, messages dropped."""
+        return f"{self.prefix}/world/event"
+
+    @property
+    def goal(self) -> str:
+        """The coordinator's broadcast goal."""
+        return f"{self.prefix}/coordinator/goal"
+
+    @property
+    def outcome(self) -> str:
+        """The coordinator's report when the task ends."""
+        return f"{self.prefix}/coordinator/outcome"
+
+    def command(self, subunit_id: int) -> str:
+        """Commands of one agent."""
+        return f"{self.prefix}/agent/{subunit_id}/command"
+
+    @property
+    def all_commands(self) -> str:
+        """Commands of every agent (for the world's subscriber)."""
+        return f"{self.prefix}/agent/*/command"
+
+    def alive_agent(self, subunit_id: int) -> str:
+        """Liveliness token of one agent."""
+        return f"{self.prefix}/alive/agent/{subunit_id}"
+
+    @property
+    def alive_agents(self) -> str:
+        """Liveliness tokens of every agent."""
+        return f"{self.prefix}/alive/agent/*"
+
+    @property
+    def alive_world(self) -> str:
+        """Liveliness token of the world (or the hardware bridge)."""
+        return f"{self.prefix}/alive/world"
+
+    @property
+    def alive_coordinator(self) -> str:
+        """Liveliness token of the coordinator."""
+        return f"{self.prefix}/alive/coordinator"
+
+    def agent_id_of(self, key: str) -> int | None:
+        """The subunit id in an ``alive/agent/<id>`` or ``agent/<id>/command`` key."""
+        match = re.match(rf"^{re.escape(self.prefix)}/(?:alive/)?agent/(\d{{1,6}})(?:/|$)",
+                         str(key))
+        return int(match.group(1)) if match else None
+
+
+@dataclass(frozen=True)
+class StateFrame:
+    """What the world (or the tracker of the real robot) sees, every control tick.
+
+    Units: metres, radians, seconds. ``seq`` counts ticks from 0; ``jam`` is the jam
+    level 0..1; ``failed`` lists failed subunit ids; ``dropped`` counts the malformed
+    messages the world has dropped so far.
+    """
+
+    seq: int
+    time_s: float
+    x_m: list[float]
+    y_m: list[float]
+    heading_rad: list[float]
+    failed: list[int] = field(default_factory=list)
+    jam_level: float = 0.0
+    dropped: int = 0
+    lockstep: bool = False
+
+    @property
+    def subunit_count(self) -> int:
+        """N."""
+        return len(self.x_m)
+
+    def to_wire(self) -> dict[str, Any]:
+        return {"v": PROTOCOL_VERSION, "kind": "state", "seq": self.seq, "t": self.time_s,
+                "x": self.x_m, "y": self.y_m, "th": self.heading_rad,
+                "failed": self.failed, "jam": self.jam_level, "dropped": self.dropped,
+                "lockstep": self.lockstep}
+
+
+@dataclass(frozen=True)
+class GoalMessage:
+    """The coordinator's broadcast: what every subunit's law needs besides its pose.
+
+    ``state_seq`` is the state frame the goal was computed from. Tracking: ``alpha_rad``
+    is the direction from the robot's centre to the target, ``lifters`` what lifters do,
+    ``cost`` the role rule. Shapes: ``desired_m`` lists every subunit's desired (x, y).
+    ``jam`` switches every pump. ``done`` says the task has ended.
+    """
+
+    seq: int
+    state_seq: int
+    task: str
+    jam: bool = False
+    alpha_rad: float = 0.0
+    lifters: str = "vibrate"
+    cost: str = "linearised"
+    target_m: tuple[float, float] | None = None
+    desired_m: list[tuple[float, float]] | None = None
+    done: bool = False
+
+    def to_wire(self) -> dict[str, Any]:
+        return {"v": PROTOCOL_VERSION, "kind": "goal", "seq": self.seq,
+                "state_seq": self.state_seq, "task": self.task, "jam": self.jam,
+                "alpha": self.alpha_rad, "lifters": self.lifters, "cost": self.cost,
+                "target": list(self.target_m) if self.target_m is not None else None,
+                "desired": [list(p) for p in self.desired_m]
+                if self.desired_m is not None else None,
+                "done": self.done}
+
+
+@dataclass(frozen=True)
+class CommandMessage:
+    """One agent's command: its wheg's η and its pump, answering one state frame.
+
+    ``safe_stop``: the agent has lost the world (no state within its watchdog) and asks
+    for no drive, no vibration and no pump; ``eta`` is then 0.
+    """
+
+    subunit_id: int
+    seq: int
+    state_seq: int
+    eta: int
+    pump_on: bool
+    safe_stop: bool = False
+
+    def to_wire(self) -> dict[str, Any]:
+        return {"v": PROTOCOL_VERSION, "kind": "command", "id": self.subunit_id,
+                "seq": self.seq, "state_seq": self.state_seq, "eta": self.eta,
+                "pump": self.pump_on, "stop": self.safe_stop}
+
+
+@dataclass(frozen=True)
+class EventMessage:
+    """Something the world noticed. ``wall_time_s`` is ``time.time()`` at detection.
+
+    Kinds: ``failed`` (a subunit's agent left, or never joined), ``rejoined``,
+    ``started`` (the run's first tick), ``stopped``.
+    """
+
+    kind: str
+    subunit_id: int | None
+    time_s: float
+    wall_time_s: float
+    detail: str = ""
+
+    def to_wire(self) -> dict[str, Any]:
+        return {"v": PROTOCOL_VERSION, "kind": "event", "event": self.kind,
+                "id": self.subunit_id, "t": self.time_s, "wall": self.wall_time_s,
+                "detail": self.detail}
+
+
+@dataclass(frozen=True)
+class OutcomeMessage:
+    """The coordinator's report at the end of a task (the run's JSON summary)."""
+
+    summary: dict[str, Any]
+
+    def to_wire(self) -> dict[str, Any]:
+        return {"v": PROTOCOL_VERSION, "kind": "outcome", "summary": self.summary}
+
+
+def encode(message: StateFrame | GoalMessage | CommandMessage | EventMessage
+           | OutcomeMessage) -> bytes:
+    """The msgpack bytes of a message."""
+    return msgpack.packb(message.to_wire(), use_bin_type=True)
+
+
+class Malformed(ValueError):
+    """Raised inside decoding; ``decode_*`` turn it into ``None``."""
+
+
+def _unpack(payload: bytes, kind: str, max_bytes: int = 1 << 20) -> dict[str, Any]:
+    if len(payload) > max_bytes:
+        raise Malformed(f"{len(payload)} bytes is over the {max_bytes} byte limit")
+    try:
+        data = msgpack.unpackb(payload, raw=False, strict_map_key=True,
+                               max_array_len=4 * MAX_SUBUNITS, max_map_len=64)
+    except Exception as error:  # msgpack raises many types on garbage
+        raise Malformed(f"not msgpack: {type(error).__name__}") from None
+    if not isinstance(data, dict):
+        raise Malformed("not a map")
+    if data.get("v") != PROTOCOL_VERSION:
+        raise Malformed(f"protocol version {data.get('v')!r}, expected {PROTOCOL_VERSION}")
+    if data.get("kind") != kind:
+        raise Malformed(f"kind {data.get('kind')!r}, expected {kind!r}")
+    return data
+
+
+def _integer(data: dict[str, Any], key: str, low: int, high: int) -> int:
+    value = data.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise Malformed(f"{key} must be an integer in [{low}, {high}], got {value!r}")
+    return value
+
+
+def _real(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise Malformed(f"{key} must be a number, got {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise Malformed(f"{key} must be finite, got {value}")
+    return value
+
+
+def _reals(data: dict[str, Any], key: str, length: int | None = None) -> list[float]:
+    values = data.get(key)
+    if not isinstance(values, list) or not 0 < len(values) <= MAX_SUBUNITS:
+        raise Malformed(f"{key} must be a list of 1..{MAX_SUBUNITS} numbers")
+    if length is not None and len(values) != length:
+        raise Malformed(f"{key} has {len(values)} entries, expected {length}")
+    return [_real(v, key) for v in values]
+
+
+def _flag(data: dict[str, Any], key: str) -> bool:
+    value = data.get(key)
+    if not isinstance(value, bool):
+        raise Malformed(f"{key} must be true or false, got {value!r}")
+    return value
+
+
+def _choice(data: dict[str, Any], key: str, choices: tuple[str, ...]) -> str:
+    value = data.get(key)
+    if value not in choices:
+        raise Malformed(f"{key} must be one of {choices}, got {value!r}")
+    return value
+
+
+def _point(value: Any, key: str) -> tuple[float, float]:
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise Malformed(f"{key} must be [x, y]")
+    return (_real(value[0], key), _real(value[1], key))
+
+
+@dataclass
+class DecodeResult:
+    """A decoded message, or why it was dropped."""
+
+    message: Any = None
+    error: str = ""
+
+
+def decode_state(payload: bytes) -> DecodeResult:
+    """A ``StateFrame`` from bytes, or the reason it is malformed."""
+    try:
+        data = _unpack(payload, "state")
+        x = _reals(data, "x")
+        n = len(x)
+        failed = data.get("failed")
+        if not isinstance(failed, list) or len(failed) > n:
+            raise Malformed("failed must be a list of subunit ids")
+        failed_ids = [_integer({"id": i}, "id", 0, n - 1) for i in failed]
+        jam = _real(data.get("jam"), "jam")
+        if not 0.0 <= jam <= 1.0:
+            raise Malformed(f"jam must be within [0, 1], got {jam}")
+        return DecodeResult(StateFrame(
+            seq=_integer(data, "seq", 0, 2**62), time_s=_real(data.get("t"), "t"),
+            x_m=x, y_m=_reals(data, "y", n), heading_rad=_reals(data, "th", n),
+            failed=failed_ids, jam_level=jam,
+            dropped=_integer(data, "dropped", 0, 2**62),
+            lockstep=_flag(data, "lockstep"),
+        ))
+    except Malformed as error:
+        return DecodeResult(error=str(error))
+
+
+def decode_goal(payload: bytes) -> DecodeResult:
+    """A ``GoalMessage`` from bytes, or the reason it is malformed."""
+    try:
+        data = _unpack(payload, "goal")
+        task = _choice(data, "task", TASKS)
+        desired = None
+        if task == "shape":
+            raw = data.get("desired")
+            if not isinstance(raw, list) or not 0 < len(raw) <= MAX_SUBUNITS:
+                raise Malformed("a shape goal needs desired positions")
+            desired = [_point(p, "desired") for p in raw]
+        target = data.get("target")
+        return DecodeResult(GoalMessage(
+            seq=_integer(data, "seq", 0, 2**62),
+            state_seq=_integer(data, "state_seq", 0, 2**62),
+            task=task, jam=_flag(data, "jam"),
+            alpha_rad=_real(data.get("alpha"), "alpha"),
+            lifters=_choice(data, "lifters", LIFTER_BEHAVIOURS),
+            cost=_choice(data, "cost", COSTS),
+            target_m=_point(target, "target") if target is not None else None,
+            desired_m=desired, done=_flag(data, "done"),
+        ))
+    except Malformed as error:
+        return DecodeResult(error=str(error))
+
+
+def decode_command(payload: bytes, subunit_count: int) -> DecodeResult:
+    """A ``CommandMessage`` from bytes, or the reason it is malformed or out of range."""
+    try:
+        data = _unpack(payload, "command", max_bytes=4096)
+        return DecodeResult(CommandMessage(
+            subunit_id=_integer(data, "id", 0, subunit_count - 1),
+            seq=_integer(data, "seq", 0, 2**62),
+            state_seq=_integer(data, "state_seq", 0, 2**62),
+            eta=_integer(data, "eta", -1, 1),
+            pump_on=_flag(data, "pump"),
+            safe_stop=_flag(data, "stop"),
+        ))
+    except Malformed as error:
+        return DecodeResult(error=str(error))
+
+
+def decode_event(payload: bytes) -> DecodeResult:
+    """An ``EventMessage`` from bytes, or the reason it is malformed."""
+    try:
+        data = _unpack(payload, "event")
+        subunit = data.get("id")
+        if subunit is not None:
+            subunit = _integer(data, "id", 0, MAX_SUBUNITS - 1)
+        kind = data.get("event")
+        if not isinstance(kind, str):
+            raise Malformed("event must be a string")
+        detail = data.get("detail", "")
+        return DecodeResult(EventMessage(
+            kind=kind, subunit_id=subunit, time_s=_real(data.get("t"), "t"),
+            wall_time_s=_real(data.get("wall"), "wall"),
+            detail=detail if isinstance(detail, str) else "",
+        ))
+    except Malformed as error:
+        return DecodeResult(error=str(error))
+
+
+def decode_outcome(payload: bytes) -> DecodeResult:
+    """An ``OutcomeMessage`` from bytes, or the reason it is malformed."""
+    try:
+        data = _unpack(payload, "outcome")
+        summary = data.get("summary")
+        if not isinstance(summary, dict):
+            raise Malformed("summary must be a map")
+        return DecodeResult(OutcomeMessage(summary=summary))
+    except Malformed as error:
+        return DecodeResult(error=str(error))

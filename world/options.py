@@ -1,0 +1,75 @@
+"""Command-line options of the world itself (robot, arena, start), shared by
+``bcsr world``, ``bcsr sim`` and ``bcsr launch`` so they mean the same everywhere."""
+
+import argparse
+import math
+
+from agents import paper
+from world.arenas import ARENAS
+from world.simulation import STARTS
+
+
+def point(text: str) -> tuple[float, float]:
+    """Parse ``X,Y`` in metres."""
+    try:
+        x_text, y_text = text.split(",")
+        value = (float(x_text), float(y_text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected X,Y in metres such as 1.5,0 — got {text!r}"
+        ) from None
+    if not all(math.isfinite(v) for v in value):
+        raise argparse.ArgumentTypeError(f"coordinates must be finite, got {text!r}")
+    return value
+
+
+def subunit_ids(text: str) -> tuple[int, ...]:
+    """Parse ``ID,ID,...`` of subunits."""
+    try:
+        ids = tuple(int(part) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected subunit ids such as 0,3,7 — got {text!r}"
+        ) from None
+    if not ids or min(ids) < 0:
+        raise argparse.ArgumentTypeError(f"expected subunit ids ≥ 0, got {text!r}")
+    return ids
+
+
+def positive(kind: type):  # noqa: ANN201 - returns an argparse type function
+    """An argparse type for a positive int or float."""
+
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected a number, got {text!r}"
+            ) from None
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+        return value
+
+    return parse
+
+
+def add_world_arguments(parser: argparse.ArgumentParser) -> None:
+    """The robot and its surroundings."""
+    world = parser.add_argument_group("world")
+    world.add_argument("--subunits", type=positive(int),
+                       default=paper.SUBUNIT_COUNT_PROTOTYPE, metavar="N",
+                       help="number of subunits, at least 6 (default: %(default)s)")
+    world.add_argument("--arena", choices=tuple(ARENAS), default="open",
+                       help="surroundings (default: %(default)s)")
+    world.add_argument("--corridor-width", type=positive(float), default=0.4,
+                       metavar="M", help="corridor width in metres (default: %(default)s)")
+    world.add_argument("--start", choices=STARTS, default="circle",
+                       help="initial configuration (default: %(default)s)")
+    world.add_argument("--start-jammed", action="store_true",
+                       help="start fully jammed (the failure test's jammed circle)")
+    world.add_argument("--fail", type=subunit_ids, default=(), metavar="ID,...",
+                       help="subunits failed from the start")
+    world.add_argument("--seed", type=int, default=0,
+                       help="seed of the initial rotation (default: %(default)s)")
+    world.add_argument("--max-time", type=positive(float), default=300.0, metavar="S",
+                       help="simulated seconds before giving up (default: %(default)s)")

@@ -1,0 +1,343 @@
+"""``bcsr world``: the world process, sole owner of the simulated robot.
+
+Each control tick it publishes a state frame, gathers the agents' commands and advances
+the pymunk model. Two clocks:
+
+- ``realtime``: a tick every 0.1 s of wall time; each subunit runs on its latest command,
+  and one whose commands are older than the command watchdog stops (no drive, no
+  vibration), as a real subunit would without a controller.
+- ``lockstep``: a tick advances as soon as every live agent has answered it, or after a
+  timeout that is counted and reported; runs as fast as the processes allow and gives
+  exactly the trajectory of ``bcsr sim`` with the same options.
+
+A subunit whose agent's liveliness token drops, or whose agent never joined, is failed:
+no drive, no vibration, pump off. When its agent comes back, it rejoins. A hardware
+bridge replaces this process by speaking the same protocol (``agents.protocol``).
+"""
+
+import argparse
+import logging
+import math
+import signal
+import sys
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import zenoh
+
+from agents import protocol
+from agents.bus import Inbox, add_bus_arguments, bus_options, open_session
+from world.options import add_world_arguments
+from world.recording import Recorder
+from world.scenario import ScenarioOptions, build_simulation
+from world.simulation import Simulation
+
+log = logging.getLogger("bcsr.world")
+
+JOIN_TIMEOUT_S = 20.0
+"""How long the world waits for every expected agent and the coordinator before its
+first tick; subunits whose agent has not joined by then start failed."""
+
+LOCKSTEP_TIMEOUT_S = 1.0
+"""Longest a lockstep tick waits for a live agent's command before it counts a timeout
+and treats that subunit as stopped for the tick."""
+
+COMMAND_WATCHDOG_S = 0.5
+"""Realtime: a subunit whose latest command is older than this stops: five control
+periods without word from its controller."""
+
+
+class WorldProcess:
+    """The tick loop around a Simulation, on the bus."""
+
+    def __init__(self, session: zenoh.Session, keys: protocol.Keys,
+                 simulation: Simulation, clock: str, expected: set[int],
+                 max_time_s: float, recorder: Recorder | None = None,
+                 lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
+                 command_watchdog_s: float = COMMAND_WATCHDOG_S) -> None:
+        self.session = session
+        self.keys = keys
+        self.simulation = simulation
+        self.lockstep = clock == "lockstep"
+        self.expected = expected
+        self.max_time_s = max_time_s
+        self.recorder = recorder
+        self.lockstep_timeout_s = lockstep_timeout_s
+        self.command_watchdog_s = command_watchdog_s
+        n = simulation.subunit_count
+        self.alive: set[int] = set()
+        self.coordinator_alive = False
+        self.dropped = 0
+        self.lockstep_timeouts = 0
+        self.running = True
+        self.outcome: dict | None = None
+        self.goal: protocol.GoalMessage | None = None
+        self.latest: list[protocol.CommandMessage | None] = [None] * n
+        self.received_at = [-math.inf] * n
+        self.presence = Inbox(keep_latest=False)
+        self.commands = Inbox(keep_latest=False)
+        self.goals = Inbox(keep_latest=True)
+        self.outcomes = Inbox(keep_latest=True)
+        liveliness = session.liveliness()
+        self._declared = [
+            liveliness.declare_token(keys.alive_world),
+            liveliness.declare_subscriber(keys.alive_agents, self.presence.callback,
+                                          history=True),
+            liveliness.declare_subscriber(keys.alive_coordinator, self.presence.callback,
+                                          history=True),
+            session.declare_subscriber(keys.all_commands, self.commands.callback),
+            session.declare_subscriber(keys.goal, self.goals.callback),
+            session.declare_subscriber(keys.outcome, self.outcomes.callback),
+        ]
+        self.state_publisher = session.declare_publisher(keys.state, express=True)
+        self.event_publisher = session.declare_publisher(keys.event)
+
+    # ------------------------------------------------------------------ events
+    def event(self, kind: str, subunit_id: int | None, detail: str = "") -> None:
+        message = protocol.EventMessage(kind, subunit_id, self.simulation.time_s,
+                                        time.time(), detail)
+        self.event_publisher.put(protocol.encode(message))
+        if self.recorder is not None:
+            self.recorder.write({"kind": "event", **message.to_wire()})
+        log.info("%s %s %s", kind, "" if subunit_id is None else subunit_id, detail)
+
+    def _presence(self) -> None:
+        """Apply liveliness changes: agents joining, leaving, coming back."""
+        for key, _, kind in self.presence.drain():
+            if key == self.keys.alive_coordinator:
+                self.coordinator_alive = kind == zenoh.SampleKind.PUT
+                continue
+            subunit = self.keys.agent_id_of(key)
+            if subunit is None or subunit >= self.simulation.subunit_count:
+                self.dropped += 1
+                continue
+            if kind == zenoh.SampleKind.PUT:
+                self.alive.add(subunit)
+                if self.simulation.failed[subunit] and self.started:
+                    self.simulation.restore([subunit])
+                    self.event("rejoined", subunit)
+            else:
+                self.alive.discard(subunit)
+                if not self.simulation.failed[subunit]:
+                    self.simulation.fail([subunit])
+                    self.event("failed", subunit, "liveliness token dropped")
+
+    def _take_commands(self) -> None:
+        n = self.simulation.subunit_count
+        for key, payload, _ in self.commands.drain():
+            decoded = protocol.decode_command(payload, n)
+            command = decoded.message
+            if command is None or self.keys.agent_id_of(key) != command.subunit_id:
+                self.dropped += 1
+                log.debug("dropped command on %s: %s", key, decoded.error or "wrong key")
+                continue
+            current = self.latest[command.subunit_id]
+            if current is None or command.state_seq >= current.state_seq:
+                self.latest[command.subunit_id] = command
+                self.received_at[command.subunit_id] = time.monotonic()
+
+    # ------------------------------------------------------------------ loop
+    started = False
+
+    def join(self, timeout_s: float) -> None:
+        """Wait for the expected agents and the coordinator, then fail the absent."""
+        deadline = time.monotonic() + timeout_s
+        while self.running and time.monotonic() < deadline:
+            self._presence()
+            if self.expected <= self.alive and self.coordinator_alive:
+                break
+            item = self.presence.get(min(0.1, max(0.0, deadline - time.monotonic())))
+            if item is not None:
+                self.presence.put_back(item)
+        self._presence()
+        for subunit in range(self.simulation.subunit_count):
+            if subunit not in self.alive and not self.simulation.failed[subunit]:
+                self.simulation.fail([subunit])
+                self.event("failed", subunit, "never joined")
+        self.started = True
+        self.event("started", None, f"{len(self.alive)} agents")
+
+    def frame(self, seq: int) -> protocol.StateFrame:
+        state = self.simulation.state()
+        return protocol.StateFrame(
+            seq=seq, time_s=state.time_s,
+            x_m=state.positions_m[:, 0].tolist(), y_m=state.positions_m[:, 1].tolist(),
+            heading_rad=state.headings_rad.tolist(),
+            failed=np.flatnonzero(state.failed).tolist(), jam_level=state.jam_level,
+            dropped=self.dropped, lockstep=self.lockstep,
+        )
+
+    def _gather(self, seq: int, deadline: float) -> None:
+        """Collect commands until the tick may advance."""
+        while True:
+            self._take_commands()
+            self._presence()
+            if self.lockstep:
+                waiting = [i for i in self.alive if not self.simulation.failed[i]
+                           and (self.latest[i] is None or self.latest[i].state_seq < seq)]
+                if not waiting:
+                    return
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or not self.running:
+                if self.lockstep:
+                    self.lockstep_timeouts += 1
+                    log.warning("tick %d: no command from %s in time", seq, waiting)
+                return
+            item = self.commands.get(min(remaining, 0.05))
+            if item is not None:
+                self.commands.put_back(item)
+
+    def _apply(self, seq: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = self.simulation.subunit_count
+        eta = np.zeros(n, dtype=np.int8)
+        pumps = np.zeros(n, dtype=bool)
+        stopped = np.ones(n, dtype=bool)
+        now = time.monotonic()
+        for i, command in enumerate(self.latest):
+            if command is None or command.safe_stop:
+                continue
+            if self.lockstep and command.state_seq != seq:
+                continue
+            if not self.lockstep and now - self.received_at[i] > self.command_watchdog_s:
+                continue
+            eta[i], pumps[i], stopped[i] = command.eta, command.pump_on, False
+        return eta, pumps, stopped
+
+    def run(self) -> None:
+        period = self.simulation.parameters.control_period_s
+        seq = 0
+        next_tick = time.monotonic()
+        while self.running:
+            frame = self.frame(seq)
+            self.state_publisher.put(protocol.encode(frame))
+            deadline = (time.monotonic() + self.lockstep_timeout_s if self.lockstep
+                        else next_tick + period)
+            self._gather(seq, deadline)
+            eta, pumps, stopped = self._apply(seq)
+            self._record(frame, eta)
+            if self._finished(frame):
+                break
+            self.simulation.step(eta, pumps, stopped)
+            seq += 1
+            if not self.lockstep:
+                next_tick += period
+                delay = next_tick - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                else:
+                    next_tick = time.monotonic()  # fell behind: do not try to catch up
+        self.event("stopped", None, f"dropped {self.dropped}, lockstep timeouts "
+                                    f"{self.lockstep_timeouts}")
+
+    def _finished(self, frame: protocol.StateFrame) -> bool:
+        item = self.outcomes.get(0)
+        if item is not None:
+            decoded = protocol.decode_outcome(item[1])
+            if decoded.message is not None:
+                self.outcome = decoded.message.summary
+                return True
+            self.dropped += 1
+        return frame.time_s >= self.max_time_s - 1e-9
+
+    def _record(self, frame: protocol.StateFrame, eta: np.ndarray) -> None:
+        item = self.goals.get(0)
+        if item is not None:
+            decoded = protocol.decode_goal(item[1])
+            if decoded.message is not None:
+                self.goal = decoded.message
+            else:
+                self.dropped += 1
+            self.goals.put_back(item)
+        if self.recorder is None:
+            return
+        goal = self.goal
+        self.recorder.write({
+            **frame.to_wire(), "kind": "frame", "eta": eta.tolist(),
+            "alpha": goal.alpha_rad if goal is not None and goal.task == "track" else None,
+            "target": list(goal.target_m) if goal and goal.target_m else None,
+            "desired": goal.desired_m if goal is not None else None,
+        })
+
+    def close(self) -> None:
+        for declared in self._declared:
+            declared.undeclare()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bcsr world",
+        description="Run the simulated robot as the world process: publish state frames, "
+                    "apply the agents' commands, detect failed agents.",
+    )
+    add_world_arguments(parser)
+    run = parser.add_argument_group("run")
+    run.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
+                     help="pace ticks to the wall clock, or advance when every agent "
+                          "has answered (default: %(default)s)")
+    run.add_argument("--record", metavar="FILE", help="record the run (msgpack stream)")
+    run.add_argument("--join-timeout", type=float, default=JOIN_TIMEOUT_S, metavar="S",
+                     help="seconds to wait for agents before starting "
+                          "(default: %(default)s)")
+    run.add_argument("--lockstep-timeout", type=float, default=LOCKSTEP_TIMEOUT_S,
+                     metavar="S", help="seconds a lockstep tick waits for an agent "
+                                       "(default: %(default)s)")
+    run.add_argument("--log-level", default="WARNING",
+                     choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    add_bus_arguments(parser)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    arguments = parser.parse_args(argv)
+    logging.basicConfig(level=arguments.log_level,
+                        format="world: %(levelname)s %(message)s")
+    try:
+        options = ScenarioOptions(
+            subunits=arguments.subunits, arena=arguments.arena,
+            corridor_width_m=arguments.corridor_width, start=arguments.start,
+            start_jammed=arguments.start_jammed, failed=arguments.fail,
+            seed=arguments.seed, max_time_s=arguments.max_time,
+        )
+        keys = protocol.Keys(arguments.robot)
+        simulation = build_simulation(options)
+        session = open_session(bus_options(arguments), serves=True)
+    except (ValueError, ConnectionError) as error:
+        parser.error(str(error))
+    recorder = None
+    if arguments.record:
+        recorder = Recorder(arguments.record, {
+            "robot": arguments.robot, "subunits": options.subunits,
+            "spacing_m": simulation.robot_parameters.subunit_spacing_m,
+            "control_period_s": simulation.parameters.control_period_s,
+            "walls": [list(map(list, wall)) for wall in simulation.arena.walls()],
+            "clock": arguments.clock, "seed": options.seed, "arena": options.arena,
+        })
+    expected = set(range(options.subunits)) - set(options.failed)
+    with session:
+        world = WorldProcess(session, keys, simulation, arguments.clock, expected,
+                             options.max_time_s, recorder,
+                             lockstep_timeout_s=arguments.lockstep_timeout)
+
+        def stop(signum: int, frame: object) -> None:
+            world.running = False
+            world.commands.wake()
+            world.presence.wake()
+
+        signal.signal(signal.SIGTERM, stop)
+        signal.signal(signal.SIGINT, stop)
+        try:
+            world.join(arguments.join_timeout)
+            world.run()
+        finally:
+            world.close()
+            if recorder is not None:
+                recorder.close()
+    print(f"world: {simulation.ticks} ticks, {world.dropped} malformed messages "
+          f"dropped, {world.lockstep_timeouts} lockstep timeouts", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -3,10 +3,11 @@
 What is checked:
 
 - ``agents.alignment``: ``normalised_alignment`` is mean |cos x| (eq 7), 1 when all
-  subunits face ±t̂, 0 when all are side-on, and raises on no subunits;
+  subunits face ±t̂, 0 when all are side-on, takes any iterable (list, tuple,
+  generator) and raises on no subunits;
   ``rocking_eta`` has period 5 s (0.2 Hz) and is +1 in the first half of each period,
   −1 in the second; ``lifter_eta`` gives 0 for "vibrate", +1 for "align" and the
-  rocking η for "rock".
+  rocking η for "rock"; all three return plain ``int``.
 - ``agents.algorithm1``: ``algorithm1_mode`` follows Algorithm 1, lines 8-16 — below
   NA_desired with alignment on, lifters "align" and no jamming; at or above NA_desired
   with jamming on, jam and lifters "vibrate"; jamming stays latched once on even if NA
@@ -17,12 +18,16 @@ What is checked:
   the mean position to the target.
 - ``agents.policy.tracking_decision``: pullers keep their tracking η; lifters take the
   lifter behaviour (align → +1, rock → rocking_eta(t), vibrate → 0); ``decide``
-  dispatches on the goal.
-- Importing every ``agents`` module pulls in neither pymunk nor pettingzoo.
+  dispatches on the goal, a shape goal's subunit reading its own row; ``decide_all``
+  equals one ``decide`` per live subunit (0 for the others), in lifter-only loops too.
+- Importing every ``agents`` module pulls in neither pymunk nor pettingzoo, and the
+  agent-side modules (tracking, alignment, shape_control, policy, protocol, bus)
+  import without numpy.
 """
 
 import math
 import pkgutil
+import random
 import subprocess
 import sys
 
@@ -49,7 +54,13 @@ from agents.alignment import (
     normalised_alignment,
     rocking_eta,
 )
-from agents.policy import ShapeGoal, TrackingGoal, decide, tracking_decision
+from agents.policy import (
+    ShapeGoal,
+    TrackingGoal,
+    decide,
+    decide_all,
+    tracking_decision,
+)
 from agents.shape_control import shape_eta
 from agents.tracking import TRACKING_COSTS, tracking_eta
 
@@ -65,11 +76,14 @@ time_s = st.floats(-1000.0, 1000.0, allow_nan=False, allow_infinity=False)
 
 @given(xs=headings_list)
 def test_normalised_alignment_is_mean_abs_cos(xs):
-    na = normalised_alignment(np.array(xs))
-    assert isinstance(na, float)
+    na = normalised_alignment(xs)
+    assert type(na) is float
     expected = sum(abs(math.cos(x)) for x in xs) / len(xs)
     assert na == pytest.approx(expected, abs=1e-12)
     assert 0.0 <= na <= 1.0
+    # Any iterable of relative headings will do.
+    assert normalised_alignment(tuple(xs)) == na
+    assert normalised_alignment(x for x in xs) == na
 
 
 @given(xs=headings_list, alpha=angle)
@@ -86,7 +100,7 @@ def test_normalised_alignment_of_uses_relative_heading(xs, alpha):
     )
 )
 def test_normalised_alignment_all_aligned_is_one(signs):
-    assert normalised_alignment(np.array(signs)) == pytest.approx(1.0, abs=1e-12)
+    assert normalised_alignment(signs) == pytest.approx(1.0, abs=1e-12)
 
 
 @given(
@@ -97,17 +111,19 @@ def test_normalised_alignment_all_aligned_is_one(signs):
     )
 )
 def test_normalised_alignment_all_side_on_is_zero(sides):
-    assert normalised_alignment(np.array(sides)) == pytest.approx(0.0, abs=1e-12)
+    assert normalised_alignment(sides) == pytest.approx(0.0, abs=1e-12)
 
 
-def test_normalised_alignment_scalar_and_example():
-    assert normalised_alignment(0.0) == 1.0
+def test_normalised_alignment_single_subunit_and_example():
+    assert normalised_alignment([0.0]) == 1.0
+    assert normalised_alignment((math.pi,)) == 1.0
+    assert normalised_alignment([math.pi / 2]) == pytest.approx(0.0, abs=1e-15)
     # Two aligned, two side-on: NA = 1/2.
     assert normalised_alignment([0.0, math.pi, math.pi / 2, -math.pi / 2]) == (
         pytest.approx(0.5)
     )
     # A circle of N subunits: NA = mean |cos| = 2/π for large N.
-    ring = np.linspace(0, 2 * math.pi, 1200, endpoint=False)
+    ring = [2 * math.pi * k / 1200 for k in range(1200)]
     assert normalised_alignment(ring) == pytest.approx(2 / math.pi, abs=1e-5)
 
 
@@ -115,7 +131,9 @@ def test_normalised_alignment_raises_on_empty():
     with pytest.raises(ValueError):
         normalised_alignment([])
     with pytest.raises(ValueError):
-        normalised_alignment(np.array([]))
+        normalised_alignment(())
+    with pytest.raises(ValueError):
+        normalised_alignment(x for x in ())
 
 
 # --- rocking and lifter behaviours ----------------------------------------------------
@@ -160,33 +178,49 @@ def test_rocking_examples():
         -2.6: 1,
     }
     for t, eta in expected.items():
-        assert int(rocking_eta(t)) == eta, t
-    times = np.arange(0.0, 20.0, 0.01)
-    etas = rocking_eta(times)
-    assert etas.dtype == np.int8
-    assert set(np.unique(etas).tolist()) == {-1, 1}
+        assert rocking_eta(t) == eta, t
+    # 20 s sampled every 10 ms, one call per sample.
+    etas = [rocking_eta(0.01 * k) for k in range(2000)]
+    assert all(type(eta) is int for eta in etas)
+    assert set(etas) == {-1, 1}
     # Each 5 s period is half forward, half backward.
     for start in range(0, 2000, 500):
         window = etas[start : start + 500]
-        assert np.sum(window == 1) == pytest.approx(250, abs=1)
+        assert window.count(1) == pytest.approx(250, abs=1)
         assert window[0] == 1 and window[-1] == -1
 
 
 @given(t=time_s)
 def test_lifter_eta_behaviours(t):
-    assert int(lifter_eta("vibrate", t)) == 0
-    assert int(lifter_eta("align", t)) == 1
-    assert int(lifter_eta("rock", t)) == int(rocking_eta(t))
+    assert lifter_eta("vibrate", t) == 0
+    assert lifter_eta("align", t) == 1
+    assert lifter_eta("rock", t) == rocking_eta(t)
+    for behaviour in LIFTER_BEHAVIOURS:
+        assert type(lifter_eta(behaviour, t)) is int
+    assert type(rocking_eta(t)) is int
 
 
 @given(
     ts=st.lists(time_s, min_size=1, max_size=20),
     behaviour=st.sampled_from(LIFTER_BEHAVIOURS),
+    data=st.data(),
 )
-def test_lifter_eta_vectorised(ts, behaviour):
-    vector = lifter_eta(behaviour, np.array(ts))
-    assert vector.shape == (len(ts),)
-    assert vector.tolist() == [int(lifter_eta(behaviour, t)) for t in ts]
+def test_decide_all_lifters_follow_lifter_eta(ts, behaviour, data):
+    # A loop of side-on subunits (all lifters): every live one answers lifter_eta,
+    # the same as it would alone, at every time.
+    alpha = data.draw(angle)
+    n = data.draw(st.integers(1, 24))
+    headings = [alpha + (math.pi / 2 if k % 2 else -math.pi / 2) for k in range(n)]
+    positions = [(0.1 * k, 0.0) for k in range(n)]
+    live = data.draw(st.lists(st.booleans(), min_size=n, max_size=n))
+    goal = TrackingGoal(target_direction_rad=alpha, lifters=behaviour)
+    for t in ts:
+        etas = decide_all(positions, headings, live, t, goal)
+        assert etas == [
+            decide(i, positions[i], headings[i], t, goal) if live[i] else 0
+            for i in range(n)
+        ]
+        assert etas == [lifter_eta(behaviour, t) if alive else 0 for alive in live]
 
 
 def test_lifter_eta_unknown_raises():
@@ -438,30 +472,29 @@ def test_active_fraction_two_versus_four_failed_circle():
 )
 def test_tracking_decision_pullers_and_lifters(xs, alpha, t, lifters, cost, jam):
     goal = TrackingGoal(target_direction_rad=alpha, lifters=lifters, jam=jam, cost=cost)
-    headings = np.array(xs)
-    eta = tracking_decision(headings, t, goal)
-    assert eta.shape == headings.shape
-    assert eta.dtype == np.int8
-    tracking = tracking_eta(headings - alpha, cost)
-    lifter_value = {"vibrate": 0, "align": 1, "rock": int(rocking_eta(t))}[lifters]
-    for i in range(len(xs)):
-        if tracking[i] != 0:
-            assert eta[i] == tracking[i]  # pullers keep pulling or pushing
+    lifter_value = {"vibrate": 0, "align": 1, "rock": rocking_eta(t)}[lifters]
+    etas = []
+    for x in xs:
+        eta = tracking_decision(x, t, goal)
+        assert type(eta) is int
+        tracking = tracking_eta(x - alpha, cost)
+        if tracking != 0:
+            assert eta == tracking  # pullers keep pulling or pushing
         else:
-            assert eta[i] == lifter_value  # lifters follow the broadcast behaviour
-    # One subunit alone decides the same as within the loop.
+            assert eta == lifter_value  # lifters follow the broadcast behaviour
+        etas.append(eta)
+    # decide() dispatches a tracking goal to the same law, whatever the position.
+    positions = [(0.0, 0.0)] * len(xs)
     for i, x in enumerate(xs):
-        assert int(tracking_decision(x, t, goal)) == eta[i]
-    # decide() dispatches a tracking goal to the same law.
-    assert (
-        decide(np.arange(len(xs)), np.zeros((len(xs), 2)), headings, t, goal).tolist()
-        == eta.tolist()
-    )
+        assert decide(i, positions[i], x, t, goal) == etas[i]
+        assert decide(i, (3.0, -1.0), x, t, goal) == etas[i]
+    # One subunit alone decides the same as within the loop.
+    assert decide_all(positions, xs, [True] * len(xs), t, goal) == etas
 
 
 def test_tracking_decision_examples():
     # Relative headings: 0 (front puller), π (rear pusher), π/2 (lifter).
-    headings = np.array([0.0, math.pi, math.pi / 2]) + 0.3
+    headings = [x + 0.3 for x in (0.0, math.pi, math.pi / 2)]
     for lifters, t, expected in [
         ("vibrate", 0.0, [1, -1, 0]),
         ("align", 0.0, [1, -1, 1]),
@@ -469,7 +502,13 @@ def test_tracking_decision_examples():
         ("rock", 3.0, [1, -1, -1]),
     ]:
         goal = TrackingGoal(target_direction_rad=0.3, lifters=lifters)
-        assert tracking_decision(headings, t, goal).tolist() == expected, lifters
+        assert [tracking_decision(x, t, goal) for x in headings] == expected, lifters
+        positions = [(0.0, 0.0)] * 3
+        assert decide_all(positions, headings, [True] * 3, t, goal) == expected
+        # The lifter dropped out of the loop answers 0, the others are unchanged.
+        assert decide_all(positions, headings, [True, True, False], t, goal) == (
+            expected[:2] + [0]
+        )
 
 
 @given(
@@ -478,25 +517,51 @@ def test_tracking_decision_examples():
     seed=st.integers(0, 2**32 - 1),
 )
 def test_decide_shape_goal_reads_own_row(data, t, seed):
-    positions = np.array([d[0] for d in data])
-    headings = np.array([d[1] for d in data])
-    desired = np.array([d[2] for d in data])
+    positions = [d[0] for d in data]
+    headings = [d[1] for d in data]
+    desired = [d[2] for d in data]
     goal = ShapeGoal(desired_positions_m=desired)
-    ids = np.arange(len(data))
-    assert decide(ids, positions, headings, t, goal).tolist() == (
-        shape_eta(positions, headings, desired).tolist()
+    expected = [shape_eta(p, h, d) for p, h, d in data]
+    assert [
+        decide(i, positions[i], headings[i], t, goal) for i in range(len(data))
+    ] == (expected)
+    assert decide_all(positions, headings, [True] * len(data), t, goal) == expected
+    # A subset of subunits, asked in any order, each reads its own row.
+    order = list(range(len(data)))
+    random.Random(seed).shuffle(order)
+    subset = order[: max(1, len(order) // 2)]
+    for i in subset:
+        assert decide(i, positions[i], headings[i], t, goal) == expected[i]
+    live = [i in subset for i in range(len(data))]
+    assert decide_all(positions, headings, live, t, goal) == [
+        e if alive else 0 for e, alive in zip(expected, live, strict=True)
+    ]
+    # The coordinator may hand over its numpy rows: the subunit reads them the same.
+    array_goal = ShapeGoal(desired_positions_m=np.array(desired))
+    for i in order:
+        assert decide(i, positions[i], headings[i], t, array_goal) == expected[i]
+
+
+# --- agents stays free of the physics, and the agent side of numpy -------------------
+
+AGENT_SIDE_MODULES = (
+    "agents.tracking",
+    "agents.alignment",
+    "agents.shape_control",
+    "agents.policy",
+    "agents.protocol",
+    "agents.bus",
+)
+"""What each agent process imports: none of it may pull in numpy (14 MB a process)."""
+
+
+def run_python(code):
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60
     )
-    # A subset of subunits, in any order, reads its own rows.
-    perm = np.random.default_rng(seed).permutation(len(data))
-    assert decide(perm, positions[perm], headings[perm], t, goal).tolist() == (
-        shape_eta(positions[perm], headings[perm], desired[perm]).tolist()
-    )
 
 
-# --- agents stays free of the physics -------------------------------------------------
-
-
-def test_agents_import_neither_pymunk_nor_pettingzoo():
+def test_agents_import_neither_pymunk_nor_pettingzoo_nor_numpy_agent_side():
     modules = sorted(f"agents.{m.name}" for m in pkgutil.iter_modules(agents.__path__))
     assert {
         "agents.tracking",
@@ -505,9 +570,19 @@ def test_agents_import_neither_pymunk_nor_pettingzoo():
         "agents.alignment",
         "agents.algorithm1",
         "agents.policy",
+        "agents.protocol",
+        "agents.bus",
     } <= set(modules)
     code = (
         "import importlib, sys\n"
+        "assert 'numpy' not in sys.modules, 'numpy preloaded'\n"
+        # First just the agent-side modules: numpy must not come with them.
+        f"for name in {list(AGENT_SIDE_MODULES)!r}:\n"
+        "    importlib.import_module(name)\n"
+        "numeric = sorted(m for m in sys.modules if m.split('.')[0] == 'numpy')\n"
+        "assert 'numpy' not in sys.modules, numeric\n"
+        "assert not numeric, numeric\n"
+        # Then every agents module: still neither pymunk nor pettingzoo.
         f"for name in {modules!r}:\n"
         "    importlib.import_module(name)\n"
         "heavy = sorted(m for m in sys.modules\n"
@@ -517,15 +592,14 @@ def test_agents_import_neither_pymunk_nor_pettingzoo():
         "assert 'pettingzoo' not in sys.modules, heavy\n"
         "assert not heavy, heavy\n"
     )
-    result = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60
-    )
+    result = run_python(code)
     assert result.returncode == 0, result.stderr
-    # The check can fail: the same subprocess does see pymunk when it is imported.
-    probe = subprocess.run(
-        [sys.executable, "-c", "import sys, pymunk; assert 'pymunk' in sys.modules"],
-        capture_output=True,
-        text=True,
-        timeout=60,
+    # The checks can fail: the same subprocess does see pymunk when it is imported,
+    # and numpy once a coordinator-side module (agents.shapes) is imported.
+    probe = run_python("import sys, pymunk; assert 'pymunk' in sys.modules")
+    assert probe.returncode == 0, probe.stderr
+    probe = run_python(
+        "import sys, agents.policy; assert 'numpy' not in sys.modules\n"
+        "import agents.shapes; assert 'numpy' in sys.modules"
     )
     assert probe.returncode == 0, probe.stderr

@@ -8,7 +8,11 @@ What is checked, for ``agents.shape_control``:
   random positions, headings and desired positions (exact ties assumed away).
 - The 2 cm deadband of eq (11): a projection of 1.9 cm gives 0, 2.1 cm gives its sign,
   whatever the error across the heading.
-- Vectorised input gives the elementwise result.
+- The API is scalar plain Python: ``shape_eta`` returns an ``int``, ``shape_cost`` and
+  ``heading_projection_m`` a ``float``, for plain (x, y) tuples.
+- ``agents.policy.decide_all`` under a shape goal equals one ``decide`` call per
+  subunit, each reading its own row of the desired positions (0 for the subunits not
+  live), and that is ``shape_eta`` against the subunit's row.
 
 And for ``agents.shapes``, for every shape in ``SHAPE_NAMES`` and
 N ∈ {6, 12, 24, 48, 96}:
@@ -37,6 +41,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from agents import paper
+from agents.policy import ShapeGoal, decide, decide_all
 from agents.shape_control import (
     STEP_LENGTH_M,
     heading_projection_m,
@@ -78,14 +83,14 @@ def test_shape_cost_is_eq8_and_eq10(position, heading, desired, eta):
         position[1] + eta * s * math.sin(heading),
     )
     eq8 = (desired[0] - after[0]) ** 2 + (desired[1] - after[1]) ** 2
-    cost = float(shape_cost(eta, position, heading, desired))
+    cost = shape_cost(eta, position, heading, desired)
     assert cost == pytest.approx(eq8, abs=1e-12)
     # eq (10): (η s)² + |d|² − 2 η s |d| cos(∠d − θ), with c = |d| cos(∠d − θ).
     dx, dy = desired[0] - position[0], desired[1] - position[1]
     c = math.hypot(dx, dy) * math.cos(math.atan2(dy, dx) - heading)
     eq10 = (eta * s) ** 2 + dx * dx + dy * dy - 2 * eta * s * c
     assert cost == pytest.approx(eq10, abs=1e-12)
-    assert float(heading_projection_m(position, heading, desired)) == pytest.approx(
+    assert heading_projection_m(position, heading, desired) == pytest.approx(
         c, abs=1e-12
     )
 
@@ -93,14 +98,20 @@ def test_shape_cost_is_eq8_and_eq10(position, heading, desired, eta):
 @settings(max_examples=200)
 @given(position=point, heading=angle, desired=point)
 def test_shape_eta_is_brute_force_argmin(position, heading, desired):
-    costs = {e: float(shape_cost(e, position, heading, desired)) for e in ETAS}
+    costs = {e: shape_cost(e, position, heading, desired) for e in ETAS}
     best = min(costs.values())
     # Assume away exact ties between η = 0 and η = ±1 (|c| = 2 cm).
     assume(abs(costs[0] - min(costs[1], costs[-1])) > 1e-12)
-    eta = int(shape_eta(position, heading, desired))
+    eta = shape_eta(position, heading, desired)
     assert eta in ETAS
     assert costs[eta] <= best + 1e-12
     assert costs[eta] == best
+
+
+def offset(position, heading, along, across):
+    """The point ``along`` metres ahead of ``position`` and ``across`` to its left."""
+    c, s = math.cos(heading), math.sin(heading)
+    return (position[0] + along * c - across * s, position[1] + along * s + across * c)
 
 
 @settings(max_examples=200)
@@ -112,12 +123,10 @@ def test_shape_eta_is_brute_force_argmin(position, heading, desired):
 )
 def test_shape_eta_near_deadband_is_argmin(heading, along, across, position):
     # Concentrate examples near the 2 cm threshold, where the decision is delicate.
-    t = np.array([math.cos(heading), math.sin(heading)])
-    n = np.array([-t[1], t[0]])
-    desired = np.asarray(position) + along * t + across * n
-    costs = {e: float(shape_cost(e, position, heading, desired)) for e in ETAS}
+    desired = offset(position, heading, along, across)
+    costs = {e: shape_cost(e, position, heading, desired) for e in ETAS}
     tie = abs(costs[0] - min(costs[1], costs[-1])) <= 1e-12
-    eta = int(shape_eta(position, heading, desired))
+    eta = shape_eta(position, heading, desired)
     if tie:
         assert eta == 0 or costs[eta] <= min(costs.values()) + 1e-12
     else:
@@ -127,9 +136,7 @@ def test_shape_eta_near_deadband_is_argmin(heading, along, across, position):
 @pytest.mark.parametrize("heading", [0.0, 0.3, math.pi / 2, 2.5, -2.0, math.pi])
 @pytest.mark.parametrize("across", [0.0, 0.05, -0.3])
 def test_deadband_two_centimetres(heading, across):
-    position = np.array([0.7, -0.4])
-    t = np.array([math.cos(heading), math.sin(heading)])
-    n = np.array([-t[1], t[0]])
+    position = (0.7, -0.4)
     for along, expected in [
         (0.019, 0),
         (-0.019, 0),
@@ -139,28 +146,55 @@ def test_deadband_two_centimetres(heading, across):
         (0.5, 1),
         (-0.5, -1),
     ]:
-        desired = position + along * t + across * n
-        assert int(shape_eta(position, heading, desired)) == expected, (along, across)
+        desired = offset(position, heading, along, across)
+        assert shape_eta(position, heading, desired) == expected, (along, across)
 
 
 def test_zero_error_gives_zero():
-    assert int(shape_eta((1.0, 2.0), 0.7, (1.0, 2.0))) == 0
+    assert shape_eta((1.0, 2.0), 0.7, (1.0, 2.0)) == 0
+
+
+@given(position=point, heading=angle, desired=point, eta=st.sampled_from(ETAS))
+def test_scalar_api_returns_plain_python_types(position, heading, desired, eta):
+    result = shape_eta(position, heading, desired)
+    assert type(result) is int and result in ETAS
+    assert type(shape_cost(eta, position, heading, desired)) is float
+    assert type(heading_projection_m(position, heading, desired)) is float
+    # Rows given as lists read the same as tuples.
+    assert shape_eta(list(position), heading, list(desired)) == result
 
 
 @given(
-    data=st.lists(st.tuples(point, angle, point), min_size=1, max_size=30),
+    data=st.lists(
+        st.tuples(point, angle, point, st.booleans()), min_size=1, max_size=30
+    ),
+    t=st.floats(-1000.0, 1000.0, allow_nan=False, allow_infinity=False),
+    jam=st.booleans(),
 )
-def test_shape_eta_vectorised_matches_scalar(data):
-    positions = np.array([d[0] for d in data])
-    headings = np.array([d[1] for d in data])
-    desired = np.array([d[2] for d in data])
-    vector = shape_eta(positions, headings, desired)
-    assert vector.shape == (len(data),)
-    assert vector.dtype == np.int8
-    assert vector.tolist() == [int(shape_eta(p, h, d)) for p, h, d in data]
-    costs = shape_cost(np.ones(len(data)), positions, headings, desired)
-    for i, (p, h, d) in enumerate(data):
-        assert costs[i] == pytest.approx(float(shape_cost(1, p, h, d)), abs=1e-15)
+def test_decide_all_matches_per_subunit_decide(data, t, jam):
+    positions = [d[0] for d in data]
+    headings = [d[1] for d in data]
+    desired = [d[2] for d in data]
+    live = [d[3] for d in data]
+    goal = ShapeGoal(desired_positions_m=desired, jam=jam)
+    etas = decide_all(positions, headings, live, t, goal)
+    assert isinstance(etas, list)
+    assert len(etas) == len(data)
+    for i, (p, h, d, alive) in enumerate(data):
+        assert type(etas[i]) is int
+        if not alive:
+            assert etas[i] == 0
+            continue
+        single = decide(i, p, h, t, goal)
+        assert type(single) is int
+        assert etas[i] == single
+        # Subunit i reads row i of the broadcast, and the law is eq (11) against it.
+        assert single == shape_eta(p, h, d)
+    everyone = decide_all(positions, headings, [True] * len(data), t, goal)
+    assert everyone == [shape_eta(p, h, d) for p, h, d, _ in data]
+    # The coordinator's rows may come as a list of lists: same answers.
+    rows = ShapeGoal(desired_positions_m=[list(d) for d in desired], jam=jam)
+    assert decide_all(positions, headings, live, t, rows) == etas
 
 
 # --- helpers for the shapes -----------------------------------------------------------

@@ -1,0 +1,92 @@
+"""``bcsr render FILE -o OUT.gif`` and ``bcsr plot FILE -o OUT.png``: pictures of a
+recorded run (``world.recording``), drawn as ``bcsr sim`` draws its own runs."""
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from agents.alignment import normalised_alignment
+from launch.history import History
+from world.recording import read_records
+
+
+def history_from_recording(path: Path) -> History:
+    """The History of a recorded run; raises ValueError if the file holds no run."""
+    records = iter(read_records(path))
+    header = next(records, None)
+    if header is None or header.get("kind") != "header":
+        raise ValueError(f"{path} is not a bcsr recording (no header)")
+    history = History(
+        subunit_count=int(header["subunits"]),
+        subunit_spacing_m=float(header["spacing_m"]),
+        walls=[tuple(map(tuple, wall)) for wall in header.get("walls", [])],
+    )
+    for record in records:
+        if record.get("kind") != "frame":
+            continue
+        positions = np.column_stack([record["x"], record["y"]])
+        headings = np.array(record["th"])
+        failed = np.zeros(history.subunit_count, dtype=bool)
+        failed[record["failed"]] = True
+        metrics: dict[str, float] = {}
+        alpha = record.get("alpha")
+        if record.get("target") is not None:
+            history.target_m = tuple(record["target"])
+            centre = positions.mean(axis=0)
+            metrics["distance_m"] = math.dist(centre, history.target_m)
+        if alpha is not None:
+            metrics["normalised_alignment"] = normalised_alignment(
+                (headings - alpha).tolist())
+        if record.get("desired") is not None:
+            history.desired_positions_m = np.array(record["desired"])
+            metrics["shape_rms_m"] = float(np.sqrt(np.mean(np.sum(
+                (positions - history.desired_positions_m) ** 2, axis=1))))
+        history.append(record["t"], positions, headings,
+                       np.array(record["eta"], dtype=np.int8), failed, record["jam"],
+                       alpha, metrics)
+    if len(history) == 0:
+        raise ValueError(f"{path} holds no frames")
+    return history
+
+
+def write_pictures(record: Path, out: Path) -> dict[str, str]:
+    """run.gif and run.png of a recording into ``out``."""
+    from launch.pictures import write_gif, write_plot
+
+    history = history_from_recording(record)
+    return {"gif": str(write_gif(history, out / "run.gif")),
+            "plot": str(write_plot(history, out / "run.png"))}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``render`` or ``plot`` (the first argument), then FILE -o OUT."""
+    argv = list(argv or [])
+    command = argv.pop(0) if argv and argv[0] in ("render", "plot") else "render"
+    parser = argparse.ArgumentParser(
+        prog=f"bcsr {command}",
+        description=("Draw a recorded run as an animated GIF." if command == "render"
+                     else "Plot a recorded run: distance to target and NA over time, "
+                          "failures marked."),
+    )
+    parser.add_argument("file", help="a recording made with --record")
+    parser.add_argument("-o", "--output", required=True,
+                        help="the GIF to write" if command == "render"
+                        else "the PNG to write")
+    arguments = parser.parse_args(argv)
+    from launch.pictures import write_gif, write_plot
+
+    try:
+        history = history_from_recording(Path(arguments.file))
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        parser.error(f"cannot read {arguments.file}: {error}")
+    writer = write_gif if command == "render" else write_plot
+    print(writer(history, Path(arguments.output)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -59,7 +59,8 @@ def make_config(options: BusOptions, serves: bool) -> zenoh.Config:
 
     ``serves``: the world (or bridge), which others connect to. With no endpoints
     given it listens on ``DEFAULT_ENDPOINT`` as a peer; every other process connects
-    there as a client. A ``--config`` file is used as it is, plus the endpoints given.
+    there as a client. A world told to ``--connect`` (to a router) listens only where
+    ``--listen`` says. A ``--config`` file is used as it is, plus the endpoints given.
     """
     if options.config_file is not None:
         try:
@@ -70,7 +71,7 @@ def make_config(options: BusOptions, serves: bool) -> zenoh.Config:
         conf = zenoh.Config()
         conf.insert_json5("mode", json.dumps("peer" if serves else "client"))
         conf.insert_json5("scouting/multicast/enabled", "false")
-        if serves and not options.listen:
+        if serves and not options.listen and not options.connect:
             conf.insert_json5("listen/endpoints", json.dumps([DEFAULT_ENDPOINT]))
         if not serves and not options.connect:
             conf.insert_json5("connect/endpoints", json.dumps([DEFAULT_ENDPOINT]))

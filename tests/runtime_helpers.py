@@ -1,0 +1,119 @@
+"""Real processes on a real zenoh bus, for the runtime tests.
+
+Every test gets its own robot name and a free loopback port, so tests never hear each
+other; multicast scouting is off (agents.bus). Readiness is awaited on liveliness tokens
+or on messages, never on fixed sleeps.
+"""
+
+import json
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import zenoh
+
+from agents import protocol
+from agents.bus import BusOptions, open_session
+from launch.launcher import free_loopback_endpoint
+from launch.processes import ProcessGroup, python_module
+
+PATIENCE_S = 60.0
+"""Upper bound on any wait, so a broken runtime fails the test instead of hanging it.
+It bounds waiting only; no assertion is made on how long anything took."""
+
+
+class Bus:
+    """A robot name, an endpoint, the processes started on it and a test session."""
+
+    def __init__(self, log_directory: Path) -> None:
+        self.robot = "t" + uuid.uuid4().hex[:10]
+        self.keys = protocol.Keys(self.robot)
+        self.endpoint = free_loopback_endpoint()
+        self.processes = ProcessGroup(log_directory)
+        self.session: zenoh.Session | None = None
+
+    def start_world(self, *flags: str, name: str = "world") -> None:
+        self.processes.start(name, python_module(
+            "world.world_process", "--robot", self.robot, "--listen", self.endpoint,
+            *flags))
+
+    def start_coordinator(self, *flags: str) -> None:
+        self.processes.start("coordinator", python_module(
+            "launch.coordinator", "--robot", self.robot, "--connect", self.endpoint,
+            *flags))
+
+    def start_agent(self, subunit: int, *flags: str, name: str | None = None) -> None:
+        self.processes.start(name or f"agent-{subunit}", python_module(
+            "agents.agent_process", "--id", str(subunit), "--robot", self.robot,
+            "--connect", self.endpoint, *flags))
+
+    def open_hub(self) -> zenoh.Session:
+        """Open the test's session as the bus's hub: a peer listening on the endpoint,
+        standing in for a zenoh router, so it outlives any process under test."""
+        self.session = open_session(
+            BusOptions(listen=(self.endpoint,), robot=self.robot), serves=True)
+        return self.session
+
+    def open(self) -> zenoh.Session:
+        if self.session is None:
+            self.session = open_session(
+                BusOptions(connect=(self.endpoint,), robot=self.robot),
+                give_up_after_s=PATIENCE_S)
+        return self.session
+
+    def wait_alive(self, key: str) -> None:
+        """Until a liveliness token matching ``key`` exists."""
+        session = self.open()
+        deadline = time.monotonic() + PATIENCE_S
+        while time.monotonic() < deadline:
+            replies = list(session.liveliness().get(key, timeout=1.0))
+            if any(reply.ok is not None for reply in replies):
+                return
+        raise TimeoutError(f"nothing alive at {key}")
+
+    def close(self) -> None:
+        if self.session is not None:
+            self.session.close()
+        self.processes.stop_all()
+
+
+class Collector:
+    """Collects decoded messages from a key; ``wait_for`` blocks until one matches."""
+
+    def __init__(self, session: zenoh.Session, key: str, decode) -> None:  # noqa: ANN001
+        self.decode = decode
+        self.messages: list = []
+        self._condition = threading.Condition()
+        self.subscriber = session.declare_subscriber(key, self._callback)
+
+    def _callback(self, sample: zenoh.Sample) -> None:
+        message = self.decode(sample.payload.to_bytes()).message
+        if message is not None:
+            with self._condition:
+                self.messages.append(message)
+                self._condition.notify_all()
+
+    def wait_for(self, predicate, what: str):  # noqa: ANN001, ANN201
+        deadline = time.monotonic() + PATIENCE_S
+        with self._condition:
+            while True:
+                for message in self.messages:
+                    if predicate(message):
+                        return message
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise TimeoutError(f"no {what}")
+                self._condition.wait(remaining)
+
+
+def run_launch(*flags: str, out: Path) -> dict:
+    """``bcsr launch ... --json`` as a user runs it; returns its summary."""
+    result = subprocess.run(
+        [sys.executable, "-m", "launch", "launch", *flags, "--json", "--out", str(out)],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    return json.loads(result.stdout)

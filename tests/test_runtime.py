@@ -1,0 +1,162 @@
+"""The decentralized runtime with real processes, real zenoh sessions and real kills."""
+
+import os
+import signal
+import subprocess
+import sys
+
+import msgpack
+import numpy as np
+import pytest
+
+from agents import protocol
+from launch.sim import run
+from world.recording import read_records
+from world.scenario import ScenarioOptions
+
+from launch.processes import python_module
+from tests.runtime_helpers import PATIENCE_S, Bus, Collector, run_launch
+
+
+@pytest.fixture
+def bus(tmp_path):  # noqa: ANN001, ANN201
+    bus = Bus(tmp_path / "logs")
+    yield bus
+    bus.close()
+
+
+def test_twelve_agent_processes_track_the_target(tmp_path) -> None:  # noqa: ANN001
+    summary = run_launch("--align", "--clock", "lockstep", out=tmp_path)
+    assert summary["reached"] is True
+    assert len(summary["agents"]) == 12
+    assert len(set(summary["agents"].values())) == 12  # twelve distinct processes
+    assert summary["failures"] == []
+    assert (tmp_path / "run.gif").exists() and (tmp_path / "run.png").exists()
+
+
+def test_killed_agents_are_detected_and_the_robot_still_arrives(tmp_path) -> None:  # noqa: ANN001
+    summary = run_launch("--align", "--clock", "lockstep", "--kill", "2,7@10",
+                         out=tmp_path)
+    assert summary["reached"] is True
+    detected = {failure["id"]: failure for failure in summary["failures"]}
+    assert set(detected) == {2, 7}
+    for failure in detected.values():
+        assert failure["detection_delay_s"] is not None
+        assert failure["detection_delay_s"] < 1.0
+    assert sorted(summary["failed"]) == [2, 7]
+
+
+def test_lockstep_run_reproduces_bcsr_sim_at_every_tick(tmp_path) -> None:  # noqa: ANN001
+    summary = run_launch("--align", "--jam", "--seed", "3", "--clock", "lockstep",
+                         out=tmp_path)
+    frames = [r for r in read_records(tmp_path / "run.msgpack") if r["kind"] == "frame"]
+    history = run(ScenarioOptions(align=True, jam=True, seed=3)).history
+    assert len(frames) == len(history)
+    for tick, frame in enumerate(frames):
+        positions = np.column_stack([frame["x"], frame["y"]])
+        assert np.abs(positions - history.positions_m[tick]).max() <= 1e-6
+        assert frame["eta"] == history.eta[tick].tolist()
+    assert summary["time_s"] == pytest.approx(history.times_s[-1])
+
+
+def test_recording_survives_a_crash_up_to_its_last_complete_frame(tmp_path) -> None:  # noqa: ANN001
+    run_launch("--clock", "lockstep", "--max-time", "5", out=tmp_path)
+    whole = (tmp_path / "run.msgpack").read_bytes()
+    records = list(read_records(tmp_path / "run.msgpack"))
+    frames = [r for r in records if r["kind"] == "frame"]
+    # Where the last frame ends: records are packed one after another.
+    last = max(i for i, r in enumerate(records) if r["kind"] == "frame")
+    end = sum(len(msgpack.packb(r, use_bin_type=True)) for r in records[: last + 1])
+    assert whole[:end] == b"".join(msgpack.packb(r, use_bin_type=True)
+                                   for r in records[: last + 1])
+    cut = tmp_path / "cut.msgpack"
+    cut.write_bytes(whole[: end - 7])  # the recorder died writing its last frame
+    survived = [r for r in read_records(cut) if r["kind"] == "frame"]
+    assert len(survived) == len(frames) - 1
+    assert survived[-1] == frames[-2]
+    for command in ("render", "plot"):
+        output = tmp_path / f"cut.{'gif' if command == 'render' else 'png'}"
+        subprocess.run([sys.executable, "-m", "launch", command, str(cut), "-o",
+                        str(output)], check=True, capture_output=True, timeout=120)
+        assert output.stat().st_size > 1000
+
+
+def test_agents_stop_safely_when_the_world_dies(bus) -> None:  # noqa: ANN001
+    # The test's session is the hub everyone connects to (as a router would be), so
+    # the agents' commands still reach it after the world is gone.
+    hub = bus.open_hub()
+    commands = Collector(hub, bus.keys.all_commands,
+                         lambda payload: protocol.decode_command(payload, 6))
+    bus.processes.start("world", python_module(
+        "world.world_process", "--robot", bus.robot, "--connect", bus.endpoint,
+        "--subunits", "6", "--clock", "realtime", "--max-time", "600"))
+    bus.start_coordinator("--subunits", "6", "--max-time", "600")
+    for subunit in range(6):
+        bus.start_agent(subunit, "--watchdog", "0.5")
+    commands.wait_for(lambda c: c.subunit_id == 0 and not c.safe_stop and c.state_seq > 5,
+                      "commands answering the world")
+    os.killpg(bus.processes.children["world"].pid, signal.SIGKILL)
+    for subunit in range(6):
+        commands.wait_for(lambda c, s=subunit: c.subunit_id == s and c.safe_stop,
+                          f"a safe stop from agent {subunit}")
+    assert all(bus.processes.children[f"agent-{i}"].running() for i in range(6))
+
+
+def test_a_second_agent_with_the_same_id_is_refused(bus) -> None:  # noqa: ANN001
+    bus.start_world("--subunits", "6", "--max-time", "600")
+    bus.start_agent(3)
+    bus.wait_alive(bus.keys.alive_agent(3))
+    duplicate = subprocess.run(
+        [sys.executable, "-m", "agents.agent_process", "--id", "3", "--robot",
+         bus.robot, "--connect", bus.endpoint],
+        capture_output=True, text=True, timeout=PATIENCE_S,
+    )
+    assert duplicate.returncode == 2
+    assert "already has a live agent" in duplicate.stderr
+    assert bus.processes.children["agent-3"].running()
+
+
+def _malformed_payloads() -> list[bytes]:
+    rng = np.random.default_rng(7)
+    good_command = protocol.CommandMessage(0, 0, 0, 1, False).to_wire()
+    good_state = protocol.StateFrame(0, 0.0, [0.0] * 6, [0.0] * 6, [0.0] * 6).to_wire()
+    good_goal = protocol.GoalMessage(0, 0, "track").to_wire()
+    pack = lambda value: msgpack.packb(value, use_bin_type=True)  # noqa: E731
+    payloads = [bytes(rng.integers(0, 256, size)) for size in (0, 1, 7, 64, 4096)]
+    payloads += [pack(None), pack([1, 2, 3]), pack("state"), pack({"v": 99})]
+    for good in (good_command, good_state, good_goal):
+        for key in good:
+            for bad in (None, "x", float("nan"), float("inf"), -1, 10**12, [1.0] * 5000,
+                        {"a": 1}):
+                payloads.append(pack({**good, key: bad}))
+    payloads.append(pack({**good_command, "eta": 2}))
+    payloads.append(pack({**good_command, "id": 999}))
+    payloads.append(pack({**good_state, "x": [0.0] * 100_000}))
+    payloads.append(b"\xff" * 2_000_000)
+    return payloads
+
+
+def test_malformed_messages_on_every_key_crash_nothing_and_are_counted(bus) -> None:  # noqa: ANN001
+    bus.start_world("--subunits", "6", "--max-time", "600")
+    bus.start_coordinator("--subunits", "6", "--max-time", "600")
+    for subunit in range(6):
+        bus.start_agent(subunit)
+    session = bus.open()
+    states = Collector(session, bus.keys.state, protocol.decode_state)
+    states.wait_for(lambda frame: frame.seq > 3, "the world running")
+    payloads = _malformed_payloads()
+    keys = [bus.keys.command(0), bus.keys.command(999), bus.keys.state, bus.keys.goal,
+            bus.keys.outcome, bus.keys.event, f"{bus.keys.prefix}/agent/x/command"]
+    sent_to_world = 0
+    for key in keys:
+        for payload in payloads:
+            session.put(key, payload)
+            if "/agent/" in key and key.endswith("/command"):
+                sent_to_world += 1
+    # A malformed liveliness token: not a subunit the world knows.
+    token = session.liveliness().declare_token(f"{bus.keys.prefix}/alive/agent/77")
+    frame = states.wait_for(lambda f: f.dropped >= sent_to_world, "the drops counted")
+    assert frame.dropped >= sent_to_world
+    token.undeclare()
+    running = {name: child.running() for name, child in bus.processes.children.items()}
+    assert all(running.values()), running

@@ -5,9 +5,9 @@ control laws (``agents.policy``), switches its own pump, and publishes its comma
 holds a liveliness token, so the world notices at once when it dies. It imports neither
 pymunk, pettingzoo nor numpy: it could run on the subunit's own microcontroller board.
 
-The loop, per state frame: in lockstep (the frame says so) wait for the goal computed
-from this very frame, so the run is the same as ``bcsr sim``; in realtime use the latest
-goal. With no state frame for longer than the watchdog it commands a safe stop (no
+The loop, per state frame: in lockstep (the frame says so) use the goal computed from
+the previous frame, waiting for it if need be, so the run is the same as ``bcsr sim``;
+in realtime use the latest goal. Either way α comes from this frame's centre. With no state frame for longer than the watchdog it commands a safe stop (no
 drive, no vibration, pump off) and keeps doing so until frames come back.
 """
 
@@ -40,8 +40,9 @@ def goal_for_policy(goal: protocol.GoalMessage) -> Goal:
     if goal.task == "shape":
         assert goal.desired_m is not None
         return ShapeGoal(desired_positions_m=goal.desired_m, jam=goal.jam)
+    assert goal.target_m is not None
     return TrackingGoal(
-        target_direction_rad=goal.alpha_rad,
+        target_m=goal.target_m,
         lifters=goal.lifters,  # type: ignore[arg-type]
         jam=goal.jam,
         cost=goal.cost,  # type: ignore[arg-type]
@@ -61,6 +62,7 @@ class Agent:
         self.goals = Inbox(keep_latest=False)
         self.dropped = 0
         self.goal: protocol.GoalMessage | None = None
+        self.recent_goals: dict[int, protocol.GoalMessage] = {}
         self.commands_sent = 0
         self.running = True
         self._subscribers = [
@@ -75,19 +77,26 @@ class Agent:
             if decoded.message is None:
                 self.dropped += 1
                 log.debug("dropped goal: %s", decoded.error)
-            elif self.goal is None or decoded.message.seq >= self.goal.seq:
-                self.goal = decoded.message
+                continue
+            goal = decoded.message
+            self.recent_goals[goal.state_seq] = goal
+            if self.goal is None or goal.seq >= self.goal.seq:
+                self.goal = goal
+        while len(self.recent_goals) > 8:
+            del self.recent_goals[min(self.recent_goals)]
 
-    def _wait_goal_for(self, state_seq: int, timeout_s: float) -> None:
-        """In lockstep: wait until the goal computed from ``state_seq`` has arrived."""
+    def _goal_for(self, state_seq: int, timeout_s: float) -> protocol.GoalMessage | None:
+        """In lockstep: the goal computed from the previous frame (the first frame's
+        goal serves frame 0 too), waiting for it if it has not arrived yet."""
+        wanted = max(state_seq - 1, 0)
         deadline = time.monotonic() + timeout_s
         while True:
             self._take_goals()
-            if self.goal is not None and self.goal.state_seq >= state_seq:
-                return
+            if wanted in self.recent_goals:
+                return self.recent_goals[wanted]
             remaining = deadline - time.monotonic()
             if remaining <= 0 or not self.running:
-                return
+                return self.goal
             item = self.goals.get(remaining)
             if item is not None:
                 self.goals.put_back(item)
@@ -125,10 +134,10 @@ class Agent:
                 stopped = False
             last_seq = state.seq
             if state.lockstep:
-                self._wait_goal_for(state.seq, self.watchdog_s)
+                goal = self._goal_for(state.seq, self.watchdog_s)
             else:
                 self._take_goals()
-            goal = self.goal
+                goal = self.goal
             if goal is None or (goal.task == "shape" and (
                     goal.desired_m is None or len(goal.desired_m) <= self.subunit_id)):
                 self.publish(state.seq, 0, False, False)  # no goal yet: lift, pump off
@@ -136,7 +145,7 @@ class Agent:
             i = self.subunit_id
             position = (state.x_m[i], state.y_m[i])
             eta = decide(i, position, state.heading_rad[i], state.time_s,
-                         goal_for_policy(goal))
+                         goal_for_policy(goal), state.centre_m)
             self.publish(state.seq, eta, goal.jam, False)
 
     def close(self) -> None:

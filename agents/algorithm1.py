@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from agents import paper
+from agents import paper, policy
 from agents.alignment import LifterBehaviour, normalised_alignment
 
 
@@ -22,8 +22,8 @@ def centre_of_geometry(positions_m: ArrayLike) -> np.ndarray:
 
 def target_direction_rad(positions_m: ArrayLike, target_m: ArrayLike) -> float:
     """α: the direction from the robot's centre of geometry to the target (Fig 3b)."""
-    delta = np.asarray(target_m, dtype=float) - centre_of_geometry(positions_m)
-    return float(np.arctan2(delta[1], delta[0]))
+    centre = centre_of_geometry(positions_m)
+    return policy.target_direction_rad(centre.tolist(), [float(v) for v in target_m])
 
 
 def target_reached(

@@ -9,6 +9,7 @@ full zenoh configuration, as zenoh's own tools do.
 
 import argparse
 import json
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -128,11 +129,12 @@ class Inbox:
     one with a timeout, which zenoh's channels do not offer.
     """
 
-    def __init__(self, keep_latest: bool) -> None:
+    def __init__(self, keep_latest: bool, condition: "threading.Condition | None" = None):
+        """``condition``: share one with other inboxes, so a loop waiting on any of
+        them wakes when any receives."""
         import collections
-        import threading
 
-        self._condition = threading.Condition()
+        self._condition = condition or threading.Condition()
         self._items: collections.deque = collections.deque(maxlen=1 if keep_latest else None)
         self.received = 0
 

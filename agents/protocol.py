@@ -118,9 +118,11 @@ class Keys:
 class StateFrame:
     """What the world (or the tracker of the real robot) sees, every control tick.
 
-    Units: metres, radians, seconds. ``seq`` counts ticks from 0; ``jam`` is the jam
-    level 0..1; ``failed`` lists failed subunit ids; ``dropped`` counts the malformed
-    messages the world has dropped so far.
+    Units: metres, radians, seconds. ``seq`` counts ticks from 0; ``centre_m`` is the
+    robot's centre of geometry (the subunits' mean position, as the tracker reports it);
+    ``jam`` is the jam level 0..1; ``failed`` lists failed subunit ids; ``dropped``
+    counts the malformed messages the world has dropped so far; ``lockstep`` says the
+    world waits for every agent's answer before the next tick.
     """
 
     seq: int
@@ -128,6 +130,7 @@ class StateFrame:
     x_m: list[float]
     y_m: list[float]
     heading_rad: list[float]
+    centre_m: tuple[float, float] = (0.0, 0.0)
     failed: list[int] = field(default_factory=list)
     jam_level: float = 0.0
     dropped: int = 0
@@ -141,6 +144,7 @@ class StateFrame:
     def to_wire(self) -> dict[str, Any]:
         return {"v": PROTOCOL_VERSION, "kind": "state", "seq": self.seq, "t": self.time_s,
                 "x": self.x_m, "y": self.y_m, "th": self.heading_rad,
+                "centre": list(self.centre_m),
                 "failed": self.failed, "jam": self.jam_level, "dropped": self.dropped,
                 "lockstep": self.lockstep}
 
@@ -149,17 +153,17 @@ class StateFrame:
 class GoalMessage:
     """The coordinator's broadcast: what every subunit's law needs besides its pose.
 
-    ``state_seq`` is the state frame the goal was computed from. Tracking: ``alpha_rad``
-    is the direction from the robot's centre to the target, ``lifters`` what lifters do,
-    ``cost`` the role rule. Shapes: ``desired_m`` lists every subunit's desired (x, y).
-    ``jam`` switches every pump. ``done`` says the task has ended.
+    ``state_seq`` is the state frame the goal was computed from; subunits act on it
+    from the next tick on. Tracking: ``target_m`` (each subunit turns it into α with the
+    frame's centre), ``lifters`` what lifters do (Algorithm 1's mode), ``cost`` the role
+    rule. Shapes: ``desired_m`` lists every subunit's desired (x, y). ``jam`` switches
+    every pump. ``done`` says the task has ended.
     """
 
     seq: int
     state_seq: int
     task: str
     jam: bool = False
-    alpha_rad: float = 0.0
     lifters: str = "vibrate"
     cost: str = "linearised"
     target_m: tuple[float, float] | None = None
@@ -169,7 +173,7 @@ class GoalMessage:
     def to_wire(self) -> dict[str, Any]:
         return {"v": PROTOCOL_VERSION, "kind": "goal", "seq": self.seq,
                 "state_seq": self.state_seq, "task": self.task, "jam": self.jam,
-                "alpha": self.alpha_rad, "lifters": self.lifters, "cost": self.cost,
+                "lifters": self.lifters, "cost": self.cost,
                 "target": list(self.target_m) if self.target_m is not None else None,
                 "desired": [list(p) for p in self.desired_m]
                 if self.desired_m is not None else None,
@@ -323,6 +327,7 @@ def decode_state(payload: bytes) -> DecodeResult:
         return DecodeResult(StateFrame(
             seq=_integer(data, "seq", 0, 2**62), time_s=_real(data.get("t"), "t"),
             x_m=x, y_m=_reals(data, "y", n), heading_rad=_reals(data, "th", n),
+            centre_m=_point(data.get("centre"), "centre"),
             failed=failed_ids, jam_level=jam,
             dropped=_integer(data, "dropped", 0, 2**62),
             lockstep=_flag(data, "lockstep"),
@@ -343,11 +348,12 @@ def decode_goal(payload: bytes) -> DecodeResult:
                 raise Malformed("a shape goal needs desired positions")
             desired = [_point(p, "desired") for p in raw]
         target = data.get("target")
+        if task == "track" and target is None:
+            raise Malformed("a tracking goal needs a target")
         return DecodeResult(GoalMessage(
             seq=_integer(data, "seq", 0, 2**62),
             state_seq=_integer(data, "state_seq", 0, 2**62),
             task=task, jam=_flag(data, "jam"),
-            alpha_rad=_real(data.get("alpha"), "alpha"),
             lifters=_choice(data, "lifters", LIFTER_BEHAVIOURS),
             cost=_choice(data, "cost", COSTS),
             target_m=_point(target, "target") if target is not None else None,

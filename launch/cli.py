@@ -111,10 +111,14 @@ def command_bench(
     arguments: argparse.Namespace, parser: argparse.ArgumentParser
 ) -> int:
     """Run a benchmark."""
-    from launch.bench import bench_physics
-
     if arguments.what == "physics":
+        from launch.bench import bench_physics
+
         return bench_physics(arguments.seconds, arguments.json)
+    if arguments.what == "runtime":
+        from launch.bench_runtime import bench_runtime
+
+        return bench_runtime(arguments.json)
     parser.error(f"unknown benchmark {arguments.what!r}")
     return 2
 
@@ -158,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
         "of the in-process loop for N = 12, 24, 48 and 96; exits 1 if a goal "
         "is missed.",
     )
-    bench.add_argument("what", choices=("physics",), help="what to measure")
+    bench.add_argument("what", choices=("physics", "runtime"), help="what to measure")
     bench.add_argument(
         "--seconds",
         type=float,

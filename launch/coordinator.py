@@ -45,8 +45,7 @@ def goal_message(seq: int, state_seq: int, goal, task: Task, done: bool):  # noq
     if isinstance(goal, TrackingGoal):
         return protocol.GoalMessage(
             seq=seq, state_seq=state_seq, task="track", jam=goal.jam,
-            alpha_rad=goal.target_direction_rad, lifters=goal.lifters, cost=goal.cost,
-            target_m=task.target_m, done=done,  # type: ignore[attr-defined]
+            lifters=goal.lifters, cost=goal.cost, target_m=goal.target_m, done=done,
         )
     return protocol.GoalMessage(
         seq=seq, state_seq=state_seq, task="shape", jam=goal.jam,

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from agents.policy import TrackingGoal, decide_all
+from agents.algorithm1 import centre_of_geometry
+from agents.policy import TrackingGoal, decide_all, target_direction_rad
 from launch.history import History
 from world.scenario import ScenarioOptions, build
 from world.simulation import Simulation
@@ -53,20 +54,28 @@ def _control_loop(
     max_ticks: int,
     progress: Callable[[float, dict[str, float]], None] | None,
 ) -> None:
-    """Coordinate, decide and step until the task is done or time runs out."""
+    """Coordinate, decide and step until the task is done or time runs out.
+
+    As in the distributed runtime, the coordinator's goal computed from tick k's state
+    reaches the subunits for tick k + 1 (the first goal serves tick 0 too), while each
+    subunit reads the robot's centre, for α, from tick k's frame.
+    """
     n = simulation.subunit_count
     state = simulation.state()
+    goal = None
     while True:
         status = task.update(state)
+        goal = goal or status.goal
         live = ~state.failed
+        centre = centre_of_geometry(state.positions_m).tolist()
         eta = np.array(
             decide_all(state.positions_m.tolist(), state.headings_rad.tolist(),
-                       live.tolist(), state.time_s, status.goal),
+                       live.tolist(), state.time_s, goal, centre),
             dtype=np.int8,
         )
         alpha = (
-            status.goal.target_direction_rad
-            if isinstance(status.goal, TrackingGoal)
+            target_direction_rad(centre, goal.target_m)
+            if isinstance(goal, TrackingGoal)
             else None
         )
         history.append(
@@ -78,8 +87,9 @@ def _control_loop(
             progress(state.time_s, status.metrics)
         if status.done or simulation.ticks >= max_ticks:
             return
-        pumps = np.full(n, status.goal.jam) & live
+        pumps = np.full(n, goal.jam) & live
         state = simulation.step(eta, pumps)
+        goal = status.goal
 
 
 def run(

@@ -16,10 +16,12 @@ bridge replaces this process by speaking the same protocol (``agents.protocol``)
 """
 
 import argparse
+import json
 import logging
 import math
 import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 
@@ -27,6 +29,8 @@ import numpy as np
 import zenoh
 
 from agents import protocol
+from agents.algorithm1 import centre_of_geometry
+from agents.policy import target_direction_rad
 from agents.bus import Inbox, add_bus_arguments, bus_options, open_session
 from world.options import add_world_arguments
 from world.recording import Recorder
@@ -74,11 +78,15 @@ class WorldProcess:
         self.outcome: dict | None = None
         self.goal: protocol.GoalMessage | None = None
         self.latest: list[protocol.CommandMessage | None] = [None] * n
+        self.published_at: dict[int, float] = {}
+        self.latencies_s: list[float] = []
         self.received_at = [-math.inf] * n
-        self.presence = Inbox(keep_latest=False)
-        self.commands = Inbox(keep_latest=False)
-        self.goals = Inbox(keep_latest=True)
-        self.outcomes = Inbox(keep_latest=True)
+        # One condition for all: the tick loop waits for whichever arrives first.
+        wake = threading.Condition()
+        self.presence = Inbox(keep_latest=False, condition=wake)
+        self.commands = Inbox(keep_latest=False, condition=wake)
+        self.goals = Inbox(keep_latest=True, condition=wake)
+        self.outcomes = Inbox(keep_latest=True, condition=wake)
         liveliness = session.liveliness()
         self._declared = [
             liveliness.declare_token(keys.alive_world),
@@ -134,11 +142,16 @@ class WorldProcess:
                 continue
             current = self.latest[command.subunit_id]
             if current is None or command.state_seq >= current.state_seq:
+                now = time.monotonic()
                 self.latest[command.subunit_id] = command
-                self.received_at[command.subunit_id] = time.monotonic()
+                self.received_at[command.subunit_id] = now
+                published = self.published_at.get(command.state_seq)
+                if published is not None and not command.safe_stop:
+                    self.latencies_s.append(now - published)
 
     # ------------------------------------------------------------------ loop
     started = False
+    wall_s = 0.0
 
     def join(self, timeout_s: float) -> None:
         """Wait for the expected agents and the coordinator, then fail the absent."""
@@ -160,10 +173,11 @@ class WorldProcess:
 
     def frame(self, seq: int) -> protocol.StateFrame:
         state = self.simulation.state()
+        centre = centre_of_geometry(state.positions_m).tolist()
         return protocol.StateFrame(
             seq=seq, time_s=state.time_s,
             x_m=state.positions_m[:, 0].tolist(), y_m=state.positions_m[:, 1].tolist(),
-            heading_rad=state.headings_rad.tolist(),
+            heading_rad=state.headings_rad.tolist(), centre_m=tuple(centre),
             failed=np.flatnonzero(state.failed).tolist(), jam_level=state.jam_level,
             dropped=self.dropped, lockstep=self.lockstep,
         )
@@ -173,10 +187,15 @@ class WorldProcess:
         while True:
             self._take_commands()
             self._presence()
+            self._take_goal()
             if self.lockstep:
                 waiting = [i for i in self.alive if not self.simulation.failed[i]
                            and (self.latest[i] is None or self.latest[i].state_seq < seq)]
-                if not waiting:
+                # The coordinator's goal for this tick, too: it says whether the task
+                # ended here, so the run stops on the same tick as ``bcsr sim``.
+                goal_due = self.coordinator_alive and (
+                    self.goal is None or self.goal.state_seq < seq)
+                if not waiting and not goal_due:
                     return
             remaining = deadline - time.monotonic()
             if remaining <= 0 or not self.running:
@@ -208,8 +227,10 @@ class WorldProcess:
         period = self.simulation.parameters.control_period_s
         seq = 0
         next_tick = time.monotonic()
+        started = time.monotonic()
         while self.running:
             frame = self.frame(seq)
+            self.published_at = {seq: time.monotonic()}  # keep only the open tick
             self.state_publisher.put(protocol.encode(frame))
             deadline = (time.monotonic() + self.lockstep_timeout_s if self.lockstep
                         else next_tick + period)
@@ -227,10 +248,41 @@ class WorldProcess:
                     time.sleep(delay)
                 else:
                     next_tick = time.monotonic()  # fell behind: do not try to catch up
-        self.event("stopped", None, f"dropped {self.dropped}, lockstep timeouts "
-                                    f"{self.lockstep_timeouts}")
+        self.wall_s = time.monotonic() - started
+        self.event("stopped", None, json.dumps(self.statistics()))
+
+    def statistics(self) -> dict[str, float]:
+        """Figures of the run, for ``bcsr bench runtime`` and the logs."""
+        latencies = sorted(self.latencies_s)
+
+        def percentile(q: float) -> float | None:
+            if not latencies:
+                return None
+            return latencies[min(len(latencies) - 1, int(q * len(latencies)))]
+
+        return {
+            "ticks": self.simulation.ticks,
+            "wall_s": self.wall_s,
+            "ticks_per_s": self.simulation.ticks / self.wall_s if self.wall_s else 0.0,
+            "latency_p50_s": percentile(0.50),
+            "latency_p99_s": percentile(0.99),
+            "dropped": self.dropped,
+            "lockstep_timeouts": self.lockstep_timeouts,
+        }
+
+    def _take_goal(self) -> None:
+        item = self.goals.get(0)
+        if item is None:
+            return
+        decoded = protocol.decode_goal(item[1])
+        if decoded.message is None:
+            self.dropped += 1
+        elif self.goal is None or decoded.message.seq >= self.goal.seq:
+            self.goal = decoded.message
 
     def _finished(self, frame: protocol.StateFrame) -> bool:
+        if self.goal is not None and self.goal.done and self.goal.state_seq == frame.seq:
+            return True
         item = self.outcomes.get(0)
         if item is not None:
             decoded = protocol.decode_outcome(item[1])
@@ -241,20 +293,14 @@ class WorldProcess:
         return frame.time_s >= self.max_time_s - 1e-9
 
     def _record(self, frame: protocol.StateFrame, eta: np.ndarray) -> None:
-        item = self.goals.get(0)
-        if item is not None:
-            decoded = protocol.decode_goal(item[1])
-            if decoded.message is not None:
-                self.goal = decoded.message
-            else:
-                self.dropped += 1
-            self.goals.put_back(item)
         if self.recorder is None:
             return
         goal = self.goal
+        alpha = None
+        if goal is not None and goal.target_m is not None and goal.task == "track":
+            alpha = target_direction_rad(frame.centre_m, goal.target_m)
         self.recorder.write({
-            **frame.to_wire(), "kind": "frame", "eta": eta.tolist(),
-            "alpha": goal.alpha_rad if goal is not None and goal.task == "track" else None,
+            **frame.to_wire(), "kind": "frame", "eta": eta.tolist(), "alpha": alpha,
             "target": list(goal.target_m) if goal and goal.target_m else None,
             "desired": goal.desired_m if goal is not None else None,
         })

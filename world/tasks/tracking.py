@@ -3,7 +3,7 @@
 import math
 
 from agents import algorithm1
-from agents.policy import TrackingGoal
+from agents.policy import TrackingGoal, target_direction_rad
 from agents.tracking import TrackingCost
 from world.simulation import WorldState
 from world.tasks.base import Task, TaskStatus
@@ -43,9 +43,9 @@ class TrackingTask(Task):
 
     def update(self, state: WorldState) -> TaskStatus:
         """Broadcast the target direction and Algorithm 1's modes; done on arrival."""
-        centre = algorithm1.centre_of_geometry(state.positions_m)
+        centre = algorithm1.centre_of_geometry(state.positions_m).tolist()
         offset = (self.target_m[0] - centre[0], self.target_m[1] - centre[1])
-        alpha = math.atan2(offset[1], offset[0])
+        alpha = target_direction_rad(centre, self.target_m)
         mode = algorithm1.algorithm1_mode(
             state.headings_rad, alpha, self.options, self._jammed
         )
@@ -54,7 +54,7 @@ class TrackingTask(Task):
         if done and self._reached_at_s is None:
             self._reached_at_s = state.time_s
         goal = TrackingGoal(
-            target_direction_rad=alpha,
+            target_m=self.target_m,
             lifters=mode.lifters,
             jam=mode.jam,
             cost=self.cost,

@@ -1,0 +1,163 @@
+"""``bcsr bench runtime``: speed of the distributed runtime with real processes.
+
+Measures, on this machine: lockstep ticks per second with 12 and 96 agent processes;
+realtime command latency (state frame published to the command arriving at the world,
+where it is applied at the next step), p50 and p99; resident memory per agent process;
+time from starting 96 agents until all are live; failure detection delay after SIGKILL.
+"""
+
+import json
+import statistics
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from agents import protocol
+from agents.bus import BusOptions, open_session
+from launch.launcher import free_loopback_endpoint
+from launch.processes import ProcessGroup, python_module
+
+GOALS = {
+    "lockstep_ticks_per_s_12": (">=", 500.0),
+    "lockstep_ticks_per_s_96": (">=", 50.0),
+    "realtime_latency_p99_ms_12": ("<=", 3.0),
+    "agent_rss_mb_max": ("<=", 30.0),
+    "all_96_live_s": ("<=", 10.0),
+    "detection_delay_s_max": ("<=", 0.5),
+}
+"""What issue #3 asks for."""
+
+
+class _Run:
+    """World, coordinator and N agents on a fresh robot name and port."""
+
+    def __init__(self, subunits: int, clock: str, max_time_s: float) -> None:
+        self.robot = f"bench{int(time.time() * 1000) % 10**9}"
+        self.keys = protocol.Keys(self.robot)
+        self.endpoint = free_loopback_endpoint()
+        self.subunits = subunits
+        self.processes = ProcessGroup(Path(tempfile.mkdtemp(prefix="bcsr-bench-")))
+        common = ["--subunits", str(subunits), "--max-time", str(max_time_s),
+                  "--robot", self.robot]
+        self.events: list[protocol.EventMessage] = []
+        self._condition = threading.Condition()
+        self.session = None
+        self.processes.start("world", python_module(
+            "world.world_process", *common, "--clock", clock, "--listen",
+            self.endpoint))
+        self.session = open_session(BusOptions(connect=(self.endpoint,),
+                                               robot=self.robot), give_up_after_s=30)
+        self.subscriber = self.session.declare_subscriber(self.keys.event, self._event)
+        self.processes.start("coordinator", python_module(
+            "launch.coordinator", *common, "--align", "--target", "100,0",
+            "--connect", self.endpoint))
+        self.agents_started = time.time()
+        for subunit in range(subunits):
+            self.processes.start(f"agent-{subunit}", python_module(
+                "agents.agent_process", "--id", str(subunit), "--robot", self.robot,
+                "--connect", self.endpoint))
+
+    def _event(self, sample) -> None:  # noqa: ANN001
+        event = protocol.decode_event(sample.payload.to_bytes()).message
+        if event is not None:
+            with self._condition:
+                self.events.append(event)
+                self._condition.notify_all()
+
+    def wait_event(self, kind: str, timeout_s: float = 120.0) -> protocol.EventMessage:
+        deadline = time.monotonic() + timeout_s
+        with self._condition:
+            while True:
+                for event in self.events:
+                    if event.kind == kind:
+                        return event
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise TimeoutError(f"no {kind} event")
+                self._condition.wait(remaining)
+
+    def agent_rss_mb(self) -> list[float]:
+        sizes = []
+        for name, child in self.processes.children.items():
+            if name.startswith("agent-") and child.running():
+                status = Path(f"/proc/{child.pid}/status").read_text()
+                kilobytes = int(status.split("VmRSS:")[1].split()[0])
+                sizes.append(kilobytes / 1024.0)
+        return sizes
+
+    def close(self) -> None:
+        self.subscriber.undeclare()
+        self.session.close()
+        self.processes.stop_all()
+
+
+def measure(subunits: int, clock: str, max_time_s: float, kill: int = 0) -> dict:
+    """One run: join time, statistics of the world, RSS, detection delays."""
+    run = _Run(subunits, clock, max_time_s)
+    try:
+        started = run.wait_event("started")
+        all_live_s = started.wall_time_s - run.agents_started
+        rss = run.agent_rss_mb()
+        delays = []
+        if kill:
+            time.sleep(1.0)  # let the run settle into its loop before the fault
+            for subunit in range(kill):
+                killed_at = run.processes.kill(f"agent-{subunit}")
+                event = None
+                deadline = time.monotonic() + 10
+                while event is None and time.monotonic() < deadline:
+                    with run._condition:
+                        event = next((e for e in run.events if e.kind == "failed"
+                                      and e.subunit_id == subunit), None)
+                        if event is None:
+                            run._condition.wait(0.5)
+                if event is not None:
+                    delays.append(event.wall_time_s - killed_at)
+        stopped = run.wait_event("stopped", timeout_s=max_time_s * 20 + 60)
+        figures = json.loads(stopped.detail)
+        return {"subunits": subunits, "clock": clock, "all_live_s": all_live_s,
+                "agent_rss_mb": rss, "detection_delays_s": delays, **figures}
+    finally:
+        run.close()
+
+
+def bench_runtime(emit_json: bool = False) -> int:
+    """Print the runtime figures; exit 1 if a goal is missed."""
+    figures: dict[str, float | None] = {}
+
+    def show(text: str) -> None:
+        if not emit_json:
+            print(text, flush=True)
+
+    for n in (12, 96):
+        result = measure(n, "lockstep", max_time_s=60.0 if n == 12 else 20.0)
+        figures[f"lockstep_ticks_per_s_{n}"] = result["ticks_per_s"]
+        show(f"lockstep, {n:2d} agents: {result['ticks_per_s']:7.1f} ticks/s "
+             f"({result['ticks']} ticks, {result['lockstep_timeouts']} timeouts)")
+        if n == 96:
+            figures["all_96_live_s"] = result["all_live_s"]
+            figures["agent_rss_mb_max"] = max(result["agent_rss_mb"])
+            figures["agent_rss_mb_mean"] = statistics.mean(result["agent_rss_mb"])
+            show(f"96 agents live {result['all_live_s']:.2f} s after they were started; "
+                 f"resident memory per agent {figures['agent_rss_mb_mean']:.1f} MB mean, "
+                 f"{figures['agent_rss_mb_max']:.1f} MB max")
+    result = measure(12, "realtime", max_time_s=20.0, kill=3)
+    figures["realtime_latency_p50_ms_12"] = 1e3 * result["latency_p50_s"]
+    figures["realtime_latency_p99_ms_12"] = 1e3 * result["latency_p99_s"]
+    figures["detection_delay_s_max"] = max(result["detection_delays_s"])
+    figures["detection_delay_s_mean"] = statistics.mean(result["detection_delays_s"])
+    show(f"realtime, 12 agents: command latency p50 "
+         f"{figures['realtime_latency_p50_ms_12']:.2f} ms, p99 "
+         f"{figures['realtime_latency_p99_ms_12']:.2f} ms")
+    show(f"failure detection after SIGKILL: {1e3 * figures['detection_delay_s_mean']:.0f} "
+         f"ms mean, {1e3 * figures['detection_delay_s_max']:.0f} ms max "
+         f"({len(result['detection_delays_s'])} kills)")
+    missed = [name for name, (sense, goal) in GOALS.items()
+              if figures.get(name) is None
+              or (figures[name] < goal if sense == ">=" else figures[name] > goal)]
+    if emit_json:
+        print(json.dumps({"runtime": figures, "goals_missed": missed}))
+    else:
+        show("goals: " + ("all met" if not missed else "MISSED " + ", ".join(missed)))
+    return 1 if missed else 0

@@ -7,8 +7,9 @@ pymunk, pettingzoo nor numpy: it could run on the subunit's own microcontroller 
 
 The loop, per state frame: in lockstep (the frame says so) use the goal computed from
 the previous frame, waiting for it if need be, so the run is the same as ``bcsr sim``;
-in realtime use the latest goal. Either way α comes from this frame's centre. With no state frame for longer than the watchdog it commands a safe stop (no
-drive, no vibration, pump off) and keeps doing so until frames come back.
+in realtime use the latest goal. Either way α comes from this frame's centre. With no
+state frame for longer than the watchdog it commands a safe stop (no drive, no
+vibration, pump off) and keeps doing so until frames come back.
 """
 
 import argparse
@@ -52,8 +53,13 @@ def goal_for_policy(goal: protocol.GoalMessage) -> Goal:
 class Agent:
     """One subunit's decision loop on the bus."""
 
-    def __init__(self, session: zenoh.Session, keys: protocol.Keys, subunit_id: int,
-                 watchdog_s: float = WATCHDOG_S) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: protocol.Keys,
+        subunit_id: int,
+        watchdog_s: float = WATCHDOG_S,
+    ) -> None:
         self.session = session
         self.keys = keys
         self.subunit_id = subunit_id
@@ -69,7 +75,9 @@ class Agent:
             session.declare_subscriber(keys.state, self.states.callback),
             session.declare_subscriber(keys.goal, self.goals.callback),
         ]
-        self.publisher = session.declare_publisher(keys.command(subunit_id), express=True)
+        self.publisher = session.declare_publisher(
+            keys.command(subunit_id), express=True
+        )
 
     def _take_goals(self) -> None:
         for _, payload, _ in self.goals.drain():
@@ -85,9 +93,14 @@ class Agent:
         while len(self.recent_goals) > 8:
             del self.recent_goals[min(self.recent_goals)]
 
-    def _goal_for(self, state_seq: int, timeout_s: float) -> protocol.GoalMessage | None:
-        """In lockstep: the goal computed from the previous frame (the first frame's
-        goal serves frame 0 too), waiting for it if it has not arrived yet."""
+    def _goal_for(
+        self, state_seq: int, timeout_s: float
+    ) -> protocol.GoalMessage | None:
+        """In lockstep: the goal computed from the previous frame.
+
+        The first frame's goal serves frame 0 too. Waits for the goal if it has not
+        arrived yet, up to ``timeout_s``, then falls back to the latest goal.
+        """
         wanted = max(state_seq - 1, 0)
         deadline = time.monotonic() + timeout_s
         while True:
@@ -102,9 +115,14 @@ class Agent:
                 self.goals.put_back(item)
 
     def publish(self, state_seq: int, eta: int, pump_on: bool, safe_stop: bool) -> None:
+        """Publish this subunit's command answering state frame ``state_seq``."""
         command = protocol.CommandMessage(
-            subunit_id=self.subunit_id, seq=self.commands_sent, state_seq=state_seq,
-            eta=eta, pump_on=pump_on, safe_stop=safe_stop,
+            subunit_id=self.subunit_id,
+            seq=self.commands_sent,
+            state_seq=state_seq,
+            eta=eta,
+            pump_on=pump_on,
+            safe_stop=safe_stop,
         )
         self.publisher.put(protocol.encode(command))
         self.commands_sent += 1
@@ -138,44 +156,63 @@ class Agent:
             else:
                 self._take_goals()
                 goal = self.goal
-            if goal is None or (goal.task == "shape" and (
-                    goal.desired_m is None or len(goal.desired_m) <= self.subunit_id)):
+            if goal is None or (
+                goal.task == "shape"
+                and (goal.desired_m is None or len(goal.desired_m) <= self.subunit_id)
+            ):
                 self.publish(state.seq, 0, False, False)  # no goal yet: lift, pump off
                 continue
             i = self.subunit_id
             position = (state.x_m[i], state.y_m[i])
-            eta = decide(i, position, state.heading_rad[i], state.time_s,
-                         goal_for_policy(goal), state.centre_m)
+            eta = decide(
+                i,
+                position,
+                state.heading_rad[i],
+                state.time_s,
+                goal_for_policy(goal),
+                state.centre_m,
+            )
             self.publish(state.seq, eta, goal.jam, False)
 
     def close(self) -> None:
+        """Undeclare this agent's subscribers."""
         for subscriber in self._subscribers:
             subscriber.undeclare()
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser of ``bcsr agent``."""
     parser = argparse.ArgumentParser(
         prog="bcsr agent",
         description="Run one subunit's controller as its own process. It decides its "
-                    "η from its own pose and the coordinator's goal, and stops safely "
-                    "when it loses the world.",
+        "η from its own pose and the coordinator's goal, and stops safely "
+        "when it loses the world.",
     )
-    parser.add_argument("--id", type=int, required=True, metavar="I",
-                        help="this subunit's id, 0..N-1")
-    parser.add_argument("--watchdog", type=float, default=WATCHDOG_S, metavar="S",
-                        help="seconds without state before a safe stop "
-                             "(default: %(default)s)")
-    parser.add_argument("--log-level", default="WARNING",
-                        choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    parser.add_argument(
+        "--id", type=int, required=True, metavar="I", help="this subunit's id, 0..N-1"
+    )
+    parser.add_argument(
+        "--watchdog",
+        type=float,
+        default=WATCHDOG_S,
+        metavar="S",
+        help="seconds without state before a safe stop (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR")
+    )
     add_bus_arguments(parser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``bcsr agent`` with ``argv``; return the process exit status."""
     parser = build_parser()
     arguments = parser.parse_args(argv)
-    logging.basicConfig(level=arguments.log_level,
-                        format=f"agent {arguments.id}: %(levelname)s %(message)s")
+    logging.basicConfig(
+        level=arguments.log_level,
+        format=f"agent {arguments.id}: %(levelname)s %(message)s",
+    )
     if arguments.id < 0 or arguments.id >= protocol.MAX_SUBUNITS:
         parser.error(f"--id must be within 0..{protocol.MAX_SUBUNITS - 1}")
     if not arguments.watchdog > 0:
@@ -184,18 +221,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         keys = protocol.Keys(arguments.robot)
         options = bus_options(arguments)
         session = open_session(
-            options, on_retry=lambda attempt, error: log.info(
-                "world not reachable yet (attempt %d): %s", attempt, error),
+            options,
+            on_retry=lambda attempt, error: log.info(
+                "world not reachable yet (attempt %d): %s", attempt, error
+            ),
         )
     except ValueError as error:
         parser.error(str(error))
     with session:
         token_key = keys.alive_agent(arguments.id)
-        others = [reply for reply in session.liveliness().get(
-            token_key, timeout=DUPLICATE_CHECK_S) if reply.ok is not None]
+        others = [
+            reply
+            for reply in session.liveliness().get(token_key, timeout=DUPLICATE_CHECK_S)
+            if reply.ok is not None
+        ]
         if others:
-            print(f"bcsr agent: error: subunit {arguments.id} of robot "
-                  f"{arguments.robot!r} already has a live agent", file=sys.stderr)
+            print(
+                f"bcsr agent: error: subunit {arguments.id} of robot "
+                f"{arguments.robot!r} already has a live agent",
+                file=sys.stderr,
+            )
             return 2
         # Subscribe before announcing ourselves, so the first frame after the world
         # sees our token reaches us.

@@ -36,23 +36,41 @@ class BusOptions:
 def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     """``--robot``, ``--listen``, ``--connect`` and ``--config``, for every process."""
     bus = parser.add_argument_group("bus (zenoh)")
-    bus.add_argument("--robot", default="robot",
-                     help="robot name: every key is under bcsr/<robot>/ "
-                          "(default: %(default)s)")
-    bus.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
-                     help="zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 "
-                          "(repeatable)")
-    bus.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
-                     help="zenoh endpoint to connect to, e.g. tcp/192.168.1.5:7447 "
-                          f"(repeatable; default: {DEFAULT_ENDPOINT})")
-    bus.add_argument("--config", metavar="FILE.json5",
-                     help="a zenoh configuration file; --listen/--connect add to it")
+    bus.add_argument(
+        "--robot",
+        default="robot",
+        help="robot name: every key is under bcsr/<robot>/ (default: %(default)s)",
+    )
+    bus.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)",
+    )
+    bus.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="zenoh endpoint to connect to, e.g. tcp/192.168.1.5:7447 "
+        f"(repeatable; default: {DEFAULT_ENDPOINT})",
+    )
+    bus.add_argument(
+        "--config",
+        metavar="FILE.json5",
+        help="a zenoh configuration file; --listen/--connect add to it",
+    )
 
 
 def bus_options(arguments: argparse.Namespace) -> BusOptions:
     """The BusOptions from parsed ``add_bus_arguments`` flags."""
-    return BusOptions(tuple(arguments.listen), tuple(arguments.connect),
-                      arguments.config, arguments.robot)
+    return BusOptions(
+        tuple(arguments.listen),
+        tuple(arguments.connect),
+        arguments.config,
+        arguments.robot,
+    )
 
 
 def make_config(options: BusOptions, serves: bool) -> zenoh.Config:
@@ -67,7 +85,9 @@ def make_config(options: BusOptions, serves: bool) -> zenoh.Config:
         try:
             conf = zenoh.Config.from_file(options.config_file)
         except Exception as error:  # zenoh raises ZError on bad files
-            raise ValueError(f"cannot read zenoh config {options.config_file}: {error}")
+            raise ValueError(
+                f"cannot read zenoh config {options.config_file}: {error}"
+            ) from error
     else:
         conf = zenoh.Config()
         conf.insert_json5("mode", json.dumps("peer" if serves else "client"))
@@ -106,7 +126,10 @@ def open_session(
             return zenoh.open(conf)
         except zenoh.ZError as error:
             attempt += 1
-            if give_up_after_s is not None and time.monotonic() - started > give_up_after_s:
+            if (
+                give_up_after_s is not None
+                and time.monotonic() - started > give_up_after_s
+            ):
                 raise ConnectionError(f"no zenoh peer reachable: {error}") from None
             if on_retry is not None:
                 on_retry(attempt, str(error))
@@ -129,13 +152,20 @@ class Inbox:
     one with a timeout, which zenoh's channels do not offer.
     """
 
-    def __init__(self, keep_latest: bool, condition: "threading.Condition | None" = None):
-        """``condition``: share one with other inboxes, so a loop waiting on any of
-        them wakes when any receives."""
+    def __init__(
+        self, keep_latest: bool, condition: "threading.Condition | None" = None
+    ):
+        """An empty inbox.
+
+        ``condition``: share one with other inboxes, so a loop waiting on any of them
+        wakes when any receives.
+        """
         import collections
 
         self._condition = condition or threading.Condition()
-        self._items: collections.deque = collections.deque(maxlen=1 if keep_latest else None)
+        self._items: collections.deque = collections.deque(
+            maxlen=1 if keep_latest else None
+        )
         self.received = 0
 
     def callback(self, sample: "zenoh.Sample") -> None:
@@ -147,7 +177,10 @@ class Inbox:
             self._condition.notify_all()
 
     def get(self, timeout_s: float | None) -> tuple[str, bytes, object] | None:
-        """The oldest item (or the newest, with ``keep_latest``), waiting up to timeout."""
+        """The oldest item (or the newest, with ``keep_latest``).
+
+        Waits up to ``timeout_s`` for one (forever if None); None if there is none.
+        """
         with self._condition:
             if not self._items and timeout_s is not None and timeout_s > 0:
                 self._condition.wait(timeout_s)

@@ -1,8 +1,9 @@
 """A subunit's whole decision: from what it knows to its η and its pump switch.
 
 The pure core of the agent process and of the in-process simulator alike: the simulator
-calls ``decide`` once per subunit, the agent process once for itself. Inputs are what one
-subunit can know: its own pose, the world clock and the coordinator's broadcast goal.
+calls ``decide`` once per subunit, the agent process once for itself. Inputs are what
+one subunit can know: its own pose, the world clock and the coordinator's broadcast
+goal.
 Plain Python, no numpy (see ``agents.tracking``).
 """
 
@@ -45,9 +46,7 @@ class ShapeGoal:
 Goal = TrackingGoal | ShapeGoal
 
 
-def target_direction_rad(
-    centre_m: Sequence[float], target_m: Sequence[float]
-) -> float:
+def target_direction_rad(centre_m: Sequence[float], target_m: Sequence[float]) -> float:
     """α: the direction from the robot's centre of geometry to the target (Fig 3b)."""
     return math.atan2(target_m[1] - centre_m[1], target_m[0] - centre_m[0])
 
@@ -74,8 +73,11 @@ def decide(
     goal: Goal,
     centre_m: Sequence[float] = (0.0, 0.0),
 ) -> int:
-    """η of one subunit under the broadcast goal; ``centre_m`` is the robot's centre
-    of geometry from the tracker's frame (tracking needs it for α)."""
+    """η of one subunit under the broadcast goal.
+
+    ``centre_m`` is the robot's centre of geometry from the tracker's frame (tracking
+    needs it for α).
+    """
     if isinstance(goal, TrackingGoal):
         return tracking_decision(heading_rad, time_s, goal, centre_m)
     return shape_eta(position_m, heading_rad, goal.desired_positions_m[subunit_id])

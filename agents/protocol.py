@@ -14,7 +14,9 @@ Keys, all under ``bcsr/<robot>/`` so several robots share one bus:
 | ``agent/<id>/command`` | agent ``id`` | ``CommandMessage`` |
 | ``world/event`` | world | ``EventMessage`` (failures, rejoins, drops) |
 | ``coordinator/outcome`` | coordinator | ``OutcomeMessage`` when the task ends |
-| ``alive/world``, ``alive/coordinator``, ``alive/agent/<id>`` | each process | liveliness tokens |
+| ``alive/world`` | world | liveliness token |
+| ``alive/coordinator`` | coordinator | liveliness token |
+| ``alive/agent/<id>`` | agent ``id`` | liveliness token |
 """
 
 import math
@@ -109,8 +111,9 @@ class Keys:
 
     def agent_id_of(self, key: str) -> int | None:
         """The subunit id in an ``alive/agent/<id>`` or ``agent/<id>/command`` key."""
-        match = re.match(rf"^{re.escape(self.prefix)}/(?:alive/)?agent/(\d{{1,6}})(?:/|$)",
-                         str(key))
+        match = re.match(
+            rf"^{re.escape(self.prefix)}/(?:alive/)?agent/(\d{{1,6}})(?:/|$)", str(key)
+        )
         return int(match.group(1)) if match else None
 
 
@@ -142,11 +145,21 @@ class StateFrame:
         return len(self.x_m)
 
     def to_wire(self) -> dict[str, Any]:
-        return {"v": PROTOCOL_VERSION, "kind": "state", "seq": self.seq, "t": self.time_s,
-                "x": self.x_m, "y": self.y_m, "th": self.heading_rad,
-                "centre": list(self.centre_m),
-                "failed": self.failed, "jam": self.jam_level, "dropped": self.dropped,
-                "lockstep": self.lockstep}
+        """This message as the plain dict that ``encode`` packs."""
+        return {
+            "v": PROTOCOL_VERSION,
+            "kind": "state",
+            "seq": self.seq,
+            "t": self.time_s,
+            "x": self.x_m,
+            "y": self.y_m,
+            "th": self.heading_rad,
+            "centre": list(self.centre_m),
+            "failed": self.failed,
+            "jam": self.jam_level,
+            "dropped": self.dropped,
+            "lockstep": self.lockstep,
+        }
 
 
 @dataclass(frozen=True)
@@ -171,13 +184,22 @@ class GoalMessage:
     done: bool = False
 
     def to_wire(self) -> dict[str, Any]:
-        return {"v": PROTOCOL_VERSION, "kind": "goal", "seq": self.seq,
-                "state_seq": self.state_seq, "task": self.task, "jam": self.jam,
-                "lifters": self.lifters, "cost": self.cost,
-                "target": list(self.target_m) if self.target_m is not None else None,
-                "desired": [list(p) for p in self.desired_m]
-                if self.desired_m is not None else None,
-                "done": self.done}
+        """This message as the plain dict that ``encode`` packs."""
+        return {
+            "v": PROTOCOL_VERSION,
+            "kind": "goal",
+            "seq": self.seq,
+            "state_seq": self.state_seq,
+            "task": self.task,
+            "jam": self.jam,
+            "lifters": self.lifters,
+            "cost": self.cost,
+            "target": list(self.target_m) if self.target_m is not None else None,
+            "desired": [list(p) for p in self.desired_m]
+            if self.desired_m is not None
+            else None,
+            "done": self.done,
+        }
 
 
 @dataclass(frozen=True)
@@ -196,9 +218,17 @@ class CommandMessage:
     safe_stop: bool = False
 
     def to_wire(self) -> dict[str, Any]:
-        return {"v": PROTOCOL_VERSION, "kind": "command", "id": self.subunit_id,
-                "seq": self.seq, "state_seq": self.state_seq, "eta": self.eta,
-                "pump": self.pump_on, "stop": self.safe_stop}
+        """This message as the plain dict that ``encode`` packs."""
+        return {
+            "v": PROTOCOL_VERSION,
+            "kind": "command",
+            "id": self.subunit_id,
+            "seq": self.seq,
+            "state_seq": self.state_seq,
+            "eta": self.eta,
+            "pump": self.pump_on,
+            "stop": self.safe_stop,
+        }
 
 
 @dataclass(frozen=True)
@@ -216,9 +246,16 @@ class EventMessage:
     detail: str = ""
 
     def to_wire(self) -> dict[str, Any]:
-        return {"v": PROTOCOL_VERSION, "kind": "event", "event": self.kind,
-                "id": self.subunit_id, "t": self.time_s, "wall": self.wall_time_s,
-                "detail": self.detail}
+        """This message as the plain dict that ``encode`` packs."""
+        return {
+            "v": PROTOCOL_VERSION,
+            "kind": "event",
+            "event": self.kind,
+            "id": self.subunit_id,
+            "t": self.time_s,
+            "wall": self.wall_time_s,
+            "detail": self.detail,
+        }
 
 
 @dataclass(frozen=True)
@@ -228,11 +265,13 @@ class OutcomeMessage:
     summary: dict[str, Any]
 
     def to_wire(self) -> dict[str, Any]:
+        """This message as the plain dict that ``encode`` packs."""
         return {"v": PROTOCOL_VERSION, "kind": "outcome", "summary": self.summary}
 
 
-def encode(message: StateFrame | GoalMessage | CommandMessage | EventMessage
-           | OutcomeMessage) -> bytes:
+def encode(
+    message: StateFrame | GoalMessage | CommandMessage | EventMessage | OutcomeMessage,
+) -> bytes:
     """The msgpack bytes of a message."""
     return msgpack.packb(message.to_wire(), use_bin_type=True)
 
@@ -245,14 +284,21 @@ def _unpack(payload: bytes, kind: str, max_bytes: int = 1 << 20) -> dict[str, An
     if len(payload) > max_bytes:
         raise Malformed(f"{len(payload)} bytes is over the {max_bytes} byte limit")
     try:
-        data = msgpack.unpackb(payload, raw=False, strict_map_key=True,
-                               max_array_len=4 * MAX_SUBUNITS, max_map_len=64)
+        data = msgpack.unpackb(
+            payload,
+            raw=False,
+            strict_map_key=True,
+            max_array_len=4 * MAX_SUBUNITS,
+            max_map_len=64,
+        )
     except Exception as error:  # msgpack raises many types on garbage
         raise Malformed(f"not msgpack: {type(error).__name__}") from None
     if not isinstance(data, dict):
         raise Malformed("not a map")
     if data.get("v") != PROTOCOL_VERSION:
-        raise Malformed(f"protocol version {data.get('v')!r}, expected {PROTOCOL_VERSION}")
+        raise Malformed(
+            f"protocol version {data.get('v')!r}, expected {PROTOCOL_VERSION}"
+        )
     if data.get("kind") != kind:
         raise Malformed(f"kind {data.get('kind')!r}, expected {kind!r}")
     return data
@@ -260,7 +306,11 @@ def _unpack(payload: bytes, kind: str, max_bytes: int = 1 << 20) -> dict[str, An
 
 def _integer(data: dict[str, Any], key: str, low: int, high: int) -> int:
     value = data.get(key)
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int)
+        or not low <= value <= high
+    ):
         raise Malformed(f"{key} must be an integer in [{low}, {high}], got {value!r}")
     return value
 
@@ -324,14 +374,20 @@ def decode_state(payload: bytes) -> DecodeResult:
         jam = _real(data.get("jam"), "jam")
         if not 0.0 <= jam <= 1.0:
             raise Malformed(f"jam must be within [0, 1], got {jam}")
-        return DecodeResult(StateFrame(
-            seq=_integer(data, "seq", 0, 2**62), time_s=_real(data.get("t"), "t"),
-            x_m=x, y_m=_reals(data, "y", n), heading_rad=_reals(data, "th", n),
-            centre_m=_point(data.get("centre"), "centre"),
-            failed=failed_ids, jam_level=jam,
-            dropped=_integer(data, "dropped", 0, 2**62),
-            lockstep=_flag(data, "lockstep"),
-        ))
+        return DecodeResult(
+            StateFrame(
+                seq=_integer(data, "seq", 0, 2**62),
+                time_s=_real(data.get("t"), "t"),
+                x_m=x,
+                y_m=_reals(data, "y", n),
+                heading_rad=_reals(data, "th", n),
+                centre_m=_point(data.get("centre"), "centre"),
+                failed=failed_ids,
+                jam_level=jam,
+                dropped=_integer(data, "dropped", 0, 2**62),
+                lockstep=_flag(data, "lockstep"),
+            )
+        )
     except Malformed as error:
         return DecodeResult(error=str(error))
 
@@ -350,31 +406,37 @@ def decode_goal(payload: bytes) -> DecodeResult:
         target = data.get("target")
         if task == "track" and target is None:
             raise Malformed("a tracking goal needs a target")
-        return DecodeResult(GoalMessage(
-            seq=_integer(data, "seq", 0, 2**62),
-            state_seq=_integer(data, "state_seq", 0, 2**62),
-            task=task, jam=_flag(data, "jam"),
-            lifters=_choice(data, "lifters", LIFTER_BEHAVIOURS),
-            cost=_choice(data, "cost", COSTS),
-            target_m=_point(target, "target") if target is not None else None,
-            desired_m=desired, done=_flag(data, "done"),
-        ))
+        return DecodeResult(
+            GoalMessage(
+                seq=_integer(data, "seq", 0, 2**62),
+                state_seq=_integer(data, "state_seq", 0, 2**62),
+                task=task,
+                jam=_flag(data, "jam"),
+                lifters=_choice(data, "lifters", LIFTER_BEHAVIOURS),
+                cost=_choice(data, "cost", COSTS),
+                target_m=_point(target, "target") if target is not None else None,
+                desired_m=desired,
+                done=_flag(data, "done"),
+            )
+        )
     except Malformed as error:
         return DecodeResult(error=str(error))
 
 
 def decode_command(payload: bytes, subunit_count: int) -> DecodeResult:
-    """A ``CommandMessage`` from bytes, or the reason it is malformed or out of range."""
+    """A ``CommandMessage`` from bytes, or why it is malformed or out of range."""
     try:
         data = _unpack(payload, "command", max_bytes=4096)
-        return DecodeResult(CommandMessage(
-            subunit_id=_integer(data, "id", 0, subunit_count - 1),
-            seq=_integer(data, "seq", 0, 2**62),
-            state_seq=_integer(data, "state_seq", 0, 2**62),
-            eta=_integer(data, "eta", -1, 1),
-            pump_on=_flag(data, "pump"),
-            safe_stop=_flag(data, "stop"),
-        ))
+        return DecodeResult(
+            CommandMessage(
+                subunit_id=_integer(data, "id", 0, subunit_count - 1),
+                seq=_integer(data, "seq", 0, 2**62),
+                state_seq=_integer(data, "state_seq", 0, 2**62),
+                eta=_integer(data, "eta", -1, 1),
+                pump_on=_flag(data, "pump"),
+                safe_stop=_flag(data, "stop"),
+            )
+        )
     except Malformed as error:
         return DecodeResult(error=str(error))
 
@@ -390,11 +452,15 @@ def decode_event(payload: bytes) -> DecodeResult:
         if not isinstance(kind, str):
             raise Malformed("event must be a string")
         detail = data.get("detail", "")
-        return DecodeResult(EventMessage(
-            kind=kind, subunit_id=subunit, time_s=_real(data.get("t"), "t"),
-            wall_time_s=_real(data.get("wall"), "wall"),
-            detail=detail if isinstance(detail, str) else "",
-        ))
+        return DecodeResult(
+            EventMessage(
+                kind=kind,
+                subunit_id=subunit,
+                time_s=_real(data.get("t"), "t"),
+                wall_time_s=_real(data.get("wall"), "wall"),
+                detail=detail if isinstance(detail, str) else "",
+            )
+        )
     except Malformed as error:
         return DecodeResult(error=str(error))
 

@@ -76,7 +76,9 @@ def is_puller(
         return math.cos(2.0 * x) >= threshold
     if cost == "exact":
         return abs(math.cos(x)) - abs(math.sin(x)) >= threshold
-    raise ValueError(f"unknown tracking cost {cost!r}; expected one of {TRACKING_COSTS}")
+    raise ValueError(
+        f"unknown tracking cost {cost!r}; expected one of {TRACKING_COSTS}"
+    )
 
 
 def puller_direction(relative_heading_rad: float) -> int:

@@ -28,12 +28,16 @@ def measure_physics(
     """
     base = options or ScenarioOptions()
     options = replace(
-        base, subunits=subunits, align=True, target_m=(100.0, 0.0),
+        base,
+        subunits=subunits,
+        align=True,
+        target_m=(100.0, 0.0),
         max_time_s=simulated_s,
     )
     simulation, task = build(options)
-    history = History(simulation.subunit_count,
-                      simulation.robot_parameters.subunit_spacing_m)
+    history = History(
+        simulation.subunit_count, simulation.robot_parameters.subunit_spacing_m
+    )
     physics_s = 0.0
     step = simulation.step
 

@@ -38,25 +38,58 @@ class _Run:
         self.endpoint = free_loopback_endpoint()
         self.subunits = subunits
         self.processes = ProcessGroup(Path(tempfile.mkdtemp(prefix="bcsr-bench-")))
-        common = ["--subunits", str(subunits), "--max-time", str(max_time_s),
-                  "--robot", self.robot]
+        common = [
+            "--subunits",
+            str(subunits),
+            "--max-time",
+            str(max_time_s),
+            "--robot",
+            self.robot,
+        ]
         self.events: list[protocol.EventMessage] = []
         self._condition = threading.Condition()
         self.session = None
-        self.processes.start("world", python_module(
-            "world.world_process", *common, "--clock", clock, "--listen",
-            self.endpoint))
-        self.session = open_session(BusOptions(connect=(self.endpoint,),
-                                               robot=self.robot), give_up_after_s=30)
+        self.processes.start(
+            "world",
+            python_module(
+                "world.world_process",
+                *common,
+                "--clock",
+                clock,
+                "--listen",
+                self.endpoint,
+            ),
+        )
+        self.session = open_session(
+            BusOptions(connect=(self.endpoint,), robot=self.robot), give_up_after_s=30
+        )
         self.subscriber = self.session.declare_subscriber(self.keys.event, self._event)
-        self.processes.start("coordinator", python_module(
-            "launch.coordinator", *common, "--align", "--target", "100,0",
-            "--connect", self.endpoint))
+        self.processes.start(
+            "coordinator",
+            python_module(
+                "launch.coordinator",
+                *common,
+                "--align",
+                "--target",
+                "100,0",
+                "--connect",
+                self.endpoint,
+            ),
+        )
         self.agents_started = time.time()
         for subunit in range(subunits):
-            self.processes.start(f"agent-{subunit}", python_module(
-                "agents.agent_process", "--id", str(subunit), "--robot", self.robot,
-                "--connect", self.endpoint))
+            self.processes.start(
+                f"agent-{subunit}",
+                python_module(
+                    "agents.agent_process",
+                    "--id",
+                    str(subunit),
+                    "--robot",
+                    self.robot,
+                    "--connect",
+                    self.endpoint,
+                ),
+            )
 
     def _event(self, sample) -> None:  # noqa: ANN001
         event = protocol.decode_event(sample.payload.to_bytes()).message
@@ -108,16 +141,28 @@ def measure(subunits: int, clock: str, max_time_s: float, kill: int = 0) -> dict
                 deadline = time.monotonic() + 10
                 while event is None and time.monotonic() < deadline:
                     with run._condition:
-                        event = next((e for e in run.events if e.kind == "failed"
-                                      and e.subunit_id == subunit), None)
+                        event = next(
+                            (
+                                e
+                                for e in run.events
+                                if e.kind == "failed" and e.subunit_id == subunit
+                            ),
+                            None,
+                        )
                         if event is None:
                             run._condition.wait(0.5)
                 if event is not None:
                     delays.append(event.wall_time_s - killed_at)
         stopped = run.wait_event("stopped", timeout_s=max_time_s * 20 + 60)
         figures = json.loads(stopped.detail)
-        return {"subunits": subunits, "clock": clock, "all_live_s": all_live_s,
-                "agent_rss_mb": rss, "detection_delays_s": delays, **figures}
+        return {
+            "subunits": subunits,
+            "clock": clock,
+            "all_live_s": all_live_s,
+            "agent_rss_mb": rss,
+            "detection_delays_s": delays,
+            **figures,
+        }
     finally:
         run.close()
 
@@ -133,29 +178,42 @@ def bench_runtime(emit_json: bool = False) -> int:
     for n in (12, 96):
         result = measure(n, "lockstep", max_time_s=60.0 if n == 12 else 20.0)
         figures[f"lockstep_ticks_per_s_{n}"] = result["ticks_per_s"]
-        show(f"lockstep, {n:2d} agents: {result['ticks_per_s']:7.1f} ticks/s "
-             f"({result['ticks']} ticks, {result['lockstep_timeouts']} timeouts)")
+        show(
+            f"lockstep, {n:2d} agents: {result['ticks_per_s']:7.1f} ticks/s "
+            f"({result['ticks']} ticks, {result['lockstep_timeouts']} timeouts)"
+        )
         if n == 96:
             figures["all_96_live_s"] = result["all_live_s"]
             figures["agent_rss_mb_max"] = max(result["agent_rss_mb"])
             figures["agent_rss_mb_mean"] = statistics.mean(result["agent_rss_mb"])
-            show(f"96 agents live {result['all_live_s']:.2f} s after they were started; "
-                 f"resident memory per agent {figures['agent_rss_mb_mean']:.1f} MB mean, "
-                 f"{figures['agent_rss_mb_max']:.1f} MB max")
+            show(
+                f"96 agents live {result['all_live_s']:.2f} s after they were started; "
+                f"resident memory per agent "
+                f"{figures['agent_rss_mb_mean']:.1f} MB mean, "
+                f"{figures['agent_rss_mb_max']:.1f} MB max"
+            )
     result = measure(12, "realtime", max_time_s=20.0, kill=3)
     figures["realtime_latency_p50_ms_12"] = 1e3 * result["latency_p50_s"]
     figures["realtime_latency_p99_ms_12"] = 1e3 * result["latency_p99_s"]
     figures["detection_delay_s_max"] = max(result["detection_delays_s"])
     figures["detection_delay_s_mean"] = statistics.mean(result["detection_delays_s"])
-    show(f"realtime, 12 agents: command latency p50 "
-         f"{figures['realtime_latency_p50_ms_12']:.2f} ms, p99 "
-         f"{figures['realtime_latency_p99_ms_12']:.2f} ms")
-    show(f"failure detection after SIGKILL: {1e3 * figures['detection_delay_s_mean']:.0f} "
-         f"ms mean, {1e3 * figures['detection_delay_s_max']:.0f} ms max "
-         f"({len(result['detection_delays_s'])} kills)")
-    missed = [name for name, (sense, goal) in GOALS.items()
-              if figures.get(name) is None
-              or (figures[name] < goal if sense == ">=" else figures[name] > goal)]
+    show(
+        f"realtime, 12 agents: command latency p50 "
+        f"{figures['realtime_latency_p50_ms_12']:.2f} ms, p99 "
+        f"{figures['realtime_latency_p99_ms_12']:.2f} ms"
+    )
+    show(
+        f"failure detection after SIGKILL: "
+        f"{1e3 * figures['detection_delay_s_mean']:.0f} "
+        f"ms mean, {1e3 * figures['detection_delay_s_max']:.0f} ms max "
+        f"({len(result['detection_delays_s'])} kills)"
+    )
+    missed = [
+        name
+        for name, (sense, goal) in GOALS.items()
+        if figures.get(name) is None
+        or (figures[name] < goal if sense == ">=" else figures[name] > goal)
+    ]
     if emit_json:
         print(json.dumps({"runtime": figures, "goals_missed": missed}))
     else:

@@ -21,9 +21,15 @@ SHORT_NAMES = {
 }
 
 PROCESSES = {
-    "agent": ("agents.agent_process", "run one subunit's controller as its own process"),
+    "agent": (
+        "agents.agent_process",
+        "run one subunit's controller as its own process",
+    ),
     "world": ("world.world_process", "run the simulated robot as the world process"),
-    "coordinator": ("launch.coordinator", "publish goals from the world's state frames"),
+    "coordinator": (
+        "launch.coordinator",
+        "publish goals from the world's state frames",
+    ),
     "launch": ("launch.launcher", "start the world, the coordinator and N agents"),
     "render": ("launch.replay", "draw a recorded run as a GIF"),
     "plot": ("launch.replay", "plot a recorded run"),
@@ -34,11 +40,10 @@ process must not pay for pymunk or numpy."""
 
 def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Run the paper's controller on the model in this process."""
+    from launch.options import scenario_from_arguments
     from launch.pictures import write_gif, write_plot
     from launch.progress import Progress
     from launch.sim import run
-
-    from launch.options import scenario_from_arguments
 
     try:
         options = scenario_from_arguments(arguments)

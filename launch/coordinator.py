@@ -44,11 +44,20 @@ def goal_message(seq: int, state_seq: int, goal, task: Task, done: bool):  # noq
     """The wire form of a task's goal."""
     if isinstance(goal, TrackingGoal):
         return protocol.GoalMessage(
-            seq=seq, state_seq=state_seq, task="track", jam=goal.jam,
-            lifters=goal.lifters, cost=goal.cost, target_m=goal.target_m, done=done,
+            seq=seq,
+            state_seq=state_seq,
+            task="track",
+            jam=goal.jam,
+            lifters=goal.lifters,
+            cost=goal.cost,
+            target_m=goal.target_m,
+            done=done,
         )
     return protocol.GoalMessage(
-        seq=seq, state_seq=state_seq, task="shape", jam=goal.jam,
+        seq=seq,
+        state_seq=state_seq,
+        task="shape",
+        jam=goal.jam,
         desired_m=[tuple(p) for p in np.asarray(goal.desired_positions_m).tolist()],
         done=done,
     )
@@ -57,8 +66,14 @@ def goal_message(seq: int, state_seq: int, goal, task: Task, done: bool):  # noq
 class Coordinator:
     """Turns state frames into goals until the task ends."""
 
-    def __init__(self, session: zenoh.Session, keys: protocol.Keys, task: Task,
-                 max_time_s: float, control_period_s: float = 0.1) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: protocol.Keys,
+        task: Task,
+        max_time_s: float,
+        control_period_s: float = 0.1,
+    ) -> None:
         self.session = session
         self.keys = keys
         self.task = task
@@ -73,10 +88,16 @@ class Coordinator:
         self.goals = session.declare_publisher(keys.goal, express=True)
         self.outcomes = session.declare_publisher(keys.outcome)
         self._declared = [
-            subscriber, session.liveliness().declare_token(keys.alive_coordinator)
+            subscriber,
+            session.liveliness().declare_token(keys.alive_coordinator),
         ]
 
     def run(self) -> dict | None:
+        """Publish a goal per new state frame until the task ends or time runs out.
+
+        Returns the run's summary (also published as an outcome), or None if stopped
+        first.
+        """
         started = False
         last_seq = -1
         seq = 0
@@ -98,43 +119,56 @@ class Coordinator:
                 started = True
             status = self.task.update(state)
             finished = status.done or frame.seq >= self.max_ticks
-            self.goals.put(protocol.encode(
-                goal_message(seq, frame.seq, status.goal, self.task, finished)))
+            self.goals.put(
+                protocol.encode(
+                    goal_message(seq, frame.seq, status.goal, self.task, finished)
+                )
+            )
             seq += 1
             if finished:
                 self.summary = {
-                    "subunits": frame.subunit_count, "task": self.task.name,
-                    **self.task.summary(state), "failed": frame.failed,
-                    "jam_level": frame.jam_level, "dropped_by_world": frame.dropped,
+                    "subunits": frame.subunit_count,
+                    "task": self.task.name,
+                    **self.task.summary(state),
+                    "failed": frame.failed,
+                    "jam_level": frame.jam_level,
+                    "dropped_by_world": frame.dropped,
                 }
-                self.outcomes.put(protocol.encode(protocol.OutcomeMessage(self.summary)))
+                self.outcomes.put(
+                    protocol.encode(protocol.OutcomeMessage(self.summary))
+                )
                 return self.summary
         return None
 
     def close(self) -> None:
+        """Undeclare the subscriber and the liveliness token."""
         for declared in self._declared:
             declared.undeclare()
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser of ``bcsr coordinator``."""
     parser = argparse.ArgumentParser(
         prog="bcsr coordinator",
         description="Publish the task's goals (targets, shapes, Algorithm 1's mode and "
-                    "jamming) from the world's state frames; report the outcome.",
+        "jamming) from the world's state frames; report the outcome.",
     )
     add_world_arguments(parser)
     add_task_arguments(parser)
-    parser.add_argument("--log-level", default="WARNING",
-                        choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    parser.add_argument(
+        "--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR")
+    )
     add_bus_arguments(parser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``bcsr coordinator`` with ``argv``; return the process exit status."""
     parser = build_parser()
     arguments = parser.parse_args(argv)
-    logging.basicConfig(level=arguments.log_level,
-                        format="coordinator: %(levelname)s %(message)s")
+    logging.basicConfig(
+        level=arguments.log_level, format="coordinator: %(levelname)s %(message)s"
+    )
     try:
         options = scenario_from_arguments(arguments)
         task = build_task(options)
@@ -143,8 +177,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, ConnectionError) as error:
         parser.error(str(error))
     with session:
-        coordinator = Coordinator(session, keys, task, options.max_time_s,
-                                  options.simulation.control_period_s)
+        coordinator = Coordinator(
+            session, keys, task, options.max_time_s, options.simulation.control_period_s
+        )
 
         def stop(signum: int, frame: object) -> None:
             coordinator.running = False

@@ -64,21 +64,29 @@ class History:
         return len(self.times_s)
 
     def hinge_positions_m(self, tick: int) -> NDArray[np.float64]:
-        """Where each hinge is at ``tick``: half a spacing behind each subunit along the
-        membrane (a subunit's local y axis is the membrane's direction)."""
+        """Where each hinge is at ``tick``.
+
+        Half a spacing behind each subunit along the membrane (a subunit's local y axis
+        is the membrane's direction).
+        """
         headings = self.headings_rad[tick]
         half = self.subunit_spacing_m / 2.0
         tangent = np.stack([-np.sin(headings), np.cos(headings)], axis=1)
         return self.positions_m[tick] - half * tangent
 
     def lifters(self, tick: int) -> NDArray[np.bool_]:
-        """Which subunits are lifters at ``tick``: tracking's role, or η = 0 for shapes."""
+        """Which subunits are lifters at ``tick``.
+
+        Tracking's role, or η = 0 for shapes.
+        """
         from agents.tracking import tracking_eta
 
         alpha = self.target_direction_rad[tick]
         if alpha is None:
             return self.eta[tick] == 0
-        return np.array([
-            tracking_eta(heading - alpha, self.cost) == 0  # type: ignore[arg-type]
-            for heading in self.headings_rad[tick].tolist()
-        ])
+        return np.array(
+            [
+                tracking_eta(heading - alpha, self.cost) == 0  # type: ignore[arg-type]
+                for heading in self.headings_rad[tick].tolist()
+            ]
+        )

@@ -1,9 +1,10 @@
 """``bcsr launch``: the world, the coordinator and N agent processes on this machine.
 
-Embedded default: everything on loopback, no router, no configuration. It shows progress,
-injects faults (SIGKILL agents at given simulated times, bring them back), reports every
-failure the world detects with its detection delay, and prints a summary at the end. One
-agent dying never stops the others; Ctrl-C or SIGTERM stops every child, with no orphans.
+Embedded default: everything on loopback, no router, no configuration. It shows
+progress, injects faults (SIGKILL agents at given simulated times, bring them back),
+reports every failure the world detects with its detection delay, and prints a summary
+at the end. One agent dying never stops the others; Ctrl-C or SIGTERM stops every
+child, with no orphans.
 """
 
 import argparse
@@ -49,15 +50,19 @@ def _at(text: str) -> tuple[str, float]:
 
 
 def kill_fault(text: str) -> Fault:
+    """Parse ``--kill ID[,ID]@SECONDS`` into a kill fault."""
     what, seconds = _at(text)
     try:
         ids = tuple(int(part) for part in what.split(","))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected ID[,ID]@SECONDS, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected ID[,ID]@SECONDS, got {text!r}"
+        ) from None
     return Fault(seconds, "kill", ids=ids)
 
 
 def kill_random_fault(text: str) -> Fault:
+    """Parse ``--kill-random K@SECONDS`` into a fault killing K random live agents."""
     what, seconds = _at(text)
     if not what.isdigit() or int(what) < 1:
         raise argparse.ArgumentTypeError(f"expected K@SECONDS with K ≥ 1, got {text!r}")
@@ -65,6 +70,7 @@ def kill_random_fault(text: str) -> Fault:
 
 
 def restart_fault(text: str) -> Fault:
+    """Parse ``--restart ID@SECONDS`` into a restart fault."""
     what, seconds = _at(text)
     if not what.isdigit():
         raise argparse.ArgumentTypeError(f"expected ID@SECONDS, got {text!r}")
@@ -79,31 +85,61 @@ def free_loopback_endpoint() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser of ``bcsr launch``."""
     parser = argparse.ArgumentParser(
         prog="bcsr launch",
         description="Start the world, the coordinator and one process per subunit on "
-                    "this machine, run the task, inject faults, and report.",
+        "this machine, run the task, inject faults, and report.",
     )
     add_scenario_arguments(parser)
     faults = parser.add_argument_group("faults (SECONDS of simulated time)")
-    faults.add_argument("--kill", type=kill_fault, action="append", default=[],
-                        metavar="ID[,ID]@SECONDS", help="SIGKILL these agents then")
-    faults.add_argument("--kill-random", type=kill_random_fault, action="append",
-                        default=[], metavar="K@SECONDS",
-                        help="SIGKILL K random live agents then (seeded by --seed)")
-    faults.add_argument("--restart", type=restart_fault, action="append", default=[],
-                        metavar="ID@SECONDS", help="start a killed agent again then")
+    faults.add_argument(
+        "--kill",
+        type=kill_fault,
+        action="append",
+        default=[],
+        metavar="ID[,ID]@SECONDS",
+        help="SIGKILL these agents then",
+    )
+    faults.add_argument(
+        "--kill-random",
+        type=kill_random_fault,
+        action="append",
+        default=[],
+        metavar="K@SECONDS",
+        help="SIGKILL K random live agents then (seeded by --seed)",
+    )
+    faults.add_argument(
+        "--restart",
+        type=restart_fault,
+        action="append",
+        default=[],
+        metavar="ID@SECONDS",
+        help="start a killed agent again then",
+    )
     run = parser.add_argument_group("run")
-    run.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
-                     help="world clock (default: %(default)s)")
+    run.add_argument(
+        "--clock",
+        choices=("realtime", "lockstep"),
+        default="realtime",
+        help="world clock (default: %(default)s)",
+    )
     run.add_argument("--record", metavar="FILE", help="record the run (msgpack stream)")
-    run.add_argument("--out", metavar="DIR",
-                     help="write run.msgpack, run.gif, run.png, summary.json and logs")
+    run.add_argument(
+        "--out",
+        metavar="DIR",
+        help="write run.msgpack, run.gif, run.png, summary.json and logs",
+    )
     run.add_argument("--json", action="store_true", help="print one JSON object")
     bus = parser.add_argument_group("bus")
-    bus.add_argument("--robot", default="robot", help="robot name (default: %(default)s)")
-    bus.add_argument("--listen", metavar="ENDPOINT",
-                     help="where the world listens (default: a free port on 127.0.0.1)")
+    bus.add_argument(
+        "--robot", default="robot", help="robot name (default: %(default)s)"
+    )
+    bus.add_argument(
+        "--listen",
+        metavar="ENDPOINT",
+        help="where the world listens (default: a free port on 127.0.0.1)",
+    )
     return parser
 
 
@@ -116,8 +152,10 @@ class Launch:
         self.options = scenario_from_arguments(arguments)
         self.keys = protocol.Keys(arguments.robot)
         self.endpoint = arguments.listen or free_loopback_endpoint()
-        self.faults = sorted(arguments.kill + arguments.kill_random + arguments.restart,
-                             key=lambda fault: fault.at_s)
+        self.faults = sorted(
+            arguments.kill + arguments.kill_random + arguments.restart,
+            key=lambda fault: fault.at_s,
+        )
         self.random = random.Random(arguments.seed)
         self.kill_times: dict[int, float] = {}
         self.failures: list[dict] = []
@@ -127,9 +165,20 @@ class Launch:
 
     def _common(self) -> list[str]:
         a = self.arguments
-        flags = ["--subunits", str(a.subunits), "--arena", a.arena,
-                 "--corridor-width", str(a.corridor_width), "--start", a.start,
-                 "--seed", str(a.seed), "--max-time", str(a.max_time)]
+        flags = [
+            "--subunits",
+            str(a.subunits),
+            "--arena",
+            a.arena,
+            "--corridor-width",
+            str(a.corridor_width),
+            "--start",
+            a.start,
+            "--seed",
+            str(a.seed),
+            "--max-time",
+            str(a.max_time),
+        ]
         if a.start_jammed:
             flags.append("--start-jammed")
         if a.fail:
@@ -151,28 +200,61 @@ class Launch:
         return flags
 
     def agent_argv(self, subunit: int) -> list[str]:
-        return python_module("agents.agent_process", "--id", str(subunit),
-                             "--robot", self.keys.robot, "--connect", self.endpoint)
+        """The argv of the agent process of ``subunit``."""
+        return python_module(
+            "agents.agent_process",
+            "--id",
+            str(subunit),
+            "--robot",
+            self.keys.robot,
+            "--connect",
+            self.endpoint,
+        )
 
     def start(self, record: str | None) -> None:
-        world = python_module("world.world_process", *self._common(),
-                              "--clock", self.arguments.clock, "--robot", self.keys.robot,
-                              "--listen", self.endpoint)
+        """Start the world, the coordinator and an agent per subunit not failed.
+
+        ``record``: the file the world records the run to, if any.
+        """
+        world = python_module(
+            "world.world_process",
+            *self._common(),
+            "--clock",
+            self.arguments.clock,
+            "--robot",
+            self.keys.robot,
+            "--listen",
+            self.endpoint,
+        )
         if record:
             world += ["--record", record]
         self.processes.start("world", world)
-        self.processes.start("coordinator", python_module(
-            "launch.coordinator", *self._common(), *self._task_flags(),
-            "--robot", self.keys.robot, "--connect", self.endpoint))
+        self.processes.start(
+            "coordinator",
+            python_module(
+                "launch.coordinator",
+                *self._common(),
+                *self._task_flags(),
+                "--robot",
+                self.keys.robot,
+                "--connect",
+                self.endpoint,
+            ),
+        )
         for subunit in range(self.options.subunits):
             if subunit not in self.options.failed:
                 self.processes.start(f"agent-{subunit}", self.agent_argv(subunit))
 
     def live_agents(self) -> list[int]:
-        return [int(name.split("-")[1]) for name, child in self.processes.children.items()
-                if name.startswith("agent-") and child.running()]
+        """The ids of the agents whose processes are running."""
+        return [
+            int(name.split("-")[1])
+            for name, child in self.processes.children.items()
+            if name.startswith("agent-") and child.running()
+        ]
 
     def apply_faults(self) -> None:
+        """Apply every scheduled fault that is due by the current simulated time."""
         while self.faults and self.faults[0].at_s <= self.time_s + 1e-9:
             fault = self.faults.pop(0)
             if fault.action == "restart":
@@ -189,26 +271,48 @@ class Launch:
                     self.kill_times[subunit] = self.processes.kill(name)
 
     def on_event(self, event: protocol.EventMessage) -> None:
+        """Record a failure the world reports, with its delay if we killed the agent."""
         if event.kind == "failed" and event.subunit_id is not None:
             killed_at = self.kill_times.pop(event.subunit_id, None)
-            self.failures.append({
-                "id": event.subunit_id, "time_s": event.time_s, "reason": event.detail,
-                "detection_delay_s": None if killed_at is None
-                else round(event.wall_time_s - killed_at, 4),
-            })
+            self.failures.append(
+                {
+                    "id": event.subunit_id,
+                    "time_s": event.time_s,
+                    "reason": event.detail,
+                    "detection_delay_s": None
+                    if killed_at is None
+                    else round(event.wall_time_s - killed_at, 4),
+                }
+            )
 
     def summary(self) -> dict:
-        agents = {name.split("-")[1]: child.history
-                  for name, child in self.processes.children.items()
-                  if name.startswith("agent-")}
-        return {**(self.outcome or {"reached": False, "time_s": self.time_s,
-                                    "mean_speed_mps": None, "final_na": None}),
-                "clock": self.arguments.clock, "endpoint": self.endpoint,
-                "agents": {k: v[-1] for k, v in agents.items()},
-                "agent_pids": agents, "failures": self.failures, "exits": self.exits}
+        """The launch's summary: the outcome plus agents, failures and exits."""
+        agents = {
+            name.split("-")[1]: child.history
+            for name, child in self.processes.children.items()
+            if name.startswith("agent-")
+        }
+        return {
+            **(
+                self.outcome
+                or {
+                    "reached": False,
+                    "time_s": self.time_s,
+                    "mean_speed_mps": None,
+                    "final_na": None,
+                }
+            ),
+            "clock": self.arguments.clock,
+            "endpoint": self.endpoint,
+            "agents": {k: v[-1] for k, v in agents.items()},
+            "agent_pids": agents,
+            "failures": self.failures,
+            "exits": self.exits,
+        }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``bcsr launch`` with ``argv``; return the process exit status."""
     parser = build_parser()
     arguments = parser.parse_args(argv)
     try:
@@ -216,8 +320,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         protocol.Keys(arguments.robot)
     except ValueError as error:
         parser.error(str(error))
-    bad = [i for f in arguments.kill + arguments.restart for i in f.ids
-           if not 0 <= i < launch_probe.subunits]
+    bad = [
+        i
+        for f in arguments.kill + arguments.restart
+        for i in f.ids
+        if not 0 <= i < launch_probe.subunits
+    ]
     if bad:
         parser.error(f"fault ids {bad} are outside 0..{launch_probe.subunits - 1}")
     out = Path(arguments.out) if arguments.out else None
@@ -232,13 +340,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    progress = None if arguments.json else Progress(launch.options.max_time_s,
-                                                    "bcsr launch")
+    progress = (
+        None if arguments.json else Progress(launch.options.max_time_s, "bcsr launch")
+    )
     try:
         launch.start(record)
-        session = open_session(BusOptions(connect=(launch.endpoint,),
-                                          robot=arguments.robot),
-                               give_up_after_s=30.0)
+        session = open_session(
+            BusOptions(connect=(launch.endpoint,), robot=arguments.robot),
+            give_up_after_s=30.0,
+        )
         with session:
             states, events, outcomes = Inbox(True), Inbox(False), Inbox(True)
             subscribers = [
@@ -253,16 +363,23 @@ def main(argv: Sequence[str] | None = None) -> int:
                     if frame is not None:
                         launch.time_s = frame.time_s
                         if progress is not None:
-                            progress.update(frame.time_s, {
-                                "live": frame.subunit_count - len(frame.failed)})
+                            progress.update(
+                                frame.time_s,
+                                {"live": frame.subunit_count - len(frame.failed)},
+                            )
                 for _, payload, _ in events.drain():
                     event = protocol.decode_event(payload).message
                     if event is not None:
                         launch.on_event(event)
                 launch.apply_faults()
                 for child in processes.poll():
-                    launch.exits.append({"name": child.name, "code": child.exit_code,
-                                         "time_s": launch.time_s})
+                    launch.exits.append(
+                        {
+                            "name": child.name,
+                            "code": child.exit_code,
+                            "time_s": launch.time_s,
+                        }
+                    )
                 outcome = outcomes.get(0)
                 if outcome is not None:
                     decoded = protocol.decode_outcome(outcome[1]).message
@@ -304,17 +421,26 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _print(summary: dict) -> None:
     outcome = "reached" if summary.get("reached") else "not reached"
-    print(f"{outcome} after {summary.get('time_s', 0):.1f} s "
-          f"({summary['clock']} clock, {len(summary['agents'])} agent processes)")
+    print(
+        f"{outcome} after {summary.get('time_s', 0):.1f} s "
+        f"({summary['clock']} clock, {len(summary['agents'])} agent processes)"
+    )
     if summary.get("mean_speed_mps") is not None:
-        print(f"mean speed {100 * summary['mean_speed_mps']:.2f} cm/s, "
-              f"final NA {summary['final_na']:.2f}")
+        print(
+            f"mean speed {100 * summary['mean_speed_mps']:.2f} cm/s, "
+            f"final NA {summary['final_na']:.2f}"
+        )
     for failure in summary["failures"]:
         delay = failure["detection_delay_s"]
-        print(f"subunit {failure['id']} failed at {failure['time_s']:.1f} s "
-              f"({failure['reason']}"
-              + (f", detected {1000 * delay:.0f} ms after the kill)" if delay is not None
-                 else ")"))
+        print(
+            f"subunit {failure['id']} failed at {failure['time_s']:.1f} s "
+            f"({failure['reason']}"
+            + (
+                f", detected {1000 * delay:.0f} ms after the kill)"
+                if delay is not None
+                else ")"
+            )
+        )
     for key in ("gif", "plot"):
         if key in summary:
             print(f"{key}: {summary[key]}")

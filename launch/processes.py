@@ -34,9 +34,11 @@ class Child:
 
     @property
     def pid(self) -> int | None:
+        """The process id, or None if never started."""
         return self.popen.pid if self.popen is not None else None
 
     def running(self) -> bool:
+        """Whether the process has been started and has not exited."""
         return self.popen is not None and self.popen.poll() is None
 
 
@@ -46,7 +48,10 @@ Spawner = Callable[[Sequence[str], object], subprocess.Popen]
 def spawn_in_own_group(argv: Sequence[str], log_file: object) -> subprocess.Popen:
     """Start ``argv`` in a new session, so its whole group can be signalled."""
     return subprocess.Popen(
-        list(argv), stdin=subprocess.DEVNULL, stdout=log_file, stderr=subprocess.STDOUT,
+        list(argv),
+        stdin=subprocess.DEVNULL,
+        stdout=log_file,
+        stderr=subprocess.STDOUT,
         start_new_session=True,
     )
 
@@ -59,15 +64,19 @@ def python_module(module: str, *arguments: str) -> list[str]:
 class ProcessGroup:
     """Starts, watches and stops the children of one launch."""
 
-    def __init__(self, log_directory: Path | None = None,
-                 spawn: Spawner = spawn_in_own_group,
-                 clock: Callable[[], float] = time.time) -> None:
+    def __init__(
+        self,
+        log_directory: Path | None = None,
+        spawn: Spawner = spawn_in_own_group,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
         self.children: dict[str, Child] = {}
         self.log_directory = log_directory
         self.spawn = spawn
         self.clock = clock
 
     def start(self, name: str, argv: list[str]) -> Child:
+        """Start (or restart) child ``name`` running ``argv``, logging to its file."""
         child = self.children.get(name) or Child(name, argv)
         if self.log_directory is not None:
             self.log_directory.mkdir(parents=True, exist_ok=True)

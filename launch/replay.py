@@ -1,5 +1,8 @@
-"""``bcsr render FILE -o OUT.gif`` and ``bcsr plot FILE -o OUT.png``: pictures of a
-recorded run (``world.recording``), drawn as ``bcsr sim`` draws its own runs."""
+"""``bcsr render FILE -o OUT.gif`` and ``bcsr plot FILE -o OUT.png``.
+
+Pictures of a recorded run (``world.recording``), drawn as ``bcsr sim`` draws its own
+runs.
+"""
 
 import argparse
 import math
@@ -40,14 +43,27 @@ def history_from_recording(path: Path) -> History:
             metrics["distance_m"] = math.dist(centre, history.target_m)
         if alpha is not None:
             metrics["normalised_alignment"] = normalised_alignment(
-                (headings - alpha).tolist())
+                (headings - alpha).tolist()
+            )
         if record.get("desired") is not None:
             history.desired_positions_m = np.array(record["desired"])
-            metrics["shape_rms_m"] = float(np.sqrt(np.mean(np.sum(
-                (positions - history.desired_positions_m) ** 2, axis=1))))
-        history.append(record["t"], positions, headings,
-                       np.array(record["eta"], dtype=np.int8), failed, record["jam"],
-                       alpha, metrics)
+            metrics["shape_rms_m"] = float(
+                np.sqrt(
+                    np.mean(
+                        np.sum((positions - history.desired_positions_m) ** 2, axis=1)
+                    )
+                )
+            )
+        history.append(
+            record["t"],
+            positions,
+            headings,
+            np.array(record["eta"], dtype=np.int8),
+            failed,
+            record["jam"],
+            alpha,
+            metrics,
+        )
     if len(history) == 0:
         raise ValueError(f"{path} holds no frames")
     return history
@@ -58,8 +74,10 @@ def write_pictures(record: Path, out: Path) -> dict[str, str]:
     from launch.pictures import write_gif, write_plot
 
     history = history_from_recording(record)
-    return {"gif": str(write_gif(history, out / "run.gif")),
-            "plot": str(write_plot(history, out / "run.png"))}
+    return {
+        "gif": str(write_gif(history, out / "run.gif")),
+        "plot": str(write_plot(history, out / "run.png")),
+    }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -68,14 +86,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = argv.pop(0) if argv and argv[0] in ("render", "plot") else "render"
     parser = argparse.ArgumentParser(
         prog=f"bcsr {command}",
-        description=("Draw a recorded run as an animated GIF." if command == "render"
-                     else "Plot a recorded run: distance to target and NA over time, "
-                          "failures marked."),
+        description=(
+            "Draw a recorded run as an animated GIF."
+            if command == "render"
+            else "Plot a recorded run: distance to target and NA over time, "
+            "failures marked."
+        ),
     )
     parser.add_argument("file", help="a recording made with --record")
-    parser.add_argument("-o", "--output", required=True,
-                        help="the GIF to write" if command == "render"
-                        else "the PNG to write")
+    parser.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="the GIF to write" if command == "render" else "the PNG to write",
+    )
     arguments = parser.parse_args(argv)
     from launch.pictures import write_gif, write_plot
 

@@ -69,8 +69,14 @@ def _control_loop(
         live = ~state.failed
         centre = centre_of_geometry(state.positions_m).tolist()
         eta = np.array(
-            decide_all(state.positions_m.tolist(), state.headings_rad.tolist(),
-                       live.tolist(), state.time_s, goal, centre),
+            decide_all(
+                state.positions_m.tolist(),
+                state.headings_rad.tolist(),
+                live.tolist(),
+                state.time_s,
+                goal,
+                centre,
+            ),
             dtype=np.int8,
         )
         alpha = (
@@ -79,8 +85,14 @@ def _control_loop(
             else None
         )
         history.append(
-            state.time_s, state.positions_m, state.headings_rad, eta, state.failed,
-            state.jam_level, alpha, {**status.metrics, **state.readouts},
+            state.time_s,
+            state.positions_m,
+            state.headings_rad,
+            eta,
+            state.failed,
+            state.jam_level,
+            alpha,
+            {**status.metrics, **state.readouts},
             _scenery(simulation) if simulation.arena.bodies_to_draw() else None,
         )
         if progress is not None:

@@ -36,32 +36,60 @@ class Bus:
         self.session: zenoh.Session | None = None
 
     def start_world(self, *flags: str, name: str = "world") -> None:
-        self.processes.start(name, python_module(
-            "world.world_process", "--robot", self.robot, "--listen", self.endpoint,
-            *flags))
+        self.processes.start(
+            name,
+            python_module(
+                "world.world_process",
+                "--robot",
+                self.robot,
+                "--listen",
+                self.endpoint,
+                *flags,
+            ),
+        )
 
     def start_coordinator(self, *flags: str) -> None:
-        self.processes.start("coordinator", python_module(
-            "launch.coordinator", "--robot", self.robot, "--connect", self.endpoint,
-            *flags))
+        self.processes.start(
+            "coordinator",
+            python_module(
+                "launch.coordinator",
+                "--robot",
+                self.robot,
+                "--connect",
+                self.endpoint,
+                *flags,
+            ),
+        )
 
     def start_agent(self, subunit: int, *flags: str, name: str | None = None) -> None:
-        self.processes.start(name or f"agent-{subunit}", python_module(
-            "agents.agent_process", "--id", str(subunit), "--robot", self.robot,
-            "--connect", self.endpoint, *flags))
+        self.processes.start(
+            name or f"agent-{subunit}",
+            python_module(
+                "agents.agent_process",
+                "--id",
+                str(subunit),
+                "--robot",
+                self.robot,
+                "--connect",
+                self.endpoint,
+                *flags,
+            ),
+        )
 
     def open_hub(self) -> zenoh.Session:
         """Open the test's session as the bus's hub: a peer listening on the endpoint,
         standing in for a zenoh router, so it outlives any process under test."""
         self.session = open_session(
-            BusOptions(listen=(self.endpoint,), robot=self.robot), serves=True)
+            BusOptions(listen=(self.endpoint,), robot=self.robot), serves=True
+        )
         return self.session
 
     def open(self) -> zenoh.Session:
         if self.session is None:
             self.session = open_session(
                 BusOptions(connect=(self.endpoint,), robot=self.robot),
-                give_up_after_s=PATIENCE_S)
+                give_up_after_s=PATIENCE_S,
+            )
         return self.session
 
     def wait_alive(self, key: str) -> None:
@@ -113,7 +141,9 @@ def run_launch(*flags: str, out: Path) -> dict:
     """``bcsr launch ... --json`` as a user runs it; returns its summary."""
     result = subprocess.run(
         [sys.executable, "-m", "launch", "launch", *flags, "--json", "--out", str(out)],
-        capture_output=True, text=True, timeout=600,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert result.returncode == 0, result.stderr[-3000:]
     return json.loads(result.stdout)

@@ -16,9 +16,14 @@ What is checked:
   active, 0 with none, and equal for failure sets that differ only by side-on subunits
   (the paper's two-versus-four failed subunits). ``target_direction_rad`` points from
   the mean position to the target.
-- ``agents.policy.tracking_decision``: pullers keep their tracking η; lifters take the
+- ``agents.policy.target_direction_rad(centre, target)`` is α, pointing from the
+  given centre of geometry to the target (all four quadrants, and at random).
+- ``agents.policy.tracking_decision``: pullers keep their tracking η of the heading
+  relative to α (computed from the goal's target and the centre); lifters take the
   lifter behaviour (align → +1, rock → rocking_eta(t), vibrate → 0); ``decide``
-  dispatches on the goal, a shape goal's subunit reading its own row; ``decide_all``
+  dispatches on the goal, a shape goal's subunit reading its own row, and under a
+  tracking goal depends on the centre (moving the centre past the target flips a
+  front puller to pushing) but not on the subunit's own position; ``decide_all``
   equals one ``decide`` per live subunit (0 for the others), in lifter-only loops too.
 - Importing every ``agents`` module pulls in neither pymunk nor pettingzoo, and the
   agent-side modules (tracking, alignment, shape_control, policy, protocol, bus)
@@ -61,6 +66,7 @@ from agents.policy import (
     decide_all,
     tracking_decision,
 )
+from agents.policy import target_direction_rad as centre_to_target_rad
 from agents.shape_control import shape_eta
 from agents.tracking import TRACKING_COSTS, tracking_eta
 
@@ -208,16 +214,18 @@ def test_lifter_eta_behaviours(t):
 def test_decide_all_lifters_follow_lifter_eta(ts, behaviour, data):
     # A loop of side-on subunits (all lifters): every live one answers lifter_eta,
     # the same as it would alone, at every time.
-    alpha = data.draw(angle)
+    centre = data.draw(point)
+    target = data.draw(point)
+    alpha = centre_to_target_rad(centre, target)
     n = data.draw(st.integers(1, 24))
     headings = [alpha + (math.pi / 2 if k % 2 else -math.pi / 2) for k in range(n)]
     positions = [(0.1 * k, 0.0) for k in range(n)]
     live = data.draw(st.lists(st.booleans(), min_size=n, max_size=n))
-    goal = TrackingGoal(target_direction_rad=alpha, lifters=behaviour)
+    goal = TrackingGoal(target_m=target, lifters=behaviour)
     for t in ts:
-        etas = decide_all(positions, headings, live, t, goal)
+        etas = decide_all(positions, headings, live, t, goal, centre)
         assert etas == [
-            decide(i, positions[i], headings[i], t, goal) if live[i] else 0
+            decide(i, positions[i], headings[i], t, goal, centre) if live[i] else 0
             for i in range(n)
         ]
         assert etas == [lifter_eta(behaviour, t) if alive else 0 for alive in live]
@@ -464,18 +472,22 @@ def test_active_fraction_two_versus_four_failed_circle():
 @settings(max_examples=200)
 @given(
     xs=headings_list,
-    alpha=angle,
+    centre=point,
+    target=point,
     t=time_s,
     lifters=st.sampled_from(LIFTER_BEHAVIOURS),
     cost=st.sampled_from(TRACKING_COSTS),
     jam=st.booleans(),
 )
-def test_tracking_decision_pullers_and_lifters(xs, alpha, t, lifters, cost, jam):
-    goal = TrackingGoal(target_direction_rad=alpha, lifters=lifters, jam=jam, cost=cost)
+def test_tracking_decision_pullers_and_lifters(
+    xs, centre, target, t, lifters, cost, jam
+):
+    alpha = centre_to_target_rad(centre, target)
+    goal = TrackingGoal(target_m=target, lifters=lifters, jam=jam, cost=cost)
     lifter_value = {"vibrate": 0, "align": 1, "rock": rocking_eta(t)}[lifters]
     etas = []
     for x in xs:
-        eta = tracking_decision(x, t, goal)
+        eta = tracking_decision(x, t, goal, centre)
         assert type(eta) is int
         tracking = tracking_eta(x - alpha, cost)
         if tracking != 0:
@@ -483,32 +495,101 @@ def test_tracking_decision_pullers_and_lifters(xs, alpha, t, lifters, cost, jam)
         else:
             assert eta == lifter_value  # lifters follow the broadcast behaviour
         etas.append(eta)
-    # decide() dispatches a tracking goal to the same law, whatever the position.
+    # decide() dispatches a tracking goal to the same law, whatever the subunit's own
+    # position: only the centre of geometry enters α.
     positions = [(0.0, 0.0)] * len(xs)
     for i, x in enumerate(xs):
-        assert decide(i, positions[i], x, t, goal) == etas[i]
-        assert decide(i, (3.0, -1.0), x, t, goal) == etas[i]
+        assert decide(i, positions[i], x, t, goal, centre) == etas[i]
+        assert decide(i, (3.0, -1.0), x, t, goal, centre) == etas[i]
     # One subunit alone decides the same as within the loop.
-    assert decide_all(positions, xs, [True] * len(xs), t, goal) == etas
+    assert decide_all(positions, xs, [True] * len(xs), t, goal, centre) == etas
 
 
 def test_tracking_decision_examples():
+    # The target lies 2 m from the centre in direction 0.3 rad.
+    centre = (1.0, -2.0)
+    target = (centre[0] + 2.0 * math.cos(0.3), centre[1] + 2.0 * math.sin(0.3))
+    alpha = centre_to_target_rad(centre, target)
+    assert alpha == pytest.approx(0.3, abs=1e-12)
     # Relative headings: 0 (front puller), π (rear pusher), π/2 (lifter).
-    headings = [x + 0.3 for x in (0.0, math.pi, math.pi / 2)]
+    headings = [x + alpha for x in (0.0, math.pi, math.pi / 2)]
     for lifters, t, expected in [
         ("vibrate", 0.0, [1, -1, 0]),
         ("align", 0.0, [1, -1, 1]),
         ("rock", 1.0, [1, -1, 1]),
         ("rock", 3.0, [1, -1, -1]),
     ]:
-        goal = TrackingGoal(target_direction_rad=0.3, lifters=lifters)
-        assert [tracking_decision(x, t, goal) for x in headings] == expected, lifters
+        goal = TrackingGoal(target_m=target, lifters=lifters)
+        assert [tracking_decision(x, t, goal, centre) for x in headings] == (
+            expected
+        ), lifters
         positions = [(0.0, 0.0)] * 3
-        assert decide_all(positions, headings, [True] * 3, t, goal) == expected
+        assert decide_all(positions, headings, [True] * 3, t, goal, centre) == expected
         # The lifter dropped out of the loop answers 0, the others are unchanged.
-        assert decide_all(positions, headings, [True, True, False], t, goal) == (
-            expected[:2] + [0]
-        )
+        assert decide_all(
+            positions, headings, [True, True, False], t, goal, centre
+        ) == (expected[:2] + [0])
+
+
+def test_policy_target_direction_points_from_centre_and_decide_uses_centre():
+    # α points from the centre of geometry to the target, in all four quadrants, from
+    # a centre away from the origin (so the centre really is subtracted).
+    centre = (2.0, -1.0)
+    for (dx, dy), expected in [
+        ((3.0, 3.0), math.pi / 4),  # first quadrant
+        ((-3.0, 3.0), 3 * math.pi / 4),  # second
+        ((-3.0, -3.0), -3 * math.pi / 4),  # third
+        ((3.0, -3.0), -math.pi / 4),  # fourth
+        ((1.0, 0.0), 0.0),
+        ((0.0, 2.0), math.pi / 2),
+        ((0.0, -2.0), -math.pi / 2),
+    ]:
+        target = (centre[0] + dx, centre[1] + dy)
+        alpha = centre_to_target_rad(centre, target)
+        assert type(alpha) is float
+        assert alpha == pytest.approx(expected, abs=1e-12), (dx, dy)
+        assert alpha == math.atan2(dy, dx)
+        # Swapping centre and target reverses the direction.
+        back = centre_to_target_rad(target, centre)
+        assert math.cos(back) == pytest.approx(-math.cos(alpha), abs=1e-12)
+        assert math.sin(back) == pytest.approx(-math.sin(alpha), abs=1e-12)
+    # From the origin it is the target's own polar angle.
+    assert centre_to_target_rad((0.0, 0.0), (-1.0, -1.0)) == pytest.approx(
+        -3 * math.pi / 4
+    )
+
+    # decide() under a tracking goal depends on the centre: a subunit heading +x is a
+    # front puller (η = +1) while the centre is left of the target, and a rear pusher
+    # (η = −1) once the centre moves to the other side of the target.
+    target = (1.0, 0.5)
+    goal = TrackingGoal(target_m=target, lifters="vibrate")
+    position = (0.0, 0.5)  # the subunit's own position does not move
+    left, right = (-1.0, 0.5), (3.0, 0.5)
+    assert centre_to_target_rad(left, target) == 0.0
+    assert abs(centre_to_target_rad(right, target)) == pytest.approx(math.pi)
+    for t in (0.0, 1.0, 3.0):
+        assert decide(0, position, 0.0, t, goal, left) == 1
+        assert decide(0, position, 0.0, t, goal, right) == -1
+        assert tracking_decision(0.0, t, goal, left) == 1
+        assert tracking_decision(0.0, t, goal, right) == -1
+        assert decide_all([position], [0.0], [True], t, goal, left) == [1]
+        assert decide_all([position], [0.0], [True], t, goal, right) == [-1]
+    # The default centre is the origin: left of a target at +x, right of one at −x.
+    assert decide(0, position, 0.0, 0.0, TrackingGoal(target_m=(2.0, 0.0))) == 1
+    assert decide(0, position, 0.0, 0.0, TrackingGoal(target_m=(-2.0, 0.0))) == -1
+
+
+@given(centre=point, target=point)
+def test_policy_target_direction_is_centre_to_target(centre, target):
+    delta = (target[0] - centre[0], target[1] - centre[1])
+    distance = math.hypot(*delta)
+    assume(distance > 1e-6)
+    alpha = centre_to_target_rad(centre, target)
+    assert -math.pi <= alpha <= math.pi
+    assert distance * math.cos(alpha) == pytest.approx(delta[0], abs=1e-9)
+    assert distance * math.sin(alpha) == pytest.approx(delta[1], abs=1e-9)
+    # agents.algorithm1's version is the same α from the mean of the positions.
+    assert target_direction_rad([centre], target) == alpha
 
 
 @given(

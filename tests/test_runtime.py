@@ -10,12 +10,11 @@ import numpy as np
 import pytest
 
 from agents import protocol
+from launch.processes import python_module
 from launch.sim import run
+from tests.runtime_helpers import PATIENCE_S, Bus, Collector, run_launch
 from world.recording import read_records
 from world.scenario import ScenarioOptions
-
-from launch.processes import python_module
-from tests.runtime_helpers import PATIENCE_S, Bus, Collector, run_launch
 
 
 @pytest.fixture
@@ -35,8 +34,9 @@ def test_twelve_agent_processes_track_the_target(tmp_path) -> None:  # noqa: ANN
 
 
 def test_killed_agents_are_detected_and_the_robot_still_arrives(tmp_path) -> None:  # noqa: ANN001
-    summary = run_launch("--align", "--clock", "lockstep", "--kill", "2,7@10",
-                         out=tmp_path)
+    summary = run_launch(
+        "--align", "--clock", "lockstep", "--kill", "2,7@10", out=tmp_path
+    )
     assert summary["reached"] is True
     detected = {failure["id"]: failure for failure in summary["failures"]}
     assert set(detected) == {2, 7}
@@ -47,8 +47,9 @@ def test_killed_agents_are_detected_and_the_robot_still_arrives(tmp_path) -> Non
 
 
 def test_lockstep_run_reproduces_bcsr_sim_at_every_tick(tmp_path) -> None:  # noqa: ANN001
-    summary = run_launch("--align", "--jam", "--seed", "3", "--clock", "lockstep",
-                         out=tmp_path)
+    summary = run_launch(
+        "--align", "--jam", "--seed", "3", "--clock", "lockstep", out=tmp_path
+    )
     frames = [r for r in read_records(tmp_path / "run.msgpack") if r["kind"] == "frame"]
     history = run(ScenarioOptions(align=True, jam=True, seed=3)).history
     assert len(frames) == len(history)
@@ -67,8 +68,9 @@ def test_recording_survives_a_crash_up_to_its_last_complete_frame(tmp_path) -> N
     # Where the last frame ends: records are packed one after another.
     last = max(i for i, r in enumerate(records) if r["kind"] == "frame")
     end = sum(len(msgpack.packb(r, use_bin_type=True)) for r in records[: last + 1])
-    assert whole[:end] == b"".join(msgpack.packb(r, use_bin_type=True)
-                                   for r in records[: last + 1])
+    assert whole[:end] == b"".join(
+        msgpack.packb(r, use_bin_type=True) for r in records[: last + 1]
+    )
     cut = tmp_path / "cut.msgpack"
     cut.write_bytes(whole[: end - 7])  # the recorder died writing its last frame
     survived = [r for r in read_records(cut) if r["kind"] == "frame"]
@@ -76,8 +78,12 @@ def test_recording_survives_a_crash_up_to_its_last_complete_frame(tmp_path) -> N
     assert survived[-1] == frames[-2]
     for command in ("render", "plot"):
         output = tmp_path / f"cut.{'gif' if command == 'render' else 'png'}"
-        subprocess.run([sys.executable, "-m", "launch", command, str(cut), "-o",
-                        str(output)], check=True, capture_output=True, timeout=120)
+        subprocess.run(
+            [sys.executable, "-m", "launch", command, str(cut), "-o", str(output)],
+            check=True,
+            capture_output=True,
+            timeout=120,
+        )
         assert output.stat().st_size > 1000
 
 
@@ -85,20 +91,38 @@ def test_agents_stop_safely_when_the_world_dies(bus) -> None:  # noqa: ANN001
     # The test's session is the hub everyone connects to (as a router would be), so
     # the agents' commands still reach it after the world is gone.
     hub = bus.open_hub()
-    commands = Collector(hub, bus.keys.all_commands,
-                         lambda payload: protocol.decode_command(payload, 6))
-    bus.processes.start("world", python_module(
-        "world.world_process", "--robot", bus.robot, "--connect", bus.endpoint,
-        "--subunits", "6", "--clock", "realtime", "--max-time", "600"))
+    commands = Collector(
+        hub, bus.keys.all_commands, lambda payload: protocol.decode_command(payload, 6)
+    )
+    bus.processes.start(
+        "world",
+        python_module(
+            "world.world_process",
+            "--robot",
+            bus.robot,
+            "--connect",
+            bus.endpoint,
+            "--subunits",
+            "6",
+            "--clock",
+            "realtime",
+            "--max-time",
+            "600",
+        ),
+    )
     bus.start_coordinator("--subunits", "6", "--max-time", "600")
     for subunit in range(6):
         bus.start_agent(subunit, "--watchdog", "0.5")
-    commands.wait_for(lambda c: c.subunit_id == 0 and not c.safe_stop and c.state_seq > 5,
-                      "commands answering the world")
+    commands.wait_for(
+        lambda c: c.subunit_id == 0 and not c.safe_stop and c.state_seq > 5,
+        "commands answering the world",
+    )
     os.killpg(bus.processes.children["world"].pid, signal.SIGKILL)
     for subunit in range(6):
-        commands.wait_for(lambda c, s=subunit: c.subunit_id == s and c.safe_stop,
-                          f"a safe stop from agent {subunit}")
+        commands.wait_for(
+            lambda c, s=subunit: c.subunit_id == s and c.safe_stop,
+            f"a safe stop from agent {subunit}",
+        )
     assert all(bus.processes.children[f"agent-{i}"].running() for i in range(6))
 
 
@@ -107,9 +131,20 @@ def test_a_second_agent_with_the_same_id_is_refused(bus) -> None:  # noqa: ANN00
     bus.start_agent(3)
     bus.wait_alive(bus.keys.alive_agent(3))
     duplicate = subprocess.run(
-        [sys.executable, "-m", "agents.agent_process", "--id", "3", "--robot",
-         bus.robot, "--connect", bus.endpoint],
-        capture_output=True, text=True, timeout=PATIENCE_S,
+        [
+            sys.executable,
+            "-m",
+            "agents.agent_process",
+            "--id",
+            "3",
+            "--robot",
+            bus.robot,
+            "--connect",
+            bus.endpoint,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=PATIENCE_S,
     )
     assert duplicate.returncode == 2
     assert "already has a live agent" in duplicate.stderr
@@ -126,8 +161,16 @@ def _malformed_payloads() -> list[bytes]:
     payloads += [pack(None), pack([1, 2, 3]), pack("state"), pack({"v": 99})]
     for good in (good_command, good_state, good_goal):
         for key in good:
-            for bad in (None, "x", float("nan"), float("inf"), -1, 10**12, [1.0] * 5000,
-                        {"a": 1}):
+            for bad in (
+                None,
+                "x",
+                float("nan"),
+                float("inf"),
+                -1,
+                10**12,
+                [1.0] * 5000,
+                {"a": 1},
+            ):
                 payloads.append(pack({**good, key: bad}))
     payloads.append(pack({**good_command, "eta": 2}))
     payloads.append(pack({**good_command, "id": 999}))
@@ -145,8 +188,15 @@ def test_malformed_messages_on_every_key_crash_nothing_and_are_counted(bus) -> N
     states = Collector(session, bus.keys.state, protocol.decode_state)
     states.wait_for(lambda frame: frame.seq > 3, "the world running")
     payloads = _malformed_payloads()
-    keys = [bus.keys.command(0), bus.keys.command(999), bus.keys.state, bus.keys.goal,
-            bus.keys.outcome, bus.keys.event, f"{bus.keys.prefix}/agent/x/command"]
+    keys = [
+        bus.keys.command(0),
+        bus.keys.command(999),
+        bus.keys.state,
+        bus.keys.goal,
+        bus.keys.outcome,
+        bus.keys.event,
+        f"{bus.keys.prefix}/agent/x/command",
+    ]
     sent_to_world = 0
     for key in keys:
         for payload in payloads:
@@ -160,3 +210,66 @@ def test_malformed_messages_on_every_key_crash_nothing_and_are_counted(bus) -> N
     token.undeclare()
     running = {name: child.running() for name, child in bus.processes.children.items()}
     assert all(running.values()), running
+
+
+def test_processes_take_a_zenoh_config_file(bus, tmp_path) -> None:  # noqa: ANN001
+    world_config = tmp_path / "world.json5"
+    world_config.write_text(
+        f'{{ mode: "peer", listen: {{ endpoints: ["{bus.endpoint}"] }},'
+        " scouting: { multicast: { enabled: false } } }"
+    )
+    agent_config = tmp_path / "agent.json5"
+    agent_config.write_text(
+        f'{{ mode: "client", connect: {{ endpoints: ["{bus.endpoint}"] }},'
+        " scouting: { multicast: { enabled: false } } }"
+    )
+    bus.processes.start(
+        "world",
+        python_module(
+            "world.world_process",
+            "--robot",
+            bus.robot,
+            "--config",
+            str(world_config),
+            "--subunits",
+            "6",
+            "--max-time",
+            "600",
+        ),
+    )
+    bus.processes.start(
+        "agent-1",
+        python_module(
+            "agents.agent_process",
+            "--id",
+            "1",
+            "--robot",
+            bus.robot,
+            "--config",
+            str(agent_config),
+        ),
+    )
+    bus.wait_alive(bus.keys.alive_world)
+    bus.wait_alive(bus.keys.alive_agent(1))
+
+
+def test_a_bad_zenoh_config_is_a_clear_error(tmp_path) -> None:  # noqa: ANN001
+    broken = tmp_path / "broken.json5"
+    broken.write_text("{ mode: ")
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "agents.agent_process",
+            "--id",
+            "0",
+            "--config",
+            str(broken),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=PATIENCE_S,
+    )
+    assert result.returncode == 2
+    assert "cannot read zenoh config" in result.stderr
+    assert "Traceback" not in result.stderr

@@ -15,8 +15,9 @@ What is checked:
   import without numpy is checked in ``test_alignment_law``).
 - ``agents.policy.decide_all`` under a tracking goal equals one ``decide`` call per
   subunit (0 for the subunits not live), and a live subunit's η is its tracking η, or
-  its lifter behaviour's η if it is a lifter, for random headings, target directions,
-  costs, lifter behaviours and live sets; mismatched lengths are refused.
+  its lifter behaviour's η if it is a lifter, for random headings, targets, centres of
+  geometry (α = ``target_direction_rad(centre, target)``), costs, lifter behaviours
+  and live sets; mismatched lengths are refused.
 """
 
 import math
@@ -27,7 +28,7 @@ from hypothesis import strategies as st
 
 from agents import paper
 from agents.alignment import LIFTER_BEHAVIOURS, lifter_eta
-from agents.policy import TrackingGoal, decide, decide_all
+from agents.policy import TrackingGoal, decide, decide_all, target_direction_rad
 from agents.tracking import (
     TRACKING_COSTS,
     is_puller,
@@ -228,18 +229,22 @@ coordinate = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)
         min_size=1,
         max_size=40,
     ),
-    alpha=headings,
+    centre=st.tuples(coordinate, coordinate),
+    target=st.tuples(coordinate, coordinate),
     cost=st.sampled_from(TRACKING_COSTS),
     lifters=st.sampled_from(LIFTER_BEHAVIOURS),
     jam=st.booleans(),
     t=st.floats(-1000.0, 1000.0, allow_nan=False, allow_infinity=False),
 )
-def test_decide_all_matches_per_subunit_decide(data, alpha, cost, lifters, jam, t):
+def test_decide_all_matches_per_subunit_decide(
+    data, centre, target, cost, lifters, jam, t
+):
     positions = [d[0] for d in data]
     xs = [d[1] for d in data]
     live = [d[2] for d in data]
-    goal = TrackingGoal(target_direction_rad=alpha, lifters=lifters, jam=jam, cost=cost)
-    etas = decide_all(positions, xs, live, t, goal)
+    alpha = target_direction_rad(centre, target)
+    goal = TrackingGoal(target_m=target, lifters=lifters, jam=jam, cost=cost)
+    etas = decide_all(positions, xs, live, t, goal, centre)
     assert isinstance(etas, list)
     assert len(etas) == len(data)
     for i, (position, x, alive) in enumerate(data):
@@ -247,20 +252,20 @@ def test_decide_all_matches_per_subunit_decide(data, alpha, cost, lifters, jam, 
         if not alive:
             assert etas[i] == 0
             continue
-        single = decide(i, position, x, t, goal)
+        single = decide(i, position, x, t, goal, centre)
         assert type(single) is int
         assert etas[i] == single
         # Pullers keep their tracking η; lifters follow the broadcast behaviour.
         role = tracking_eta(x - alpha, cost)
         assert single == (role if role != 0 else lifter_eta(lifters, t))
     # Every subunit live: each answers as it would alone.
-    everyone = decide_all(positions, xs, [True] * len(xs), t, goal)
-    alone = [decide(i, positions[i], xs[i], t, goal) for i in range(len(xs))]
+    everyone = decide_all(positions, xs, [True] * len(xs), t, goal, centre)
+    alone = [decide(i, positions[i], xs[i], t, goal, centre) for i in range(len(xs))]
     assert everyone == alone
 
 
 def test_decide_all_rejects_mismatched_lengths():
-    goal = TrackingGoal(target_direction_rad=0.0)
+    goal = TrackingGoal(target_m=(1.0, 0.0))
     with pytest.raises(ValueError):
         decide_all([(0.0, 0.0)] * 3, [0.0, 1.0], [True] * 3, 0.0, goal)
     with pytest.raises(ValueError):

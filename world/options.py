@@ -1,5 +1,8 @@
-"""Command-line options of the world itself (robot, arena, start), shared by
-``bcsr world``, ``bcsr sim`` and ``bcsr launch`` so they mean the same everywhere."""
+"""Command-line options of the world itself (robot, arena, start).
+
+Shared by ``bcsr world``, ``bcsr sim`` and ``bcsr launch`` so they mean the same
+everywhere.
+"""
 
 import argparse
 import math
@@ -56,20 +59,54 @@ def positive(kind: type):  # noqa: ANN201 - returns an argparse type function
 def add_world_arguments(parser: argparse.ArgumentParser) -> None:
     """The robot and its surroundings."""
     world = parser.add_argument_group("world")
-    world.add_argument("--subunits", type=positive(int),
-                       default=paper.SUBUNIT_COUNT_PROTOTYPE, metavar="N",
-                       help="number of subunits, at least 6 (default: %(default)s)")
-    world.add_argument("--arena", choices=tuple(ARENAS), default="open",
-                       help="surroundings (default: %(default)s)")
-    world.add_argument("--corridor-width", type=positive(float), default=0.4,
-                       metavar="M", help="corridor width in metres (default: %(default)s)")
-    world.add_argument("--start", choices=STARTS, default="circle",
-                       help="initial configuration (default: %(default)s)")
-    world.add_argument("--start-jammed", action="store_true",
-                       help="start fully jammed (the failure test's jammed circle)")
-    world.add_argument("--fail", type=subunit_ids, default=(), metavar="ID,...",
-                       help="subunits failed from the start")
-    world.add_argument("--seed", type=int, default=0,
-                       help="seed of the initial rotation (default: %(default)s)")
-    world.add_argument("--max-time", type=positive(float), default=300.0, metavar="S",
-                       help="simulated seconds before giving up (default: %(default)s)")
+    world.add_argument(
+        "--subunits",
+        type=positive(int),
+        default=paper.SUBUNIT_COUNT_PROTOTYPE,
+        metavar="N",
+        help="number of subunits, at least 6 (default: %(default)s)",
+    )
+    world.add_argument(
+        "--arena",
+        choices=tuple(ARENAS),
+        default="open",
+        help="surroundings (default: %(default)s)",
+    )
+    world.add_argument(
+        "--corridor-width",
+        type=positive(float),
+        default=0.4,
+        metavar="M",
+        help="corridor width in metres (default: %(default)s)",
+    )
+    world.add_argument(
+        "--start",
+        choices=STARTS,
+        default="circle",
+        help="initial configuration (default: %(default)s)",
+    )
+    world.add_argument(
+        "--start-jammed",
+        action="store_true",
+        help="start fully jammed (the failure test's jammed circle)",
+    )
+    world.add_argument(
+        "--fail",
+        type=subunit_ids,
+        default=(),
+        metavar="ID,...",
+        help="subunits failed from the start",
+    )
+    world.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the initial rotation (default: %(default)s)",
+    )
+    world.add_argument(
+        "--max-time",
+        type=positive(float),
+        default=300.0,
+        metavar="S",
+        help="simulated seconds before giving up (default: %(default)s)",
+    )

@@ -112,7 +112,9 @@ def build_task(options: ScenarioOptions) -> Task:
     arena_options = (
         {"width_m": options.corridor_width_m} if options.arena == "corridor" else {}
     )
-    target = options.target_m or make_arena(options.arena, **arena_options).default_target_m
+    target = (
+        options.target_m or make_arena(options.arena, **arena_options).default_target_m
+    )
     return TrackingTask(target, tracking, options.cost)
 
 

@@ -140,7 +140,9 @@ class Simulation:
             np.array_equal(eta_int, eta) and -1 <= eta_int.min() <= eta_int.max() <= 1
         ):
             raise ValueError("η must be −1, 0 or +1")
-        inert = self.failed if stopped is None else self.failed | np.asarray(stopped, bool)
+        inert = (
+            self.failed if stopped is None else self.failed | np.asarray(stopped, bool)
+        )
         self.robot.set_commands(eta_int, inert)
         pumps_running = int(np.count_nonzero(pumps & ~self.failed))
         step_s = self.parameters.physics_step_s

@@ -3,9 +3,9 @@
 Each control tick it publishes a state frame, gathers the agents' commands and advances
 the pymunk model. Two clocks:
 
-- ``realtime``: a tick every 0.1 s of wall time; each subunit runs on its latest command,
-  and one whose commands are older than the command watchdog stops (no drive, no
-  vibration), as a real subunit would without a controller.
+- ``realtime``: a tick every 0.1 s of wall time; each subunit runs on its latest
+  command, and one whose commands are older than the command watchdog stops (no drive,
+  no vibration), as a real subunit would without a controller.
 - ``lockstep``: a tick advances as soon as every live agent has answered it, or after a
   timeout that is counted and reported; runs as fast as the processes allow and gives
   exactly the trajectory of ``bcsr sim`` with the same options.
@@ -30,8 +30,8 @@ import zenoh
 
 from agents import protocol
 from agents.algorithm1 import centre_of_geometry
-from agents.policy import target_direction_rad
 from agents.bus import Inbox, add_bus_arguments, bus_options, open_session
+from agents.policy import target_direction_rad
 from world.options import add_world_arguments
 from world.recording import Recorder
 from world.scenario import ScenarioOptions, build_simulation
@@ -55,11 +55,18 @@ periods without word from its controller."""
 class WorldProcess:
     """The tick loop around a Simulation, on the bus."""
 
-    def __init__(self, session: zenoh.Session, keys: protocol.Keys,
-                 simulation: Simulation, clock: str, expected: set[int],
-                 max_time_s: float, recorder: Recorder | None = None,
-                 lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
-                 command_watchdog_s: float = COMMAND_WATCHDOG_S) -> None:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: protocol.Keys,
+        simulation: Simulation,
+        clock: str,
+        expected: set[int],
+        max_time_s: float,
+        recorder: Recorder | None = None,
+        lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
+        command_watchdog_s: float = COMMAND_WATCHDOG_S,
+    ) -> None:
         self.session = session
         self.keys = keys
         self.simulation = simulation
@@ -90,10 +97,12 @@ class WorldProcess:
         liveliness = session.liveliness()
         self._declared = [
             liveliness.declare_token(keys.alive_world),
-            liveliness.declare_subscriber(keys.alive_agents, self.presence.callback,
-                                          history=True),
-            liveliness.declare_subscriber(keys.alive_coordinator, self.presence.callback,
-                                          history=True),
+            liveliness.declare_subscriber(
+                keys.alive_agents, self.presence.callback, history=True
+            ),
+            liveliness.declare_subscriber(
+                keys.alive_coordinator, self.presence.callback, history=True
+            ),
             session.declare_subscriber(keys.all_commands, self.commands.callback),
             session.declare_subscriber(keys.goal, self.goals.callback),
             session.declare_subscriber(keys.outcome, self.outcomes.callback),
@@ -103,8 +112,10 @@ class WorldProcess:
 
     # ------------------------------------------------------------------ events
     def event(self, kind: str, subunit_id: int | None, detail: str = "") -> None:
-        message = protocol.EventMessage(kind, subunit_id, self.simulation.time_s,
-                                        time.time(), detail)
+        """Publish an event (and record and log it), stamped with both clocks."""
+        message = protocol.EventMessage(
+            kind, subunit_id, self.simulation.time_s, time.time(), detail
+        )
         self.event_publisher.put(protocol.encode(message))
         if self.recorder is not None:
             self.recorder.write({"kind": "event", **message.to_wire()})
@@ -138,7 +149,9 @@ class WorldProcess:
             command = decoded.message
             if command is None or self.keys.agent_id_of(key) != command.subunit_id:
                 self.dropped += 1
-                log.debug("dropped command on %s: %s", key, decoded.error or "wrong key")
+                log.debug(
+                    "dropped command on %s: %s", key, decoded.error or "wrong key"
+                )
                 continue
             current = self.latest[command.subunit_id]
             if current is None or command.state_seq >= current.state_seq:
@@ -172,14 +185,20 @@ class WorldProcess:
         self.event("started", None, f"{len(self.alive)} agents")
 
     def frame(self, seq: int) -> protocol.StateFrame:
+        """The state frame ``seq`` of the simulation as it is now."""
         state = self.simulation.state()
         centre = centre_of_geometry(state.positions_m).tolist()
         return protocol.StateFrame(
-            seq=seq, time_s=state.time_s,
-            x_m=state.positions_m[:, 0].tolist(), y_m=state.positions_m[:, 1].tolist(),
-            heading_rad=state.headings_rad.tolist(), centre_m=tuple(centre),
-            failed=np.flatnonzero(state.failed).tolist(), jam_level=state.jam_level,
-            dropped=self.dropped, lockstep=self.lockstep,
+            seq=seq,
+            time_s=state.time_s,
+            x_m=state.positions_m[:, 0].tolist(),
+            y_m=state.positions_m[:, 1].tolist(),
+            heading_rad=state.headings_rad.tolist(),
+            centre_m=tuple(centre),
+            failed=np.flatnonzero(state.failed).tolist(),
+            jam_level=state.jam_level,
+            dropped=self.dropped,
+            lockstep=self.lockstep,
         )
 
     def _gather(self, seq: int, deadline: float) -> None:
@@ -189,12 +208,17 @@ class WorldProcess:
             self._presence()
             self._take_goal()
             if self.lockstep:
-                waiting = [i for i in self.alive if not self.simulation.failed[i]
-                           and (self.latest[i] is None or self.latest[i].state_seq < seq)]
+                waiting = [
+                    i
+                    for i in self.alive
+                    if not self.simulation.failed[i]
+                    and (self.latest[i] is None or self.latest[i].state_seq < seq)
+                ]
                 # The coordinator's goal for this tick, too: it says whether the task
                 # ended here, so the run stops on the same tick as ``bcsr sim``.
                 goal_due = self.coordinator_alive and (
-                    self.goal is None or self.goal.state_seq < seq)
+                    self.goal is None or self.goal.state_seq < seq
+                )
                 if not waiting and not goal_due:
                     return
             remaining = deadline - time.monotonic()
@@ -218,12 +242,21 @@ class WorldProcess:
                 continue
             if self.lockstep and command.state_seq != seq:
                 continue
-            if not self.lockstep and now - self.received_at[i] > self.command_watchdog_s:
+            if (
+                not self.lockstep
+                and now - self.received_at[i] > self.command_watchdog_s
+            ):
                 continue
             eta[i], pumps[i], stopped[i] = command.eta, command.pump_on, False
         return eta, pumps, stopped
 
     def run(self) -> None:
+        """Tick the world until the task ends, an outcome arrives, or time runs out.
+
+        Each tick publishes a state frame, gathers and applies the agents' commands,
+        records the tick and steps the simulation. Publishes a ``stopped`` event with
+        the run's statistics at the end.
+        """
         period = self.simulation.parameters.control_period_s
         seq = 0
         next_tick = time.monotonic()
@@ -232,8 +265,11 @@ class WorldProcess:
             frame = self.frame(seq)
             self.published_at = {seq: time.monotonic()}  # keep only the open tick
             self.state_publisher.put(protocol.encode(frame))
-            deadline = (time.monotonic() + self.lockstep_timeout_s if self.lockstep
-                        else next_tick + period)
+            deadline = (
+                time.monotonic() + self.lockstep_timeout_s
+                if self.lockstep
+                else next_tick + period
+            )
             self._gather(seq, deadline)
             eta, pumps, stopped = self._apply(seq)
             self._record(frame, eta)
@@ -281,7 +317,11 @@ class WorldProcess:
             self.goal = decoded.message
 
     def _finished(self, frame: protocol.StateFrame) -> bool:
-        if self.goal is not None and self.goal.done and self.goal.state_seq == frame.seq:
+        if (
+            self.goal is not None
+            and self.goal.done
+            and self.goal.state_seq == frame.seq
+        ):
             return True
         item = self.outcomes.get(0)
         if item is not None:
@@ -299,52 +339,78 @@ class WorldProcess:
         alpha = None
         if goal is not None and goal.target_m is not None and goal.task == "track":
             alpha = target_direction_rad(frame.centre_m, goal.target_m)
-        self.recorder.write({
-            **frame.to_wire(), "kind": "frame", "eta": eta.tolist(), "alpha": alpha,
-            "target": list(goal.target_m) if goal and goal.target_m else None,
-            "desired": goal.desired_m if goal is not None else None,
-        })
+        self.recorder.write(
+            {
+                **frame.to_wire(),
+                "kind": "frame",
+                "eta": eta.tolist(),
+                "alpha": alpha,
+                "target": list(goal.target_m) if goal and goal.target_m else None,
+                "desired": goal.desired_m if goal is not None else None,
+            }
+        )
 
     def close(self) -> None:
+        """Undeclare the subscribers and the liveliness token."""
         for declared in self._declared:
             declared.undeclare()
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser of ``bcsr world``."""
     parser = argparse.ArgumentParser(
         prog="bcsr world",
-        description="Run the simulated robot as the world process: publish state frames, "
-                    "apply the agents' commands, detect failed agents.",
+        description="Run the simulated robot as the world process: publish state "
+        "frames, apply the agents' commands, detect failed agents.",
     )
     add_world_arguments(parser)
     run = parser.add_argument_group("run")
-    run.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
-                     help="pace ticks to the wall clock, or advance when every agent "
-                          "has answered (default: %(default)s)")
+    run.add_argument(
+        "--clock",
+        choices=("realtime", "lockstep"),
+        default="realtime",
+        help="pace ticks to the wall clock, or advance when every agent "
+        "has answered (default: %(default)s)",
+    )
     run.add_argument("--record", metavar="FILE", help="record the run (msgpack stream)")
-    run.add_argument("--join-timeout", type=float, default=JOIN_TIMEOUT_S, metavar="S",
-                     help="seconds to wait for agents before starting "
-                          "(default: %(default)s)")
-    run.add_argument("--lockstep-timeout", type=float, default=LOCKSTEP_TIMEOUT_S,
-                     metavar="S", help="seconds a lockstep tick waits for an agent "
-                                       "(default: %(default)s)")
-    run.add_argument("--log-level", default="WARNING",
-                     choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    run.add_argument(
+        "--join-timeout",
+        type=float,
+        default=JOIN_TIMEOUT_S,
+        metavar="S",
+        help="seconds to wait for agents before starting (default: %(default)s)",
+    )
+    run.add_argument(
+        "--lockstep-timeout",
+        type=float,
+        default=LOCKSTEP_TIMEOUT_S,
+        metavar="S",
+        help="seconds a lockstep tick waits for an agent (default: %(default)s)",
+    )
+    run.add_argument(
+        "--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR")
+    )
     add_bus_arguments(parser)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``bcsr world`` with ``argv``; return the process exit status."""
     parser = build_parser()
     arguments = parser.parse_args(argv)
-    logging.basicConfig(level=arguments.log_level,
-                        format="world: %(levelname)s %(message)s")
+    logging.basicConfig(
+        level=arguments.log_level, format="world: %(levelname)s %(message)s"
+    )
     try:
         options = ScenarioOptions(
-            subunits=arguments.subunits, arena=arguments.arena,
-            corridor_width_m=arguments.corridor_width, start=arguments.start,
-            start_jammed=arguments.start_jammed, failed=arguments.fail,
-            seed=arguments.seed, max_time_s=arguments.max_time,
+            subunits=arguments.subunits,
+            arena=arguments.arena,
+            corridor_width_m=arguments.corridor_width,
+            start=arguments.start,
+            start_jammed=arguments.start_jammed,
+            failed=arguments.fail,
+            seed=arguments.seed,
+            max_time_s=arguments.max_time,
         )
         keys = protocol.Keys(arguments.robot)
         simulation = build_simulation(options)
@@ -353,18 +419,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(error))
     recorder = None
     if arguments.record:
-        recorder = Recorder(arguments.record, {
-            "robot": arguments.robot, "subunits": options.subunits,
-            "spacing_m": simulation.robot_parameters.subunit_spacing_m,
-            "control_period_s": simulation.parameters.control_period_s,
-            "walls": [list(map(list, wall)) for wall in simulation.arena.walls()],
-            "clock": arguments.clock, "seed": options.seed, "arena": options.arena,
-        })
+        recorder = Recorder(
+            arguments.record,
+            {
+                "robot": arguments.robot,
+                "subunits": options.subunits,
+                "spacing_m": simulation.robot_parameters.subunit_spacing_m,
+                "control_period_s": simulation.parameters.control_period_s,
+                "walls": [list(map(list, wall)) for wall in simulation.arena.walls()],
+                "clock": arguments.clock,
+                "seed": options.seed,
+                "arena": options.arena,
+            },
+        )
     expected = set(range(options.subunits)) - set(options.failed)
     with session:
-        world = WorldProcess(session, keys, simulation, arguments.clock, expected,
-                             options.max_time_s, recorder,
-                             lockstep_timeout_s=arguments.lockstep_timeout)
+        world = WorldProcess(
+            session,
+            keys,
+            simulation,
+            arguments.clock,
+            expected,
+            options.max_time_s,
+            recorder,
+            lockstep_timeout_s=arguments.lockstep_timeout,
+        )
 
         def stop(signum: int, frame: object) -> None:
             world.running = False
@@ -380,8 +459,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             world.close()
             if recorder is not None:
                 recorder.close()
-    print(f"world: {simulation.ticks} ticks, {world.dropped} malformed messages "
-          f"dropped, {world.lockstep_timeouts} lockstep timeouts", file=sys.stderr)
+    print(
+        f"world: {simulation.ticks} ticks, {world.dropped} malformed messages "
+        f"dropped, {world.lockstep_timeouts} lockstep timeouts",
+        file=sys.stderr,
+    )
     return 0
 
 

@@ -22,7 +22,13 @@ from collections.abc import Sequence
 import zenoh
 
 from agents import protocol
-from agents.bus import Inbox, add_bus_arguments, bus_options, open_session
+from agents.bus import (
+    Inbox,
+    add_process_arguments,
+    bus_options,
+    configure_logging,
+    open_session,
+)
 from agents.policy import Goal, ShapeGoal, TrackingGoal, decide
 
 log = logging.getLogger("bcsr.agent")
@@ -198,10 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="seconds without state before a safe stop (default: %(default)s)",
     )
-    parser.add_argument(
-        "--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR")
-    )
-    add_bus_arguments(parser)
+    add_process_arguments(parser)
     return parser
 
 
@@ -209,10 +212,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``bcsr agent`` with ``argv``; return the process exit status."""
     parser = build_parser()
     arguments = parser.parse_args(argv)
-    logging.basicConfig(
-        level=arguments.log_level,
-        format=f"agent {arguments.id}: %(levelname)s %(message)s",
-    )
+    configure_logging(arguments, f"agent {arguments.id}")
     if arguments.id < 0 or arguments.id >= protocol.MAX_SUBUNITS:
         parser.error(f"--id must be within 0..{protocol.MAX_SUBUNITS - 1}")
     if not arguments.watchdog > 0:

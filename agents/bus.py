@@ -63,6 +63,23 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_process_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--log-level`` and the bus flags, for every bcsr process."""
+    parser.add_argument(
+        "--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR")
+    )
+    add_bus_arguments(parser)
+
+
+def configure_logging(arguments: argparse.Namespace, who: str) -> None:
+    """Log to standard error as ``who: LEVEL message``."""
+    import logging
+
+    logging.basicConfig(
+        level=arguments.log_level, format=f"{who}: %(levelname)s %(message)s"
+    )
+
+
 def bus_options(arguments: argparse.Namespace) -> BusOptions:
     """The BusOptions from parsed ``add_bus_arguments`` flags."""
     return BusOptions(

@@ -21,7 +21,10 @@ Point = Sequence[float]
 def heading_projection_m(
     position_m: Point, heading_rad: float, desired_position_m: Point
 ) -> float:
-    """c_i = |ΔX_i,d| cos(∠ΔX_i,d − θ_i): the error to the desired position along θ_i."""
+    """c_i = |ΔX_i,d| cos(∠ΔX_i,d − θ_i), in metres.
+
+    The error to the desired position along the heading; positive ahead of the subunit.
+    """
     dx = desired_position_m[0] - position_m[0]
     dy = desired_position_m[1] - position_m[1]
     return dx * math.cos(heading_rad) + dy * math.sin(heading_rad)

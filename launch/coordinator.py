@@ -16,7 +16,13 @@ import numpy as np
 import zenoh
 
 from agents import protocol
-from agents.bus import Inbox, add_bus_arguments, bus_options, open_session
+from agents.bus import (
+    Inbox,
+    add_process_arguments,
+    bus_options,
+    configure_logging,
+    open_session,
+)
 from agents.policy import TrackingGoal
 from launch.options import add_task_arguments, scenario_from_arguments
 from world.options import add_world_arguments
@@ -155,10 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_world_arguments(parser)
     add_task_arguments(parser)
-    parser.add_argument(
-        "--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR")
-    )
-    add_bus_arguments(parser)
+    add_process_arguments(parser)
     return parser
 
 
@@ -166,9 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``bcsr coordinator`` with ``argv``; return the process exit status."""
     parser = build_parser()
     arguments = parser.parse_args(argv)
-    logging.basicConfig(
-        level=arguments.log_level, format="coordinator: %(levelname)s %(message)s"
-    )
+    configure_logging(arguments, "coordinator")
     try:
         options = scenario_from_arguments(arguments)
         task = build_task(options)

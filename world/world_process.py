@@ -30,7 +30,13 @@ import zenoh
 
 from agents import protocol
 from agents.algorithm1 import centre_of_geometry
-from agents.bus import Inbox, add_bus_arguments, bus_options, open_session
+from agents.bus import (
+    Inbox,
+    add_process_arguments,
+    bus_options,
+    configure_logging,
+    open_session,
+)
 from agents.policy import target_direction_rad
 from world.options import add_world_arguments
 from world.recording import Recorder
@@ -387,10 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="seconds a lockstep tick waits for an agent (default: %(default)s)",
     )
-    run.add_argument(
-        "--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR")
-    )
-    add_bus_arguments(parser)
+    add_process_arguments(parser)
     return parser
 
 
@@ -398,9 +401,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``bcsr world`` with ``argv``; return the process exit status."""
     parser = build_parser()
     arguments = parser.parse_args(argv)
-    logging.basicConfig(
-        level=arguments.log_level, format="world: %(levelname)s %(message)s"
-    )
+    configure_logging(arguments, "world")
     try:
         options = ScenarioOptions(
             subunits=arguments.subunits,

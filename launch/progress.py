@@ -34,7 +34,10 @@ class Progress:
 
     def update(self, time_s: float, figures: dict[str, float]) -> None:
         """Report the run's simulated time and a few current figures."""
-        text = "  ".join(f"{key} {value:.3f}" for key, value in figures.items())
+        text = "  ".join(
+            f"{key} {value}" if isinstance(value, int) else f"{key} {value:.3f}"
+            for key, value in figures.items()
+        )
         if self._bar is not None:
             self._bar.n = round(time_s, 1)
             self._bar.set_postfix_str(text, refresh=False)

@@ -273,3 +273,61 @@ def test_a_bad_zenoh_config_is_a_clear_error(tmp_path) -> None:  # noqa: ANN001
     assert result.returncode == 2
     assert "cannot read zenoh config" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> None:  # noqa: ANN001
+    bus = Bus(tmp_path / "logs")
+    try:
+        launcher = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "launch",
+                "launch",
+                "--subunits",
+                "6",
+                "--max-time",
+                "600",
+                "--robot",
+                bus.robot,
+                "--listen",
+                bus.endpoint,
+                "--json",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for subunit in range(6):
+            bus.wait_alive(bus.keys.alive_agent(subunit))
+        events = Collector(bus.open(), bus.keys.event, protocol.decode_event)
+        replies = bus.open().liveliness().get(bus.keys.alive_agent(4), timeout=5.0)
+        assert any(reply.ok is not None for reply in replies)
+        # The agent's pid, as a user would find it: its command line names its id.
+        pids = subprocess.run(
+            ["pgrep", "-f", f"agent_process --id 4 --robot {bus.robot}"],
+            capture_output=True,
+            text=True,
+        ).stdout.split()
+        assert len(pids) == 1
+        os.kill(int(pids[0]), signal.SIGTERM)  # `kill PID` by hand
+        events.wait_for(
+            lambda e: e.kind == "failed" and e.subunit_id == 4,
+            "the world failing subunit 4",
+        )
+        launcher.send_signal(signal.SIGTERM)
+        stdout, _ = launcher.communicate(timeout=PATIENCE_S)
+        assert launcher.returncode == 128 + signal.SIGTERM
+        summary = __import__("json").loads(stdout)
+        assert any(f["id"] == 4 for f in summary["failures"])
+        children = [
+            pid for history in summary["agent_pids"].values() for pid in history
+        ]
+        assert len(children) == 6
+        for pid in children:
+            assert (
+                not os.path.exists(f"/proc/{pid}")
+                or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
+            )
+    finally:
+        bus.close()

@@ -330,6 +330,10 @@ def _reals(data: dict[str, Any], key: str, length: int | None = None) -> list[fl
         raise Malformed(f"{key} must be a list of 1..{MAX_SUBUNITS} numbers")
     if length is not None and len(values) != length:
         raise Malformed(f"{key} has {len(values)} entries, expected {length}")
+    # Fast path, run by every agent on every frame: all floats with a finite sum means
+    # every entry is finite (a NaN or an infinity makes the sum non-finite).
+    if all(type(v) is float for v in values) and math.isfinite(sum(values)):
+        return values
     return [_real(v, key) for v in values]
 
 

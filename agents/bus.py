@@ -11,7 +11,6 @@ import argparse
 import json
 import threading
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import zenoh
@@ -153,11 +152,6 @@ def open_session(
             time.sleep(wait_s)
             wait_s = min(longest_s, wait_s * 1.5)
             conf = make_config(options, serves)  # a Config is consumed by open
-
-
-def endpoint_list(values: Sequence[str]) -> list[str]:
-    """Endpoints as given on the command line."""
-    return [value for value in values if value]
 
 
 class Inbox:

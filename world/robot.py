@@ -208,15 +208,6 @@ class Robot:
         positions, angles = self._table.subunit_poses()
         return positions, np.arctan2(np.sin(angles), np.cos(angles))
 
-    def hinge_positions(self) -> NDArray[np.float64]:
-        """Where each hinge is, (N, 2): hinge i joins subunits i − 1 and i."""
-        positions, angles = self._table.subunit_poses()
-        half_side = self.parameters.subunit_spacing_m / 2.0
-        # The hinge is half a side behind each subunit along the membrane (−local y).
-        return positions + half_side * np.stack(
-            [np.sin(angles), -np.cos(angles)], axis=1
-        )
-
 
 class _BodyTable:
     """Batched reads and writes of the space's bodies (``pymunk.batch``).

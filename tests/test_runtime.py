@@ -277,6 +277,7 @@ def test_a_bad_zenoh_config_is_a_clear_error(tmp_path) -> None:  # noqa: ANN001
 
 def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> None:  # noqa: ANN001
     bus = Bus(tmp_path / "logs")
+    launcher = None
     try:
         launcher = subprocess.Popen(
             [
@@ -297,6 +298,7 @@ def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> Non
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
+            start_new_session=True,
         )
         for subunit in range(6):
             bus.wait_alive(bus.keys.alive_agent(subunit))
@@ -330,4 +332,8 @@ def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> Non
                 or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
             )
     finally:
+        if launcher is not None and launcher.poll() is None:
+            # The test failed early: leave no launcher, world or agent behind.
+            os.killpg(launcher.pid, signal.SIGTERM)
+            launcher.communicate(timeout=PATIENCE_S)
         bus.close()

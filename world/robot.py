@@ -164,6 +164,8 @@ class Robot:
 
         self._space = space
         self._modes = np.full(n, VIBRATING, dtype=np.int8)
+        self._last_eta: NDArray[np.integer] | None = None
+        self._last_failed: NDArray[np.bool_] | None = None
         self._eta = np.zeros(n, dtype=np.int8)
         self._jam_level = 0.0
         self._clutches_in_space = False
@@ -171,6 +173,11 @@ class Robot:
 
     def set_commands(self, eta: NDArray[np.integer], failed: NDArray[np.bool_]) -> None:
         """Apply each subunit's η (−1, 0, +1); failed subunits ignore theirs."""
+        if np.array_equal(eta, self._last_eta) and np.array_equal(
+            failed, self._last_failed
+        ):
+            return  # the usual tick: nobody changed role
+        self._last_eta, self._last_failed = eta.copy(), failed.copy()
         modes = np.full(len(eta), VIBRATING, dtype=np.int8)
         modes[eta != 0] = DRIVING
         modes[failed] = FAILED

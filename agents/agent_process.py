@@ -5,9 +5,9 @@ control laws (``agents.policy``), switches its own pump, and publishes its comma
 holds a liveliness token, so the world notices at once when it dies. It imports neither
 pymunk, pettingzoo nor numpy: it could run on the subunit's own microcontroller board.
 
-The loop, per state frame: in lockstep (the frame says so) use the goal computed from
-the previous frame, waiting for it if need be, so the run is the same as ``bcsr sim``;
-in realtime use the latest goal. Either way α comes from this frame's centre. With no
+The loop, per state frame: decide under the goal the frame carries (the world relays
+the coordinator's latest goal in every frame, so an agent hears one message per tick),
+with α from the frame's centre of geometry. With no
 state frame for longer than the watchdog it commands a safe stop (no drive, no
 vibration, pump off) and keeps doing so until frames come back.
 """
@@ -16,7 +16,6 @@ import argparse
 import logging
 import signal
 import sys
-import time
 from collections.abc import Sequence
 
 import zenoh
@@ -71,54 +70,15 @@ class Agent:
         self.subunit_id = subunit_id
         self.watchdog_s = watchdog_s
         self.states = Inbox(keep_latest=True)
-        self.goals = Inbox(keep_latest=False)
         self.dropped = 0
-        self.goal: protocol.GoalMessage | None = None
-        self.recent_goals: dict[int, protocol.GoalMessage] = {}
         self.commands_sent = 0
         self.running = True
         self._subscribers = [
-            session.declare_subscriber(keys.state, self.states.callback),
-            session.declare_subscriber(keys.goal, self.goals.callback),
+            session.declare_subscriber(keys.state, self.states.callback)
         ]
         self.publisher = session.declare_publisher(
             keys.command(subunit_id), express=True
         )
-
-    def _take_goals(self) -> None:
-        for _, payload, _ in self.goals.drain():
-            decoded = protocol.decode_goal(payload)
-            if decoded.message is None:
-                self.dropped += 1
-                log.debug("dropped goal: %s", decoded.error)
-                continue
-            goal = decoded.message
-            self.recent_goals[goal.state_seq] = goal
-            if self.goal is None or goal.seq >= self.goal.seq:
-                self.goal = goal
-        while len(self.recent_goals) > 8:
-            del self.recent_goals[min(self.recent_goals)]
-
-    def _goal_for(
-        self, state_seq: int, timeout_s: float
-    ) -> protocol.GoalMessage | None:
-        """In lockstep: the goal computed from the previous frame.
-
-        The first frame's goal serves frame 0 too. Waits for the goal if it has not
-        arrived yet, up to ``timeout_s``, then falls back to the latest goal.
-        """
-        wanted = max(state_seq - 1, 0)
-        deadline = time.monotonic() + timeout_s
-        while True:
-            self._take_goals()
-            if wanted in self.recent_goals:
-                return self.recent_goals[wanted]
-            remaining = deadline - time.monotonic()
-            if remaining <= 0 or not self.running:
-                return self.goal
-            item = self.goals.get(remaining)
-            if item is not None:
-                self.goals.put_back(item)
 
     def publish(self, state_seq: int, eta: int, pump_on: bool, safe_stop: bool) -> None:
         """Publish this subunit's command answering state frame ``state_seq``."""
@@ -157,28 +117,26 @@ class Agent:
                 log.info("state frames are back")
                 stopped = False
             last_seq = state.seq
-            if state.lockstep:
-                goal = self._goal_for(state.seq, self.watchdog_s)
-            else:
-                self._take_goals()
-                goal = self.goal
-            if goal is None or (
-                goal.task == "shape"
-                and (goal.desired_m is None or len(goal.desired_m) <= self.subunit_id)
-            ):
-                self.publish(state.seq, 0, False, False)  # no goal yet: lift, pump off
-                continue
-            i = self.subunit_id
-            position = (state.x_m[i], state.y_m[i])
-            eta = decide(
-                i,
-                position,
-                state.heading_rad[i],
-                state.time_s,
-                goal_for_policy(goal),
-                state.centre_m,
-            )
-            self.publish(state.seq, eta, goal.jam, False)
+            self.publish(state.seq, *self.decide(state), False)
+
+    def decide(self, state: protocol.StateFrame) -> tuple[int, bool]:
+        """η and pump for this frame, under the goal it carries."""
+        goal = state.goal
+        if goal is None or (
+            goal.task == "shape"
+            and (goal.desired_m is None or len(goal.desired_m) <= self.subunit_id)
+        ):
+            return 0, False  # no goal yet: lift, pump off
+        i = self.subunit_id
+        eta = decide(
+            i,
+            (state.x_m[i], state.y_m[i]),
+            state.heading_rad[i],
+            state.time_s,
+            goal_for_policy(goal),
+            state.centre_m,
+        )
+        return eta, goal.jam
 
     def close(self) -> None:
         """Undeclare this agent's subscribers."""

@@ -125,7 +125,9 @@ class StateFrame:
     robot's centre of geometry (the subunits' mean position, as the tracker reports it);
     ``jam`` is the jam level 0..1; ``failed`` lists failed subunit ids; ``dropped``
     counts the malformed messages the world has dropped so far; ``lockstep`` says the
-    world waits for every agent's answer before the next tick.
+    world waits for every agent's answer before the next tick. ``goal`` is the
+    coordinator's latest goal, relayed by the world: the one every subunit acts on this
+    tick (in lockstep, the goal computed from the previous frame; none at frame 0).
     """
 
     seq: int
@@ -134,6 +136,7 @@ class StateFrame:
     y_m: list[float]
     heading_rad: list[float]
     centre_m: tuple[float, float] = (0.0, 0.0)
+    goal: "GoalMessage | None" = None
     failed: list[int] = field(default_factory=list)
     jam_level: float = 0.0
     dropped: int = 0
@@ -155,6 +158,7 @@ class StateFrame:
             "y": self.y_m,
             "th": self.heading_rad,
             "centre": list(self.centre_m),
+            "goal": self.goal.to_wire() if self.goal is not None else None,
             "failed": self.failed,
             "jam": self.jam_level,
             "dropped": self.dropped,
@@ -378,6 +382,15 @@ def decode_state(payload: bytes) -> DecodeResult:
         jam = _real(data.get("jam"), "jam")
         if not 0.0 <= jam <= 1.0:
             raise Malformed(f"jam must be within [0, 1], got {jam}")
+        goal = data.get("goal")
+        if goal is not None:
+            if (
+                not isinstance(goal, dict)
+                or goal.get("kind") != "goal"
+                or goal.get("v") != PROTOCOL_VERSION
+            ):
+                raise Malformed("goal must be a goal message or nil")
+            goal = _goal_from(goal)
         return DecodeResult(
             StateFrame(
                 seq=_integer(data, "seq", 0, 2**62),
@@ -390,39 +403,42 @@ def decode_state(payload: bytes) -> DecodeResult:
                 jam_level=jam,
                 dropped=_integer(data, "dropped", 0, 2**62),
                 lockstep=_flag(data, "lockstep"),
+                goal=goal,
             )
         )
     except Malformed as error:
         return DecodeResult(error=str(error))
 
 
+def _goal_from(data: dict[str, Any]) -> "GoalMessage":
+    """Validate an unpacked goal map."""
+    task = _choice(data, "task", TASKS)
+    desired = None
+    if task == "shape":
+        raw = data.get("desired")
+        if not isinstance(raw, list) or not 0 < len(raw) <= MAX_SUBUNITS:
+            raise Malformed("a shape goal needs desired positions")
+        desired = [_point(p, "desired") for p in raw]
+    target = data.get("target")
+    if task == "track" and target is None:
+        raise Malformed("a tracking goal needs a target")
+    return GoalMessage(
+        seq=_integer(data, "seq", 0, 2**62),
+        state_seq=_integer(data, "state_seq", 0, 2**62),
+        task=task,
+        jam=_flag(data, "jam"),
+        lifters=_choice(data, "lifters", LIFTER_BEHAVIOURS),
+        cost=_choice(data, "cost", COSTS),
+        target_m=_point(target, "target") if target is not None else None,
+        desired_m=desired,
+        done=_flag(data, "done"),
+    )
+
+
 def decode_goal(payload: bytes) -> DecodeResult:
     """A ``GoalMessage`` from bytes, or the reason it is malformed."""
     try:
-        data = _unpack(payload, "goal")
-        task = _choice(data, "task", TASKS)
-        desired = None
-        if task == "shape":
-            raw = data.get("desired")
-            if not isinstance(raw, list) or not 0 < len(raw) <= MAX_SUBUNITS:
-                raise Malformed("a shape goal needs desired positions")
-            desired = [_point(p, "desired") for p in raw]
-        target = data.get("target")
-        if task == "track" and target is None:
-            raise Malformed("a tracking goal needs a target")
-        return DecodeResult(
-            GoalMessage(
-                seq=_integer(data, "seq", 0, 2**62),
-                state_seq=_integer(data, "state_seq", 0, 2**62),
-                task=task,
-                jam=_flag(data, "jam"),
-                lifters=_choice(data, "lifters", LIFTER_BEHAVIOURS),
-                cost=_choice(data, "cost", COSTS),
-                target_m=_point(target, "target") if target is not None else None,
-                desired_m=desired,
-                done=_flag(data, "done"),
-            )
-        )
+        return DecodeResult(_goal_from(_unpack(payload, "goal")))
     except Malformed as error:
         return DecodeResult(error=str(error))
 

@@ -57,28 +57,31 @@ def _control_loop(
     """Coordinate, decide and step until the task is done or time runs out.
 
     As in the distributed runtime, the coordinator's goal computed from tick k's state
-    reaches the subunits for tick k + 1 (the first goal serves tick 0 too), while each
-    subunit reads the robot's centre, for α, from tick k's frame.
+    reaches the subunits with tick k + 1's frame (at tick 0 there is none yet, and
+    every subunit lifts), while each subunit reads the robot's centre, for α, from the
+    current frame.
     """
     n = simulation.subunit_count
     state = simulation.state()
     goal = None
     while True:
         status = task.update(state)
-        goal = goal or status.goal
         live = ~state.failed
         centre = centre_of_geometry(state.positions_m).tolist()
-        eta = np.array(
-            decide_all(
-                state.positions_m.tolist(),
-                state.headings_rad.tolist(),
-                live.tolist(),
-                state.time_s,
-                goal,
-                centre,
-            ),
-            dtype=np.int8,
-        )
+        if goal is None:
+            eta = np.zeros(n, dtype=np.int8)
+        else:
+            eta = np.array(
+                decide_all(
+                    state.positions_m.tolist(),
+                    state.headings_rad.tolist(),
+                    live.tolist(),
+                    state.time_s,
+                    goal,
+                    centre,
+                ),
+                dtype=np.int8,
+            )
         alpha = (
             target_direction_rad(centre, goal.target_m)
             if isinstance(goal, TrackingGoal)
@@ -99,7 +102,7 @@ def _control_loop(
             progress(state.time_s, status.metrics)
         if status.done or simulation.ticks >= max_ticks:
             return
-        pumps = np.full(n, goal.jam) & live
+        pumps = np.full(n, goal is not None and goal.jam) & live
         state = simulation.step(eta, pumps)
         goal = status.goal
 

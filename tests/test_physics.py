@@ -150,8 +150,11 @@ def test_hinges_stay_closed_and_within_bending_limits() -> None:
     for _ in range(300):
         goal = task.update(state).goal
         eta = decide_all(
-            state.positions_m.tolist(), state.headings_rad.tolist(), [True] * 12,
-            state.time_s, goal,
+            state.positions_m.tolist(),
+            state.headings_rad.tolist(),
+            [True] * 12,
+            state.time_s,
+            goal,
         )
         state = simulation.step(eta, np.zeros(12, dtype=bool))
         bending = np.angle(

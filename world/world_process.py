@@ -203,6 +203,7 @@ class WorldProcess:
             centre_m=tuple(centre),
             failed=np.flatnonzero(state.failed).tolist(),
             jam_level=state.jam_level,
+            goal=self.goal,
             dropped=self.dropped,
             lockstep=self.lockstep,
         )

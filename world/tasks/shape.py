@@ -79,8 +79,11 @@ class ShapeTask(Task):
         inside = all(
             abs(heading_projection_m(position, heading, desired)) <= STEP_LENGTH_M / 2.0
             for position, heading, desired, failed in zip(
-                state.positions_m.tolist(), state.headings_rad.tolist(),
-                self.assigned_m.tolist(), state.failed.tolist(), strict=True,
+                state.positions_m.tolist(),
+                state.headings_rad.tolist(),
+                self.assigned_m.tolist(),
+                state.failed.tolist(),
+                strict=True,
             )
             if not failed
         )

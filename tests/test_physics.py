@@ -174,7 +174,8 @@ def test_trajectory_converges_as_the_step_shrinks() -> None:
         )
         return np.array(run(options).history.positions_m[-1]).mean(axis=0)
 
-    assert np.linalg.norm(end_point(8) - end_point(16)) < 0.01
+    default = SimulationParameters().physics_substeps
+    assert np.linalg.norm(end_point(default) - end_point(16)) < 0.01
 
 
 # ------------------------------------------------------------------ jamming
@@ -234,3 +235,8 @@ def test_jammed_loop_keeps_its_shape_under_a_load_that_deforms_it_soft() -> None
     soft, jammed = _shape_change_m(False), _shape_change_m(True)
     assert soft > 0.05  # visibly deformed: 5 cm or more
     assert jammed < 0.005
+
+
+def test_a_physics_step_too_long_for_the_motor_force_is_refused() -> None:
+    with pytest.raises(ValueError, match="physics_substeps"):
+        build(ScenarioOptions(simulation=SimulationParameters(physics_substeps=3)))

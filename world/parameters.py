@@ -118,11 +118,13 @@ class SimulationParameters:
     """Subunits decide and poses are tracked at 10 Hz: an overhead webcam's tracking
     rate, and fast against the 1 s step of the shape law (§III-B)."""
 
-    physics_substeps: int = 8
-    """pymunk steps per control period: 12.5 ms steps. The wheg dampers act as stiff
-    velocity constraints within Chipmunk's iterations; at this step the hinges stay
-    closed within 2 mm, and halving it moves a 30 s tracking run's end point by under
-    1 cm (``tests/test_physics.py`` checks the convergence)."""
+    physics_substeps: int = 6
+    """pymunk steps per control period: 16.7 ms steps.
+
+    The wheg's motor force is explicit in time, stable while (f_w / v_max) × step /
+    mass < 2: 1.7 here (``Simulation`` refuses a step that breaks it). A 30 s tracking
+    run's end point moves by under 3 mm against steps of a sixteenth of the period
+    (``tests/test_physics.py`` checks the convergence)."""
 
     solver_iterations: int = 10
     """Chipmunk's default; enough for the loop's chain of hinges to stay closed."""

@@ -71,6 +71,19 @@ class Simulation:
         if not 0.0 <= jam_level <= 1.0:
             raise ValueError(f"jam_level must be within [0, 1], got {jam_level}")
 
+        rp = self.robot_parameters
+        stiffness = (
+            rp.wheg_traction_n
+            / rp.wheg_speed_mps
+            * self.parameters.physics_step_s
+            / (rp.subunit_mass_kg + rp.membrane_mass_per_subunit_kg)
+        )
+        if stiffness >= 2.0:
+            raise ValueError(
+                f"physics step {self.parameters.physics_step_s:.4f} s is too long "
+                f"for the wheg's motor force (stability {stiffness:.2f} must stay "
+                "below 2): use more physics_substeps"
+            )
         self.space = pymunk.Space()
         self.space.iterations = self.parameters.solver_iterations
         self.arena.build(self.space)

@@ -134,6 +134,12 @@ def open_session(
     with a growing wait, until the world listens (or ``give_up_after_s`` passes).
     """
     conf = make_config(options, serves)
+    if serves and not options.connect:
+        # Only listening: retrying cannot help (the port is taken, or not ours).
+        try:
+            return zenoh.open(conf)
+        except zenoh.ZError as error:
+            raise ConnectionError(f"cannot listen: {error}") from None
     wait_s, longest_s = CONNECT_RETRY_S
     started = time.monotonic()
     attempt = 0

@@ -19,11 +19,19 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import zenoh
+
 from agents import protocol
 from agents.bus import BusOptions, Inbox, open_session
 from launch.options import add_scenario_arguments, scenario_from_arguments
 from launch.processes import ProcessGroup, python_module
 from launch.progress import Progress
+
+WORLD_START_ATTEMPTS = 3
+
+
+class WorldExited(Exception):
+    """The world process ended before it was reachable."""
 
 
 @dataclass(frozen=True)
@@ -211,24 +219,46 @@ class Launch:
             self.endpoint,
         )
 
-    def start(self, record: str | None) -> None:
-        """Start the world, the coordinator and an agent per subunit not failed.
+    def start(self, record: str | None) -> zenoh.Session:
+        """Start the world, wait until it listens, then the coordinator and agents.
 
-        ``record``: the file the world records the run to, if any.
+        Returns the launcher's own session. A port picked free can be taken by
+        someone else before the world binds it; then the world exits at once, and
+        (unless ``--listen`` fixed the port) it is started again on another.
         """
-        world = python_module(
-            "world.world_process",
-            *self._common(),
-            "--clock",
-            self.arguments.clock,
-            "--robot",
-            self.keys.robot,
-            "--listen",
-            self.endpoint,
-        )
-        if record:
-            world += ["--record", record]
-        self.processes.start("world", world)
+        for attempt in range(WORLD_START_ATTEMPTS):
+            world = python_module(
+                "world.world_process",
+                *self._common(),
+                "--clock",
+                self.arguments.clock,
+                "--robot",
+                self.keys.robot,
+                "--listen",
+                self.endpoint,
+            )
+            if record:
+                world += ["--record", record]
+            child = self.processes.start("world", world)
+
+            def world_alive(attempt_number: int, error: str) -> None:
+                if not child.running():
+                    raise WorldExited(error)
+
+            try:
+                session = open_session(
+                    BusOptions(connect=(self.endpoint,), robot=self.keys.robot),
+                    give_up_after_s=30.0,
+                    on_retry=world_alive,
+                )
+                break
+            except WorldExited:
+                if self.arguments.listen or attempt == WORLD_START_ATTEMPTS - 1:
+                    raise ConnectionError(
+                        f"the world could not listen on {self.endpoint}; see its log "
+                        f"{child.log_path}"
+                    ) from None
+                self.endpoint = free_loopback_endpoint()
         self.processes.start(
             "coordinator",
             python_module(
@@ -244,6 +274,7 @@ class Launch:
         for subunit in range(self.options.subunits):
             if subunit not in self.options.failed:
                 self.processes.start(f"agent-{subunit}", self.agent_argv(subunit))
+        return session
 
     def live_agents(self) -> list[int]:
         """The ids of the agents whose processes are running."""
@@ -344,11 +375,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         None if arguments.json else Progress(launch.options.max_time_s, "bcsr launch")
     )
     try:
-        launch.start(record)
-        session = open_session(
-            BusOptions(connect=(launch.endpoint,), robot=arguments.robot),
-            give_up_after_s=30.0,
-        )
+        try:
+            session = launch.start(record)
+        except ConnectionError as error:
+            print(f"bcsr launch: error: {error}", file=sys.stderr)
+            return 1
         with session:
             states, events, outcomes = Inbox(True), Inbox(False), Inbox(True)
             subscribers = [

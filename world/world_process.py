@@ -53,6 +53,9 @@ LOCKSTEP_TIMEOUT_S = 1.0
 """Longest a lockstep tick waits for a live agent's command before it counts a timeout
 and treats that subunit as stopped for the tick."""
 
+OUTCOME_WAIT_S = 5.0
+"""Longest the world lingers after the task's last goal for the coordinator's outcome."""
+
 COMMAND_WATCHDOG_S = 0.5
 """Realtime: a subunit whose latest command is older than this stops: five control
 periods without word from its controller."""
@@ -292,6 +295,7 @@ class WorldProcess:
                 else:
                     next_tick = time.monotonic()  # fell behind: do not try to catch up
         self.wall_s = time.monotonic() - started
+        self._await_outcome()
         self.event("stopped", None, json.dumps(self.statistics()))
 
     def statistics(self) -> dict[str, float]:
@@ -322,6 +326,23 @@ class WorldProcess:
             self.dropped += 1
         elif self.goal is None or decoded.message.seq >= self.goal.seq:
             self.goal = decoded.message
+
+    def _await_outcome(self) -> None:
+        """After the coordinator's final goal, wait briefly for its outcome.
+
+        Clients reach each other through this process, so leaving at once could drop
+        the outcome on its way to the launcher. Once it has arrived here it has also
+        been routed on.
+        """
+        if self.outcome is not None or self.goal is None or not self.goal.done:
+            return
+        deadline = time.monotonic() + OUTCOME_WAIT_S
+        while self.outcome is None and time.monotonic() < deadline and self.running:
+            item = self.outcomes.get(max(0.0, deadline - time.monotonic()))
+            if item is not None:
+                decoded = protocol.decode_outcome(item[1])
+                if decoded.message is not None:
+                    self.outcome = decoded.message.summary
 
     def _finished(self, frame: protocol.StateFrame) -> bool:
         if (

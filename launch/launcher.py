@@ -241,8 +241,8 @@ class Launch:
                 world += ["--record", record]
             child = self.processes.start("world", world)
 
-            def world_alive(attempt_number: int, error: str) -> None:
-                if not child.running():
+            def world_alive(attempt_number: int, error: str, world=child) -> None:  # noqa: ANN001
+                if not world.running():
                     raise WorldExited(error)
 
             try:

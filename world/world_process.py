@@ -54,7 +54,8 @@ LOCKSTEP_TIMEOUT_S = 1.0
 and treats that subunit as stopped for the tick."""
 
 OUTCOME_WAIT_S = 5.0
-"""Longest the world lingers after the task's last goal for the coordinator's outcome."""
+"""Longest the world lingers after the task's last goal, for the coordinator's
+outcome."""
 
 COMMAND_WATCHDOG_S = 0.5
 """Realtime: a subunit whose latest command is older than this stops: five control

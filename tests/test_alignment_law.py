@@ -248,10 +248,12 @@ def headings_with_alignment(count, fraction_aligned, alpha=0.0):
     )
 
 
-@given(xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95))
-def test_algorithm1_below_desired_with_align(xs, alpha, desired):
+@given(xs=headings_list, alpha=angle, margin=st.floats(1e-6, 0.5))
+def test_algorithm1_below_desired_with_align(xs, alpha, margin):
     na = normalised_alignment_of(np.array(xs), alpha)
-    assume(na < desired)
+    # NA_desired just above the loop's NA (drawn from it, not filtered for it).
+    desired = na + margin
+    assume(desired <= 1.0)
     for jam_option in (False, True):
         options = TrackingOptions(align=True, jam=jam_option, alignment_desired=desired)
         mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
@@ -261,12 +263,12 @@ def test_algorithm1_below_desired_with_align(xs, alpha, desired):
         assert mode.jam is False
 
 
-@given(
-    xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95), align=st.booleans()
-)
-def test_algorithm1_at_or_above_desired_with_jam(xs, alpha, desired, align):
+@given(xs=headings_list, alpha=angle, margin=st.floats(0.0, 0.5), align=st.booleans())
+def test_algorithm1_at_or_above_desired_with_jam(xs, alpha, margin, align):
     na = normalised_alignment_of(np.array(xs), alpha)
-    assume(na >= desired)
+    # NA_desired at or just below the loop's NA (drawn from it, not filtered for it).
+    desired = na - margin
+    assume(desired > 0.0)
     options = TrackingOptions(align=align, jam=True, alignment_desired=desired)
     mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
     assert mode.jam is True
@@ -282,22 +284,22 @@ def test_algorithm1_exactly_at_desired_counts_as_aligned(xs, alpha):
     assert mode.lifters == "vibrate"
 
 
-@given(
-    xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95), align=st.booleans()
-)
-def test_algorithm1_above_desired_without_jam(xs, alpha, desired, align):
+@given(xs=headings_list, alpha=angle, margin=st.floats(0.0, 0.5), align=st.booleans())
+def test_algorithm1_above_desired_without_jam(xs, alpha, margin, align):
     na = normalised_alignment_of(np.array(xs), alpha)
-    assume(na >= desired)
+    desired = na - margin  # at or below the loop's NA, drawn rather than filtered
+    assume(desired > 0.0)
     options = TrackingOptions(align=align, jam=False, alignment_desired=desired)
     mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
     assert mode.jam is False
     assert mode.lifters == "vibrate"
 
 
-@given(xs=headings_list, alpha=angle, desired=st.floats(0.05, 0.95))
-def test_algorithm1_below_desired_without_align_vibrates(xs, alpha, desired):
+@given(xs=headings_list, alpha=angle, margin=st.floats(1e-6, 0.5))
+def test_algorithm1_below_desired_without_align_vibrates(xs, alpha, margin):
     na = normalised_alignment_of(np.array(xs), alpha)
-    assume(na < desired)
+    desired = na + margin  # above the loop's NA, drawn rather than filtered
+    assume(desired <= 1.0)
     options = TrackingOptions(align=False, jam=True, alignment_desired=desired)
     mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
     assert mode.lifters == "vibrate"

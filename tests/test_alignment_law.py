@@ -591,7 +591,9 @@ def test_policy_target_direction_is_centre_to_target(centre, target):
     assert distance * math.cos(alpha) == pytest.approx(delta[0], abs=1e-9)
     assert distance * math.sin(alpha) == pytest.approx(delta[1], abs=1e-9)
     # agents.algorithm1's version is the same α from the mean of the positions.
-    assert target_direction_rad([centre], target) == alpha
+    # The same direction (±π are one direction: signed zeros may pick either).
+    other = target_direction_rad([centre], target)
+    assert math.cos(other - alpha) == pytest.approx(1.0, abs=1e-12)
 
 
 @given(

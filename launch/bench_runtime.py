@@ -16,7 +16,7 @@ from pathlib import Path
 from agents import protocol
 from agents.bus import BusOptions, open_session
 from launch.launcher import free_loopback_endpoint
-from launch.processes import ProcessGroup, python_module
+from launch.processes import ProcessGroup, agent_command, python_module
 
 GOALS = {
     "lockstep_ticks_per_s_12": (">=", 500.0),
@@ -79,16 +79,7 @@ class _Run:
         self.agents_started = time.time()
         for subunit in range(subunits):
             self.processes.start(
-                f"agent-{subunit}",
-                python_module(
-                    "agents.agent_process",
-                    "--id",
-                    str(subunit),
-                    "--robot",
-                    self.robot,
-                    "--connect",
-                    self.endpoint,
-                ),
+                f"agent-{subunit}", agent_command(subunit, self.robot, self.endpoint)
             )
 
     def _event(self, sample) -> None:  # noqa: ANN001

@@ -24,7 +24,7 @@ import zenoh
 from agents import protocol
 from agents.bus import BusOptions, Inbox, open_session
 from launch.options import add_scenario_arguments, scenario_from_arguments
-from launch.processes import ProcessGroup, python_module
+from launch.processes import ProcessGroup, agent_command, python_module
 from launch.progress import Progress
 
 WORLD_START_ATTEMPTS = 3
@@ -209,15 +209,7 @@ class Launch:
 
     def agent_argv(self, subunit: int) -> list[str]:
         """The argv of the agent process of ``subunit``."""
-        return python_module(
-            "agents.agent_process",
-            "--id",
-            str(subunit),
-            "--robot",
-            self.keys.robot,
-            "--connect",
-            self.endpoint,
-        )
+        return agent_command(subunit, self.keys.robot, self.endpoint)
 
     def start(self, record: str | None) -> zenoh.Session:
         """Start the world, wait until it listens, then the coordinator and agents.

@@ -61,6 +61,24 @@ def python_module(module: str, *arguments: str) -> list[str]:
     return [sys.executable, "-m", module, *arguments]
 
 
+def agent_command(subunit_id: int, robot: str, endpoint: str, *flags: str) -> list[str]:
+    """The argv of one subunit's agent process, connecting to ``endpoint``.
+
+    Run as ``python -m agents.agent_process``, not through ``bcsr``, so the process
+    loads nothing but the agent's own modules.
+    """
+    return python_module(
+        "agents.agent_process",
+        "--id",
+        str(subunit_id),
+        "--robot",
+        robot,
+        "--connect",
+        endpoint,
+        *flags,
+    )
+
+
 class ProcessGroup:
     """Starts, watches and stops the children of one launch."""
 

@@ -18,7 +18,7 @@ import zenoh
 from agents import protocol
 from agents.bus import BusOptions, open_session
 from launch.launcher import free_loopback_endpoint
-from launch.processes import ProcessGroup, python_module
+from launch.processes import ProcessGroup, agent_command, python_module
 
 PATIENCE_S = 60.0
 """Upper bound on any wait, so a broken runtime fails the test instead of hanging it.
@@ -64,16 +64,7 @@ class Bus:
     def start_agent(self, subunit: int, *flags: str, name: str | None = None) -> None:
         self.processes.start(
             name or f"agent-{subunit}",
-            python_module(
-                "agents.agent_process",
-                "--id",
-                str(subunit),
-                "--robot",
-                self.robot,
-                "--connect",
-                self.endpoint,
-                *flags,
-            ),
+            agent_command(subunit, self.robot, self.endpoint, *flags),
         )
 
     def open_hub(self) -> zenoh.Session:

@@ -206,10 +206,11 @@ class Inbox:
                     self._condition.wait()
             return self._items.popleft() if self._items else None
 
-    def put_back(self, item: tuple[str, bytes, object]) -> None:
-        """Return an item taken with ``get`` to the front."""
+    def wait(self, timeout_s: float) -> None:
+        """Wait until something arrives (in any inbox sharing the condition)."""
         with self._condition:
-            self._items.appendleft(item)
+            if not self._items and timeout_s > 0:
+                self._condition.wait(timeout_s)
 
     def wake(self) -> None:
         """Wake a loop waiting in ``get`` (to let it see it should stop)."""

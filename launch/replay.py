@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from agents.alignment import normalised_alignment
+from agents.policy import target_direction_rad
+from agents.shapes import shape_rms_error_m
 from launch.history import History
 from world.recording import read_records
 
@@ -28,31 +30,30 @@ def history_from_recording(path: Path) -> History:
         subunit_spacing_m=float(header["spacing_m"]),
         walls=[tuple(map(tuple, wall)) for wall in header.get("walls", [])],
     )
-    for record in records:
-        if record.get("kind") != "frame":
-            continue
+    frames = [record for record in records if record.get("kind") == "frame"]
+    # The task's target or shape is fixed for a run: take it from any frame's goal
+    # (frame 0 has none yet), so every frame gets the same metrics.
+    goals = [frame["goal"] for frame in frames if frame.get("goal")]
+    if goals and goals[-1].get("target") is not None:
+        history.target_m = tuple(goals[-1]["target"])
+    if goals and goals[-1].get("desired") is not None:
+        history.desired_positions_m = np.array(goals[-1]["desired"])
+    for record in frames:
         positions = np.column_stack([record["x"], record["y"]])
         headings = np.array(record["th"])
         failed = np.zeros(history.subunit_count, dtype=bool)
         failed[record["failed"]] = True
         metrics: dict[str, float] = {}
-        alpha = record.get("alpha")
-        if record.get("target") is not None:
-            history.target_m = tuple(record["target"])
-            centre = positions.mean(axis=0)
-            metrics["distance_m"] = math.dist(centre, history.target_m)
-        if alpha is not None:
+        alpha = None
+        if history.target_m is not None:
+            alpha = target_direction_rad(record["centre"], history.target_m)
+            metrics["distance_m"] = math.dist(record["centre"], history.target_m)
             metrics["normalised_alignment"] = normalised_alignment(
                 (headings - alpha).tolist()
             )
-        if record.get("desired") is not None:
-            history.desired_positions_m = np.array(record["desired"])
-            metrics["shape_rms_m"] = float(
-                np.sqrt(
-                    np.mean(
-                        np.sum((positions - history.desired_positions_m) ** 2, axis=1)
-                    )
-                )
+        if history.desired_positions_m is not None:
+            metrics["shape_rms_m"] = shape_rms_error_m(
+                positions, history.desired_positions_m
             )
         history.append(
             record["t"],

@@ -37,7 +37,6 @@ from agents.bus import (
     configure_logging,
     open_session,
 )
-from agents.policy import target_direction_rad
 from world.options import add_world_arguments
 from world.recording import Recorder
 from world.scenario import ScenarioOptions, build_simulation
@@ -183,9 +182,7 @@ class WorldProcess:
             self._presence()
             if self.expected <= self.alive and self.coordinator_alive:
                 break
-            item = self.presence.get(min(0.1, max(0.0, deadline - time.monotonic())))
-            if item is not None:
-                self.presence.put_back(item)
+            self.presence.wait(min(0.1, max(0.0, deadline - time.monotonic())))
         self._presence()
         for subunit in range(self.simulation.subunit_count):
             if subunit not in self.alive and not self.simulation.failed[subunit]:
@@ -238,9 +235,7 @@ class WorldProcess:
                     self.lockstep_timeouts += 1
                     log.warning("tick %d: no command from %s in time", seq, waiting)
                 return
-            item = self.commands.get(min(remaining, 0.05))
-            if item is not None:
-                self.commands.put_back(item)
+            self.commands.wait(min(remaining, 0.05))
 
     def _apply(self, seq: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = self.simulation.subunit_count
@@ -362,22 +357,11 @@ class WorldProcess:
         return frame.time_s >= self.max_time_s - 1e-9
 
     def _record(self, frame: protocol.StateFrame, eta: np.ndarray) -> None:
-        if self.recorder is None:
-            return
-        goal = self.goal
-        alpha = None
-        if goal is not None and goal.target_m is not None and goal.task == "track":
-            alpha = target_direction_rad(frame.centre_m, goal.target_m)
-        self.recorder.write(
-            {
-                **frame.to_wire(),
-                "kind": "frame",
-                "eta": eta.tolist(),
-                "alpha": alpha,
-                "target": list(goal.target_m) if goal and goal.target_m else None,
-                "desired": goal.desired_m if goal is not None else None,
-            }
-        )
+        """Record the frame (with the goal it carries) and the η applied to it."""
+        if self.recorder is not None:
+            self.recorder.write(
+                {**frame.to_wire(), "kind": "frame", "eta": eta.tolist()}
+            )
 
     def close(self) -> None:
         """Undeclare the subscribers and the liveliness token."""

@@ -10,6 +10,7 @@ import logging
 import math
 import signal
 import sys
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -31,6 +32,10 @@ from world.simulation import WorldState
 from world.tasks import Task
 
 log = logging.getLogger("bcsr.coordinator")
+
+LINGER_S = 10.0
+"""Longest the coordinator stays after its outcome for the world to finish; the world
+lingers at most 5 s for the outcome (``world.world_process.OUTCOME_WAIT_S``)."""
 
 
 def world_state(frame: protocol.StateFrame) -> WorldState:
@@ -93,8 +98,12 @@ class Coordinator:
         subscriber = session.declare_subscriber(keys.state, self.states.callback)
         self.goals = session.declare_publisher(keys.goal, express=True)
         self.outcomes = session.declare_publisher(keys.outcome)
+        self.world_presence = Inbox(keep_latest=True)
         self._declared = [
             subscriber,
+            session.liveliness().declare_subscriber(
+                keys.alive_world, self.world_presence.callback, history=True
+            ),
             session.liveliness().declare_token(keys.alive_coordinator),
         ]
 
@@ -143,8 +152,22 @@ class Coordinator:
                 self.outcomes.put(
                     protocol.encode(protocol.OutcomeMessage(self.summary))
                 )
+                self._await_world_leaving()
                 return self.summary
         return None
+
+    def _await_world_leaving(self) -> None:
+        """Stay until the world has left, or ``LINGER_S`` passes.
+
+        Our token's removal can overtake our last goal (zenoh sends declarations at a
+        higher priority than data); a lockstep world that saw us leave first would stop
+        waiting for that goal and step once past the end of the task.
+        """
+        deadline = time.monotonic() + LINGER_S
+        while self.running and time.monotonic() < deadline:
+            item = self.world_presence.get(max(0.0, deadline - time.monotonic()))
+            if item is not None and item[2] == zenoh.SampleKind.DELETE:
+                return
 
     def close(self) -> None:
         """Undeclare the subscriber and the liveliness token."""

@@ -16,16 +16,18 @@ import argparse
 import logging
 import signal
 import sys
+import threading
+import time
 from collections.abc import Sequence
 
 import zenoh
 
 from agents import protocol
 from agents.bus import (
-    Inbox,
     add_process_arguments,
     bus_options,
     configure_logging,
+    guarded,
     open_session,
 )
 from agents.policy import Goal, ShapeGoal, TrackingGoal, decide
@@ -41,10 +43,13 @@ DUPLICATE_CHECK_S = 1.0
 """How long to look for another live agent with the same id before joining."""
 
 
-def goal_for_policy(goal: protocol.GoalMessage) -> Goal:
-    """The control laws' view of a goal message."""
+def policy_goal(goal: protocol.GoalMessage | None, subunit_id: int) -> Goal | None:
+    """The control laws' view of a goal message; None if it gives this subunit none."""
+    if goal is None:
+        return None
     if goal.task == "shape":
-        assert goal.desired_m is not None
+        if goal.desired_m is None or len(goal.desired_m) <= subunit_id:
+            return None
         return ShapeGoal(desired_positions_m=goal.desired_m, jam=goal.jam)
     assert goal.target_m is not None
     return TrackingGoal(
@@ -56,7 +61,13 @@ def goal_for_policy(goal: protocol.GoalMessage) -> Goal:
 
 
 class Agent:
-    """One subunit's decision loop on the bus."""
+    """One subunit's decision loop on the bus.
+
+    A state frame is answered inside zenoh's subscriber callback: deciding takes tens
+    of microseconds, and handing each frame to another thread first would cost a
+    thread wake-up per tick, the largest part of an agent's time on a busy machine.
+    The process's main thread only keeps the watchdog.
+    """
 
     def __init__(
         self,
@@ -69,16 +80,26 @@ class Agent:
         self.keys = keys
         self.subunit_id = subunit_id
         self.watchdog_s = watchdog_s
-        self.states = Inbox(keep_latest=True)
         self.dropped = 0
         self.commands_sent = 0
-        self.running = True
-        self._subscribers = [
-            session.declare_subscriber(keys.state, self.states.callback)
-        ]
+        self.last_seq = -1
+        self.safe_stopped = False
+        # The watchdog's clock: the last frame answered, or the last safe stop sent.
+        self._last_word_at = time.monotonic()
+        self._lock = threading.Lock()  # the callback and the watchdog both publish
+        self._stopping = threading.Event()
+        self._decoder = protocol.SubunitViewDecoder(subunit_id)
+        self._policy_goal: Goal | None = None
         self.publisher = session.declare_publisher(
             keys.command(subunit_id), express=True
         )
+        self._subscribers = [
+            session.declare_subscriber(keys.state, guarded(self.on_state, self._error))
+        ]
+
+    def _error(self, error: Exception) -> None:
+        self.dropped += 1
+        log.exception("state frame not answered: %s", error)
 
     def publish(self, state_seq: int, eta: int, pump_on: bool, safe_stop: bool) -> None:
         """Publish this subunit's command answering state frame ``state_seq``."""
@@ -93,50 +114,61 @@ class Agent:
         self.publisher.put(protocol.encode(command))
         self.commands_sent += 1
 
-    def run(self) -> None:
-        """Answer state frames until stopped."""
-        last_seq = -1
-        stopped = False
-        while self.running:
-            item = self.states.get(self.watchdog_s)
-            if item is None:
-                if not stopped:
-                    log.warning("no state for %.1f s: safe stop", self.watchdog_s)
-                    stopped = True
-                self.publish(max(last_seq, 0), 0, False, True)
-                continue
-            decoded = protocol.decode_state(item[1])
-            state = decoded.message
-            if state is None or self.subunit_id >= state.subunit_count:
-                self.dropped += 1
-                log.debug("dropped state: %s", decoded.error or "too few subunits")
-                continue
-            if state.seq <= last_seq and state.seq != 0:
-                continue  # a duplicate or an old frame
-            if stopped:
+    def on_state(self, sample: zenoh.Sample) -> None:
+        """The state subscriber's callback: decide and answer the frame."""
+        decoded = self._decoder.decode(sample.payload.to_bytes())
+        view = decoded.message
+        if view is None:
+            self.dropped += 1
+            log.debug("dropped state: %s", decoded.error)
+            return
+        with self._lock:
+            if view.goal_changed:  # kept in step with the decoder, frames old or new
+                self._policy_goal = policy_goal(view.goal, self.subunit_id)
+            if view.seq <= self.last_seq and view.seq != 0:
+                return  # a duplicate or an old frame (0: the world restarted)
+            eta, pump_on = self.decide(view)
+            if self.safe_stopped:
                 log.info("state frames are back")
-                stopped = False
-            last_seq = state.seq
-            self.publish(state.seq, *self.decide(state), False)
+                self.safe_stopped = False
+            self.last_seq = view.seq
+            self._last_word_at = time.monotonic()
+            self.publish(view.seq, eta, pump_on, False)
 
-    def decide(self, state: protocol.StateFrame) -> tuple[int, bool]:
+    def run(self) -> None:
+        """Keep the watchdog until stopped.
+
+        A safe stop goes out after every ``watchdog_s`` of silence from the world.
+        """
+        while not self._stopping.is_set():
+            with self._lock:
+                silent_s = time.monotonic() - self._last_word_at
+                if silent_s >= self.watchdog_s:
+                    if not self.safe_stopped:
+                        log.warning("no state for %.1f s: safe stop", self.watchdog_s)
+                        self.safe_stopped = True
+                    self.publish(max(self.last_seq, 0), 0, False, True)
+                    self._last_word_at = time.monotonic()
+                    silent_s = 0.0
+            self._stopping.wait(self.watchdog_s - silent_s)
+
+    def stop(self) -> None:
+        """Make ``run`` return (safe to call from a signal handler)."""
+        self._stopping.set()
+
+    def decide(self, view: protocol.SubunitView) -> tuple[int, bool]:
         """η and pump for this frame, under the goal it carries."""
-        goal = state.goal
-        if goal is None or (
-            goal.task == "shape"
-            and (goal.desired_m is None or len(goal.desired_m) <= self.subunit_id)
-        ):
-            return 0, False  # no goal yet: lift, pump off
-        i = self.subunit_id
+        if self._policy_goal is None:
+            return 0, False  # no goal (yet, or none for this subunit): lift, pump off
         eta = decide(
-            i,
-            (state.x_m[i], state.y_m[i]),
-            state.heading_rad[i],
-            state.time_s,
-            goal_for_policy(goal),
-            state.centre_m,
+            self.subunit_id,
+            view.position_m,
+            view.heading_rad,
+            view.time_s,
+            self._policy_goal,
+            view.centre_m,
         )
-        return eta, goal.jam
+        return eta, self._policy_goal.jam
 
     def close(self) -> None:
         """Undeclare this agent's subscribers."""
@@ -206,9 +238,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         token = session.liveliness().declare_token(token_key)
 
         def stop(signum: int, frame: object) -> None:
-            agent.running = False
-            agent.states.wake()
-            agent.goals.wake()
+            agent.stop()
 
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, stop)

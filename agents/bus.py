@@ -160,13 +160,29 @@ def open_session(
             conf = make_config(options, serves)  # a Config is consumed by open
 
 
+def guarded(callback, on_error):  # noqa: ANN001, ANN201 - callables
+    """``callback`` for a zenoh subscriber, with any exception passed to ``on_error``.
+
+    An exception escaping a callback would be printed by zenoh and the sample lost
+    without a count; this keeps a bug in handling one message from going unnoticed.
+    """
+
+    def handler(sample: "zenoh.Sample") -> None:
+        try:
+            callback(sample)
+        except Exception as error:
+            on_error(error)
+
+    return handler
+
+
 class Inbox:
     """Samples from a zenoh callback, handed to the control loop.
 
-    zenoh callbacks must not block or call zenoh (``docs/concepts.rst``), so the
-    callback only appends the raw payload; the loop decodes. ``keep_latest`` keeps only
-    the newest sample (like zenoh's RingChannel of size 1) and lets the loop wait for
-    one with a timeout, which zenoh's channels do not offer.
+    For samples that the loop must handle itself (the simulation changes on one
+    thread only): the callback only appends the raw payload; the loop decodes.
+    ``keep_latest`` keeps only the newest sample (like zenoh's RingChannel of size 1)
+    and lets the loop wait for one with a timeout, which zenoh's channels do not offer.
     """
 
     def __init__(
@@ -216,6 +232,11 @@ class Inbox:
         """Wake a loop waiting in ``get`` (to let it see it should stop)."""
         with self._condition:
             self._condition.notify_all()
+
+    def pending(self) -> bool:
+        """Whether anything is waiting."""
+        with self._condition:
+            return bool(self._items)
 
     def drain(self) -> list[tuple[str, bytes, object]]:
         """Every item waiting now."""

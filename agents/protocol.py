@@ -410,6 +410,93 @@ def decode_state(payload: bytes) -> DecodeResult:
         return DecodeResult(error=str(error))
 
 
+@dataclass(frozen=True)
+class SubunitView:
+    """The part of a state frame that one subunit's agent acts on.
+
+    ``goal_changed``: the goal's content (all but its sequence numbers) differs from
+    the previous frame's, so whatever the agent derived from it must be rebuilt.
+    ``goal`` is the goal as first seen with this content: its ``seq`` and
+    ``state_seq`` are those of that frame, not of this one.
+    """
+
+    seq: int
+    time_s: float
+    subunit_count: int
+    position_m: tuple[float, float]
+    heading_rad: float
+    centre_m: tuple[float, float]
+    goal: "GoalMessage | None"
+    goal_changed: bool
+
+
+class SubunitViewDecoder:
+    """Decodes state frames for one subunit's agent, validating what it acts on.
+
+    Every agent reads every frame, so this is the hottest decoding in the system: it
+    checks the frame's envelope, the array lengths, this subunit's own pose, the
+    centre and the goal, and leaves the other subunits' entries alone (``decode_state``
+    checks everything). The goal's content is validated only when it changes, which
+    for tracking is a few times per run.
+    """
+
+    def __init__(self, subunit_id: int) -> None:
+        """A decoder for subunit ``subunit_id``."""
+        self.subunit_id = subunit_id
+        self._goal_content: dict[str, Any] | None = None
+        self._goal: GoalMessage | None = None
+
+    def decode(self, payload: bytes) -> DecodeResult:
+        """A ``SubunitView`` from bytes, or the reason the frame is dropped."""
+        try:
+            data = _unpack(payload, "state")
+            i = self.subunit_id
+            x, y, th = data.get("x"), data.get("y"), data.get("th")
+            if not (
+                isinstance(x, list) and isinstance(y, list) and isinstance(th, list)
+            ):
+                raise Malformed("x, y and th must be lists")
+            n = len(x)
+            if not 0 < n <= MAX_SUBUNITS or len(y) != n or len(th) != n:
+                raise Malformed("x, y and th must have 1..1024 entries each, alike")
+            if i >= n:
+                raise Malformed(f"subunit {i} is not in a frame of {n}")
+            seq = _integer(data, "seq", 0, 2**62)
+            time_s = _real(data.get("t"), "t")
+            position_m = (_real(x[i], "x"), _real(y[i], "y"))
+            heading_rad = _real(th[i], "th")
+            centre_m = _point(data.get("centre"), "centre")
+            # Last, so the goal remembered is always that of the last frame returned.
+            goal, changed = self._goal_of(data.get("goal"))
+            return DecodeResult(
+                SubunitView(
+                    seq, time_s, n, position_m, heading_rad, centre_m, goal, changed
+                )
+            )
+        except Malformed as error:
+            return DecodeResult(error=str(error))
+
+    def _goal_of(self, raw: Any) -> "tuple[GoalMessage | None, bool]":
+        if raw is None:
+            changed = self._goal is not None
+            self._goal_content, self._goal = None, None
+            return None, changed
+        if (
+            not isinstance(raw, dict)
+            or raw.get("kind") != "goal"
+            or raw.get("v") != PROTOCOL_VERSION
+        ):
+            raise Malformed("goal must be a goal message or nil")
+        _integer(raw, "seq", 0, 2**62)
+        _integer(raw, "state_seq", 0, 2**62)
+        content = {k: v for k, v in raw.items() if k not in ("seq", "state_seq")}
+        if self._goal is not None and content == self._goal_content:
+            return self._goal, False
+        goal = _goal_from(raw)
+        self._goal_content, self._goal = content, goal
+        return goal, True
+
+
 def _goal_from(data: dict[str, Any]) -> "GoalMessage":
     """Validate an unpacked goal map."""
     task = _choice(data, "task", TASKS)

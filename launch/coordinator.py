@@ -10,6 +10,7 @@ import logging
 import math
 import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 
@@ -22,6 +23,7 @@ from agents.bus import (
     add_process_arguments,
     bus_options,
     configure_logging,
+    guarded,
     open_session,
 )
 from agents.policy import TrackingGoal
@@ -75,7 +77,12 @@ def goal_message(seq: int, state_seq: int, goal, task: Task, done: bool):  # noq
 
 
 class Coordinator:
-    """Turns state frames into goals until the task ends."""
+    """Turns state frames into goals until the task ends.
+
+    Each frame is answered inside zenoh's subscriber callback (as the agents do): a
+    lockstep world waits for this goal before it steps, so a thread hand-off here
+    would sit on every tick's critical path. The main thread waits for the end.
+    """
 
     def __init__(
         self,
@@ -89,57 +96,54 @@ class Coordinator:
         self.keys = keys
         self.task = task
         self.max_ticks = math.ceil(max_time_s / control_period_s - 1e-9)
-        self.states = Inbox(keep_latest=True)
-        self.running = True
         self.dropped = 0
         self.summary: dict | None = None
-        # Subscribe and declare publishers before announcing ourselves, so the world's
+        self._started = False
+        self._last_seq = -1
+        self._goals_sent = 0
+        self._lock = threading.Lock()
+        self._finished = threading.Event()
+        self._stopping = threading.Event()
+        # Declare publishers and subscribe before announcing ourselves, so the world's
         # first frame after it sees our token reaches us.
-        subscriber = session.declare_subscriber(keys.state, self.states.callback)
         self.goals = session.declare_publisher(keys.goal, express=True)
         self.outcomes = session.declare_publisher(keys.outcome)
         self.world_presence = Inbox(keep_latest=True)
         self._declared = [
-            subscriber,
+            session.declare_subscriber(keys.state, guarded(self.on_state, self._error)),
             session.liveliness().declare_subscriber(
                 keys.alive_world, self.world_presence.callback, history=True
             ),
             session.liveliness().declare_token(keys.alive_coordinator),
         ]
 
-    def run(self) -> dict | None:
-        """Publish a goal per new state frame until the task ends or time runs out.
+    def _error(self, error: Exception) -> None:
+        self.dropped += 1
+        log.exception("state frame not answered: %s", error)
 
-        Returns the run's summary (also published as an outcome), or None if stopped
-        first.
-        """
-        started = False
-        last_seq = -1
-        seq = 0
-        while self.running:
-            item = self.states.get(0.5)
-            if item is None:
-                continue
-            decoded = protocol.decode_state(item[1])
-            frame = decoded.message
-            if frame is None:
-                self.dropped += 1
-                continue
-            if frame.seq <= last_seq:
-                continue
-            last_seq = frame.seq
+    def on_state(self, sample: zenoh.Sample) -> None:
+        """The state subscriber's callback: publish the goal for this frame."""
+        decoded = protocol.decode_state(sample.payload.to_bytes())
+        frame = decoded.message
+        if frame is None:
+            self.dropped += 1
+            log.debug("dropped state: %s", decoded.error)
+            return
+        with self._lock:
+            if frame.seq <= self._last_seq or self._finished.is_set():
+                return
+            self._last_seq = frame.seq
             state = world_state(frame)
-            if not started:
+            if not self._started:
                 self.task.start(state)
-                started = True
+                self._started = True
             status = self.task.update(state)
             finished = status.done or frame.seq >= self.max_ticks
-            self.goals.put(
-                protocol.encode(
-                    goal_message(seq, frame.seq, status.goal, self.task, finished)
-                )
+            goal = goal_message(
+                self._goals_sent, frame.seq, status.goal, self.task, finished
             )
-            seq += 1
+            self.goals.put(protocol.encode(goal))
+            self._goals_sent += 1
             if finished:
                 self.summary = {
                     "subunits": frame.subunit_count,
@@ -152,9 +156,24 @@ class Coordinator:
                 self.outcomes.put(
                     protocol.encode(protocol.OutcomeMessage(self.summary))
                 )
-                self._await_world_leaving()
-                return self.summary
-        return None
+                self._finished.set()
+
+    def run(self) -> dict | None:
+        """Publish a goal per new state frame until the task ends or time runs out.
+
+        Returns the run's summary (also published as an outcome), or None if stopped
+        first.
+        """
+        while not self._finished.wait(0.5):
+            if self._stopping.is_set():
+                return None
+        self._await_world_leaving()
+        return self.summary
+
+    def stop(self) -> None:
+        """Make ``run`` return (safe to call from a signal handler)."""
+        self._stopping.set()
+        self.world_presence.wake()
 
     def _await_world_leaving(self) -> None:
         """Stay until the world has left, or ``LINGER_S`` passes.
@@ -164,7 +183,7 @@ class Coordinator:
         waiting for that goal and step once past the end of the task.
         """
         deadline = time.monotonic() + LINGER_S
-        while self.running and time.monotonic() < deadline:
+        while not self._stopping.is_set() and time.monotonic() < deadline:
             item = self.world_presence.get(max(0.0, deadline - time.monotonic()))
             if item is not None and item[2] == zenoh.SampleKind.DELETE:
                 return
@@ -206,8 +225,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
 
         def stop(signum: int, frame: object) -> None:
-            coordinator.running = False
-            coordinator.states.wake()
+            coordinator.stop()
 
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, stop)

@@ -35,6 +35,7 @@ from agents.bus import (
     add_process_arguments,
     bus_options,
     configure_logging,
+    guarded,
     open_session,
 )
 from world.options import add_world_arguments
@@ -94,15 +95,20 @@ class WorldProcess:
         self.outcome: dict | None = None
         self.goal: protocol.GoalMessage | None = None
         self.latest: list[protocol.CommandMessage | None] = [None] * n
-        self.published_at: dict[int, float] = {}
         self.latencies_s: list[float] = []
         self.received_at = [-math.inf] * n
-        # One condition for all: the tick loop waits for whichever arrives first.
-        wake = threading.Condition()
-        self.presence = Inbox(keep_latest=False, condition=wake)
-        self.commands = Inbox(keep_latest=False, condition=wake)
-        self.goals = Inbox(keep_latest=True, condition=wake)
-        self.outcomes = Inbox(keep_latest=True, condition=wake)
+        self._agent_ids = {keys.command(i): i for i in range(n)}
+        # The open tick: its number, when its frame went out, and (lockstep) whose
+        # answers it still waits for. Commands and goals are taken in their zenoh
+        # callbacks, which wake the tick loop only when the tick is complete: one
+        # wake-up per tick instead of one per message.
+        self._open_seq = -1
+        self._published_at = 0.0
+        self._pending: set[int] = set()
+        self._goal_due = False
+        self._condition = threading.Condition()
+        self.presence = Inbox(keep_latest=False, condition=self._condition)
+        self.outcomes = Inbox(keep_latest=True, condition=self._condition)
         liveliness = session.liveliness()
         self._declared = [
             liveliness.declare_token(keys.alive_world),
@@ -112,12 +118,19 @@ class WorldProcess:
             liveliness.declare_subscriber(
                 keys.alive_coordinator, self.presence.callback, history=True
             ),
-            session.declare_subscriber(keys.all_commands, self.commands.callback),
-            session.declare_subscriber(keys.goal, self.goals.callback),
+            session.declare_subscriber(
+                keys.all_commands, guarded(self._on_command, self._error)
+            ),
+            session.declare_subscriber(keys.goal, guarded(self._on_goal, self._error)),
             session.declare_subscriber(keys.outcome, self.outcomes.callback),
         ]
         self.state_publisher = session.declare_publisher(keys.state, express=True)
         self.event_publisher = session.declare_publisher(keys.event)
+
+    def _error(self, error: Exception) -> None:
+        with self._condition:
+            self.dropped += 1
+        log.exception("message dropped: %s", error)
 
     # ------------------------------------------------------------------ events
     def event(self, kind: str, subunit_id: int | None, detail: str = "") -> None:
@@ -138,7 +151,8 @@ class WorldProcess:
                 continue
             subunit = self.keys.agent_id_of(key)
             if subunit is None or subunit >= self.simulation.subunit_count:
-                self.dropped += 1
+                with self._condition:
+                    self.dropped += 1
                 continue
             if kind == zenoh.SampleKind.PUT:
                 self.alive.add(subunit)
@@ -151,25 +165,51 @@ class WorldProcess:
                     self.simulation.fail([subunit])
                     self.event("failed", subunit, "liveliness token dropped")
 
-    def _take_commands(self) -> None:
-        n = self.simulation.subunit_count
-        for key, payload, _ in self.commands.drain():
-            decoded = protocol.decode_command(payload, n)
-            command = decoded.message
-            if command is None or self.keys.agent_id_of(key) != command.subunit_id:
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        """The command subscriber's callback: keep each subunit's newest command."""
+        key = str(sample.key_expr)
+        decoded = protocol.decode_command(
+            sample.payload.to_bytes(), self.simulation.subunit_count
+        )
+        command = decoded.message
+        with self._condition:
+            if command is None or self._agent_ids.get(key) != command.subunit_id:
                 self.dropped += 1
                 log.debug(
                     "dropped command on %s: %s", key, decoded.error or "wrong key"
                 )
-                continue
+                return
             current = self.latest[command.subunit_id]
-            if current is None or command.state_seq >= current.state_seq:
-                now = time.monotonic()
-                self.latest[command.subunit_id] = command
-                self.received_at[command.subunit_id] = now
-                published = self.published_at.get(command.state_seq)
-                if published is not None and not command.safe_stop:
-                    self.latencies_s.append(now - published)
+            if current is not None and command.state_seq < current.state_seq:
+                return  # overtaken by a newer one
+            now = time.monotonic()
+            self.latest[command.subunit_id] = command
+            self.received_at[command.subunit_id] = now
+            if command.state_seq == self._open_seq:
+                if not command.safe_stop:
+                    self.latencies_s.append(now - self._published_at)
+                self._pending.discard(command.subunit_id)
+                self._notify_if_complete()
+
+    def _on_goal(self, sample: zenoh.Sample) -> None:
+        """The goal subscriber's callback: keep the coordinator's newest goal."""
+        decoded = protocol.decode_goal(sample.payload.to_bytes())
+        goal = decoded.message
+        with self._condition:
+            if goal is None:
+                self.dropped += 1
+                log.debug("dropped goal: %s", decoded.error)
+                return
+            if self.goal is not None and goal.seq < self.goal.seq:
+                return
+            self.goal = goal
+            if goal.state_seq >= self._open_seq:
+                self._goal_due = False
+                self._notify_if_complete()
+
+    def _notify_if_complete(self) -> None:
+        if self.lockstep and not self._pending and not self._goal_due:
+            self._condition.notify_all()
 
     # ------------------------------------------------------------------ loop
     started = False
@@ -209,33 +249,62 @@ class WorldProcess:
             lockstep=self.lockstep,
         )
 
+    def _open(self, seq: int) -> None:
+        """Open tick ``seq``: from now on its answers are counted."""
+        with self._condition:
+            self._open_seq = seq
+            self._published_at = time.monotonic()
+            self._pending = {
+                i
+                for i in self.alive
+                if not self.simulation.failed[i]
+                and (self.latest[i] is None or self.latest[i].state_seq < seq)
+            }
+            # The coordinator's goal for this tick, too: it says whether the task
+            # ended here, so the run stops on the same tick as ``bcsr sim``.
+            self._goal_due = self.coordinator_alive and (
+                self.goal is None or self.goal.state_seq < seq
+            )
+
     def _gather(self, seq: int, deadline: float) -> None:
-        """Collect commands until the tick may advance."""
+        """Lockstep: wait until every live agent and the coordinator have answered."""
         while True:
-            self._take_commands()
             self._presence()
-            self._take_goal()
-            if self.lockstep:
-                waiting = [
-                    i
-                    for i in self.alive
-                    if not self.simulation.failed[i]
-                    and (self.latest[i] is None or self.latest[i].state_seq < seq)
-                ]
-                # The coordinator's goal for this tick, too: it says whether the task
-                # ended here, so the run stops on the same tick as ``bcsr sim``.
-                goal_due = self.coordinator_alive and (
-                    self.goal is None or self.goal.state_seq < seq
-                )
-                if not waiting and not goal_due:
+            with self._condition:
+                # Liveliness may have changed who is waited for.
+                self._pending &= {
+                    i for i in self.alive if not self.simulation.failed[i]
+                }
+                self._goal_due = self._goal_due and self.coordinator_alive
+                if not self._pending and not self._goal_due:
                     return
-            remaining = deadline - time.monotonic()
-            if remaining <= 0 or not self.running:
-                if self.lockstep:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not self.running:
                     self.lockstep_timeouts += 1
-                    log.warning("tick %d: no command from %s in time", seq, waiting)
-                return
-            self.commands.wait(min(remaining, 0.05))
+                    log.warning(
+                        "tick %d: no answer from %s%s in time",
+                        seq,
+                        sorted(self._pending),
+                        " or the coordinator" if self._goal_due else "",
+                    )
+                    return
+                if not self.presence.pending():
+                    self._condition.wait(remaining)
+
+    def _wait_until(self, deadline: float) -> None:
+        """Realtime: wait for the end of the tick.
+
+        Liveliness changes are applied as they come, so a failure is detected within
+        milliseconds rather than at the next tick.
+        """
+        while True:
+            self._presence()
+            with self._condition:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not self.running:
+                    return
+                if not self.presence.pending():
+                    self._condition.wait(remaining)
 
     def _apply(self, seq: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = self.simulation.subunit_count
@@ -243,7 +312,9 @@ class WorldProcess:
         pumps = np.zeros(n, dtype=bool)
         stopped = np.ones(n, dtype=bool)
         now = time.monotonic()
-        for i, command in enumerate(self.latest):
+        with self._condition:
+            latest = list(self.latest)
+        for i, command in enumerate(latest):
             if command is None or command.safe_stop:
                 continue
             if self.lockstep and command.state_seq != seq:
@@ -268,28 +339,25 @@ class WorldProcess:
         next_tick = time.monotonic()
         started = time.monotonic()
         while self.running:
-            frame = self.frame(seq)
-            self.published_at = {seq: time.monotonic()}  # keep only the open tick
+            with self._condition:
+                frame = self.frame(seq)
+            self._open(seq)
             self.state_publisher.put(protocol.encode(frame))
-            deadline = (
-                time.monotonic() + self.lockstep_timeout_s
-                if self.lockstep
-                else next_tick + period
-            )
-            self._gather(seq, deadline)
+            if self.lockstep:
+                self._gather(seq, time.monotonic() + self.lockstep_timeout_s)
+            else:
+                # Commands arrive in their callbacks meanwhile; each subunit runs on
+                # its latest.
+                self._wait_until(next_tick + period)
             eta, pumps, stopped = self._apply(seq)
             self._record(frame, eta)
             if self._finished(frame):
                 break
             self.simulation.step(eta, pumps, stopped)
             seq += 1
-            if not self.lockstep:
-                next_tick += period
-                delay = next_tick - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                else:
-                    next_tick = time.monotonic()  # fell behind: do not try to catch up
+            next_tick += period
+            if time.monotonic() > next_tick + period:
+                next_tick = time.monotonic()  # fell behind: do not try to catch up
         self.wall_s = time.monotonic() - started
         self._await_outcome()
         self.event("stopped", None, json.dumps(self.statistics()))
@@ -312,16 +380,6 @@ class WorldProcess:
             "dropped": self.dropped,
             "lockstep_timeouts": self.lockstep_timeouts,
         }
-
-    def _take_goal(self) -> None:
-        item = self.goals.get(0)
-        if item is None:
-            return
-        decoded = protocol.decode_goal(item[1])
-        if decoded.message is None:
-            self.dropped += 1
-        elif self.goal is None or decoded.message.seq >= self.goal.seq:
-            self.goal = decoded.message
 
     def _await_outcome(self) -> None:
         """After the coordinator's final goal, wait briefly for its outcome.
@@ -455,7 +513,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         def stop(signum: int, frame: object) -> None:
             world.running = False
-            world.commands.wake()
             world.presence.wake()
 
         signal.signal(signal.SIGTERM, stop)

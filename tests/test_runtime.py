@@ -337,3 +337,19 @@ def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> Non
             os.killpg(launcher.pid, signal.SIGTERM)
             launcher.communicate(timeout=PATIENCE_S)
         bus.close()
+
+
+def test_sigterm_stops_each_process_cleanly(bus) -> None:  # noqa: ANN001
+    bus.start_world("--subunits", "6", "--max-time", "600")
+    bus.start_coordinator("--subunits", "6", "--max-time", "600")
+    for subunit in range(6):
+        bus.start_agent(subunit)
+    bus.wait_alive(bus.keys.alive_coordinator)
+    for subunit in range(6):
+        bus.wait_alive(bus.keys.alive_agent(subunit))
+    for name in ["agent-2", "coordinator", "world"]:
+        child = bus.processes.children[name]
+        child.popen.send_signal(signal.SIGTERM)
+        assert child.popen.wait(timeout=PATIENCE_S) == 0, name
+        log = child.log_path.read_text()
+        assert "Traceback" not in log, log

@@ -89,6 +89,7 @@ class Agent:
         self._lock = threading.Lock()  # the callback and the watchdog both publish
         self._stopping = threading.Event()
         self._decoder = protocol.SubunitViewDecoder(subunit_id)
+        self._encoder = protocol.CommandEncoder(subunit_id)
         self._policy_goal: Goal | None = None
         self.publisher = session.declare_publisher(
             keys.command(subunit_id), express=True
@@ -103,15 +104,9 @@ class Agent:
 
     def publish(self, state_seq: int, eta: int, pump_on: bool, safe_stop: bool) -> None:
         """Publish this subunit's command answering state frame ``state_seq``."""
-        command = protocol.CommandMessage(
-            subunit_id=self.subunit_id,
-            seq=self.commands_sent,
-            state_seq=state_seq,
-            eta=eta,
-            pump_on=pump_on,
-            safe_stop=safe_stop,
+        self.publisher.put(
+            self._encoder.encode(self.commands_sent, state_seq, eta, pump_on, safe_stop)
         )
-        self.publisher.put(protocol.encode(command))
         self.commands_sent += 1
 
     def on_state(self, sample: zenoh.Sample) -> None:

@@ -461,16 +461,31 @@ class SubunitViewDecoder:
                 raise Malformed("x, y and th must have 1..1024 entries each, alike")
             if i >= n:
                 raise Malformed(f"subunit {i} is not in a frame of {n}")
-            seq = _integer(data, "seq", 0, 2**62)
-            time_s = _real(data.get("t"), "t")
-            position_m = (_real(x[i], "x"), _real(y[i], "y"))
-            heading_rad = _real(th[i], "th")
-            centre_m = _point(data.get("centre"), "centre")
+            seq = data.get("seq")
+            if type(seq) is not int or not 0 <= seq <= 2**62:
+                seq = _integer(data, "seq", 0, 2**62)  # raises, saying why
+            centre = data.get("centre")
+            if not isinstance(centre, list) or len(centre) != 2:
+                raise Malformed("centre must be [x, y]")
+            # The usual frame: all finite floats, checked at once (a NaN or an
+            # infinity makes the sum non-finite); otherwise one by one, saying which.
+            own = [data.get("t"), x[i], y[i], th[i], centre[0], centre[1]]
+            if not (
+                all(type(v) is float for v in own) and math.isfinite(math.fsum(own))
+            ):
+                own = [_real(v, k) for v, k in zip(own, _OWN_FIELDS, strict=True)]
             # Last, so the goal remembered is always that of the last frame returned.
             goal, changed = self._goal_of(data.get("goal"))
             return DecodeResult(
                 SubunitView(
-                    seq, time_s, n, position_m, heading_rad, centre_m, goal, changed
+                    seq,
+                    own[0],
+                    n,
+                    (own[1], own[2]),
+                    own[3],
+                    (own[4], own[5]),
+                    goal,
+                    changed,
                 )
             )
         except Malformed as error:
@@ -489,12 +504,37 @@ class SubunitViewDecoder:
             raise Malformed("goal must be a goal message or nil")
         _integer(raw, "seq", 0, 2**62)
         _integer(raw, "state_seq", 0, 2**62)
-        content = {k: v for k, v in raw.items() if k not in ("seq", "state_seq")}
-        if self._goal is not None and content == self._goal_content:
-            return self._goal, False
+        remembered = self._goal_content
+        if remembered is not None:
+            # Same content but for the sequence numbers: compare as whole maps (one
+            # C-level comparison) with the remembered numbers set to these.
+            remembered["seq"], remembered["state_seq"] = raw["seq"], raw["state_seq"]
+            if raw == remembered:
+                return self._goal, False
         goal = _goal_from(raw)
-        self._goal_content, self._goal = content, goal
+        self._goal_content, self._goal = dict(raw), goal
         return goal, True
+
+
+_OWN_FIELDS = ("t", "x", "y", "th", "centre", "centre")
+
+
+class CommandEncoder:
+    """Encodes one agent's commands, reusing one map: the agent's hottest write."""
+
+    def __init__(self, subunit_id: int) -> None:
+        """An encoder for subunit ``subunit_id``'s commands."""
+        self._wire = CommandMessage(subunit_id, 0, 0, 0, False).to_wire()
+        self._pack = msgpack.Packer(use_bin_type=True).pack
+
+    def encode(
+        self, seq: int, state_seq: int, eta: int, pump_on: bool, safe_stop: bool
+    ) -> bytes:
+        """The bytes of ``CommandMessage(subunit_id, seq, state_seq, eta, ...)``."""
+        wire = self._wire
+        wire["seq"], wire["state_seq"], wire["eta"] = seq, state_seq, eta
+        wire["pump"], wire["stop"] = pump_on, safe_stop
+        return self._pack(wire)
 
 
 def _goal_from(data: dict[str, Any]) -> "GoalMessage":
@@ -534,16 +574,26 @@ def decode_command(payload: bytes, subunit_count: int) -> DecodeResult:
     """A ``CommandMessage`` from bytes, or why it is malformed or out of range."""
     try:
         data = _unpack(payload, "command", max_bytes=4096)
-        return DecodeResult(
-            CommandMessage(
-                subunit_id=_integer(data, "id", 0, subunit_count - 1),
-                seq=_integer(data, "seq", 0, 2**62),
-                state_seq=_integer(data, "state_seq", 0, 2**62),
-                eta=_integer(data, "eta", -1, 1),
-                pump_on=_flag(data, "pump"),
-                safe_stop=_flag(data, "stop"),
-            )
-        )
+        get = data.get
+        fields = (get("id"), get("seq"), get("state_seq"), get("eta"))
+        flags = (get("pump"), get("stop"))
+        # The world reads every agent's command every tick: check the usual case at
+        # once, and only a failing command field by field, to say why.
+        if not (
+            all(type(v) is int for v in fields)
+            and all(type(v) is bool for v in flags)
+            and 0 <= fields[0] < subunit_count
+            and 0 <= fields[1] <= 2**62
+            and 0 <= fields[2] <= 2**62
+            and -1 <= fields[3] <= 1
+        ):
+            _integer(data, "id", 0, subunit_count - 1)
+            _integer(data, "seq", 0, 2**62)
+            _integer(data, "state_seq", 0, 2**62)
+            _integer(data, "eta", -1, 1)
+            _flag(data, "pump")
+            _flag(data, "stop")
+        return DecodeResult(CommandMessage(*fields, *flags))
     except Malformed as error:
         return DecodeResult(error=str(error))
 

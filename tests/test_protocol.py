@@ -87,7 +87,7 @@ def test_decoding_random_bytes_never_raises(payload: bytes) -> None:
 values = st.one_of(
     st.none(),
     st.booleans(),
-    st.integers(-(2**70), 2**70),
+    st.integers(-(2**63), 2**64 - 1),  # what msgpack can carry
     st.floats(),
     st.text(max_size=5),
     st.lists(st.floats(), max_size=20),
@@ -180,3 +180,42 @@ def test_a_dropped_frame_does_not_hide_a_goal_change() -> None:
     assert decoder.decode(bad).message is None
     view = decoder.decode(wire(frame(goal=new_goal))).message
     assert view.goal_changed and view.goal.lifters == "rock"
+
+
+@given(
+    subunit=st.integers(0, 11),
+    seqs=st.lists(
+        st.tuples(
+            st.integers(0, 2**62),
+            st.integers(0, 2**62),
+            st.sampled_from([-1, 0, 1]),
+            st.booleans(),
+            st.booleans(),
+        ),
+        min_size=1,
+        max_size=4,
+    ),
+)
+def test_the_command_encoder_writes_command_messages(subunit, seqs) -> None:  # noqa: ANN001
+    encoder = protocol.CommandEncoder(subunit)
+    for seq, state_seq, eta, pump, stop in seqs:  # one map reused: no stale fields
+        expected = protocol.CommandMessage(subunit, seq, state_seq, eta, pump, stop)
+        payload = encoder.encode(seq, state_seq, eta, pump, stop)
+        assert payload == protocol.encode(expected)
+        assert protocol.decode_command(payload, 12).message == expected
+
+
+@pytest.mark.parametrize(
+    "field, bad",
+    [
+        (field, bad)
+        for field in ("id", "seq", "state_seq", "eta")
+        for bad in (None, "1", 1.0, True, -2, 2**63, math.nan)
+    ]
+    + [("id", 12), ("eta", 2)]
+    + [(flag, bad) for flag in ("pump", "stop") for bad in (None, 0, 1, "true")],
+)
+def test_a_command_with_any_bad_field_is_refused(field: str, bad: object) -> None:
+    good = protocol.CommandMessage(3, 5, 4, 1, True)
+    decoded = protocol.decode_command(rewired(good, **{field: bad}), 12)
+    assert decoded.message is None and field in decoded.error

@@ -233,17 +233,21 @@ class WorldProcess:
 
     def frame(self, seq: int) -> protocol.StateFrame:
         """The state frame ``seq`` of the simulation as it is now."""
-        state = self.simulation.state()
-        centre = centre_of_geometry(state.positions_m).tolist()
+        simulation = self.simulation
+        # Straight from the robot rather than through Simulation.state(): this runs
+        # between every two ticks, on the path every agent waits on.
+        positions, headings = simulation.robot.subunit_poses()
+        x, y = positions.T.tolist()
+        centre_x, centre_y = centre_of_geometry(positions).tolist()
         return protocol.StateFrame(
             seq=seq,
-            time_s=state.time_s,
-            x_m=state.positions_m[:, 0].tolist(),
-            y_m=state.positions_m[:, 1].tolist(),
-            heading_rad=state.headings_rad.tolist(),
-            centre_m=tuple(centre),
-            failed=np.flatnonzero(state.failed).tolist(),
-            jam_level=state.jam_level,
+            time_s=simulation.time_s,
+            x_m=x,
+            y_m=y,
+            heading_rad=headings.tolist(),
+            centre_m=(centre_x, centre_y),
+            failed=np.flatnonzero(simulation.failed).tolist(),
+            jam_level=simulation.jam_level,
             goal=self.goal,
             dropped=self.dropped,
             lockstep=self.lockstep,

@@ -106,6 +106,7 @@ class WorldProcess:
         self._published_at = 0.0
         self._pending: set[int] = set()
         self._goal_due = False
+        self._awaiting = "agents"  # or "goal": what the tick loop waits for
         self._condition = threading.Condition()
         self.presence = Inbox(keep_latest=False, condition=self._condition)
         self.outcomes = Inbox(keep_latest=True, condition=self._condition)
@@ -208,12 +209,13 @@ class WorldProcess:
                 self._notify_if_complete()
 
     def _notify_if_complete(self) -> None:
-        if self.lockstep and not self._pending and not self._goal_due:
+        if self.lockstep and not self._still_awaited():
             self._condition.notify_all()
 
     # ------------------------------------------------------------------ loop
     started = False
     wall_s = 0.0
+    frames_published = 0
 
     def join(self, timeout_s: float) -> None:
         """Wait for the expected agents and the coordinator, then fail the absent."""
@@ -269,31 +271,41 @@ class WorldProcess:
             self._goal_due = self.coordinator_alive and (
                 self.goal is None or self.goal.state_seq < seq
             )
+            self._awaiting = "agents"
 
-    def _gather(self, seq: int, deadline: float) -> None:
-        """Lockstep: wait until every live agent and the coordinator have answered."""
+    def _await(self, seq: int, awaiting: str, deadline: float) -> None:
+        """Lockstep: wait until tick ``seq`` is answered, or time out at ``deadline``.
+
+        ``awaiting``: ``"agents"`` (every live agent's command) or ``"goal"`` (the
+        coordinator's goal).
+        """
         while True:
             self._presence()
             with self._condition:
+                self._awaiting = awaiting
                 # Liveliness may have changed who is waited for.
                 self._pending &= {
                     i for i in self.alive if not self.simulation.failed[i]
                 }
                 self._goal_due = self._goal_due and self.coordinator_alive
-                if not self._pending and not self._goal_due:
+                if not self._still_awaited():
                     return
                 remaining = deadline - time.monotonic()
                 if remaining <= 0 or not self.running:
                     self.lockstep_timeouts += 1
                     log.warning(
-                        "tick %d: no answer from %s%s in time",
+                        "tick %d: no answer from %s in time",
                         seq,
-                        sorted(self._pending),
-                        " or the coordinator" if self._goal_due else "",
+                        sorted(self._pending) if awaiting == "agents" else "the goal",
                     )
                     return
                 if not self.presence.pending():
                     self._condition.wait(remaining)
+
+    def _still_awaited(self) -> bool:
+        if self._awaiting == "agents":
+            return bool(self._pending)
+        return self._goal_due
 
     def _wait_until(self, deadline: float) -> None:
         """Realtime: wait for the end of the tick.
@@ -347,17 +359,25 @@ class WorldProcess:
                 frame = self.frame(seq)
             self._open(seq)
             self.state_publisher.put(protocol.encode(frame))
+            self.frames_published += 1
             if self.lockstep:
-                self._gather(seq, time.monotonic() + self.lockstep_timeout_s)
+                self._await(seq, "agents", time.monotonic() + self.lockstep_timeout_s)
             else:
                 # Commands arrive in their callbacks meanwhile; each subunit runs on
                 # its latest.
                 self._wait_until(next_tick + period)
             eta, pumps, stopped = self._apply(seq)
             self._record(frame, eta)
-            if self._finished(frame):
+            if self._out_of_time(frame):
                 break
             self.simulation.step(eta, pumps, stopped)
+            if self.lockstep:
+                # The coordinator computes its goal while we step: waiting for it only
+                # now keeps it off the critical path. If it says the task ended at this
+                # frame, the step just taken is never published.
+                self._await(seq, "goal", time.monotonic() + self.lockstep_timeout_s)
+            if self._task_ended(frame):
+                break
             seq += 1
             next_tick += period
             if time.monotonic() > next_tick + period:
@@ -376,9 +396,9 @@ class WorldProcess:
             return latencies[min(len(latencies) - 1, int(q * len(latencies)))]
 
         return {
-            "ticks": self.simulation.ticks,
+            "ticks": self.frames_published,
             "wall_s": self.wall_s,
-            "ticks_per_s": self.simulation.ticks / self.wall_s if self.wall_s else 0.0,
+            "ticks_per_s": self.frames_published / self.wall_s if self.wall_s else 0.0,
             "latency_p50_s": percentile(0.50),
             "latency_p99_s": percentile(0.99),
             "dropped": self.dropped,
@@ -402,7 +422,8 @@ class WorldProcess:
                 if decoded.message is not None:
                     self.outcome = decoded.message.summary
 
-    def _finished(self, frame: protocol.StateFrame) -> bool:
+    def _task_ended(self, frame: protocol.StateFrame) -> bool:
+        """The coordinator's goal for ``frame`` says done, or its outcome came."""
         if (
             self.goal is not None
             and self.goal.done
@@ -415,7 +436,11 @@ class WorldProcess:
             if decoded.message is not None:
                 self.outcome = decoded.message.summary
                 return True
-            self.dropped += 1
+            with self._condition:
+                self.dropped += 1
+        return False
+
+    def _out_of_time(self, frame: protocol.StateFrame) -> bool:
         return frame.time_s >= self.max_time_s - 1e-9
 
     def _record(self, frame: protocol.StateFrame, eta: np.ndarray) -> None:
@@ -529,7 +554,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if recorder is not None:
                 recorder.close()
     print(
-        f"world: {simulation.ticks} ticks, {world.dropped} malformed messages "
+        f"world: {world.frames_published} ticks, {world.dropped} malformed messages "
         f"dropped, {world.lockstep_timeouts} lockstep timeouts",
         file=sys.stderr,
     )

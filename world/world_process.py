@@ -16,6 +16,7 @@ bridge replaces this process by speaking the same protocol (``agents.protocol``)
 """
 
 import argparse
+import collections
 import json
 import logging
 import math
@@ -57,6 +58,10 @@ OUTCOME_WAIT_S = 5.0
 """Longest the world lingers after the task's last goal, for the coordinator's
 outcome."""
 
+LATENCY_SAMPLES = 100_000
+"""The command latencies kept for the run's p50/p99: the latest ones, so a day-long
+realtime run does not grow without bound (12 agents fill it in 14 minutes)."""
+
 COMMAND_WATCHDOG_S = 0.5
 """Realtime: a subunit whose latest command is older than this stops: five control
 periods without word from its controller."""
@@ -95,7 +100,9 @@ class WorldProcess:
         self.outcome: dict | None = None
         self.goal: protocol.GoalMessage | None = None
         self.latest: list[protocol.CommandMessage | None] = [None] * n
-        self.latencies_s: list[float] = []
+        self.latencies_s: collections.deque[float] = collections.deque(
+            maxlen=LATENCY_SAMPLES
+        )
         self.received_at = [-math.inf] * n
         self._agent_ids = {keys.command(i): i for i in range(n)}
         # The open tick: its number, when its frame went out, and (lockstep) whose

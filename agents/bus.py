@@ -199,14 +199,12 @@ class Inbox:
         self._items: collections.deque = collections.deque(
             maxlen=1 if keep_latest else None
         )
-        self.received = 0
 
     def callback(self, sample: "zenoh.Sample") -> None:
         """The zenoh callback: store (key, payload bytes, kind) and wake the loop."""
         item = (str(sample.key_expr), sample.payload.to_bytes(), sample.kind)
         with self._condition:
             self._items.append(item)
-            self.received += 1
             self._condition.notify_all()
 
     def get(self, timeout_s: float | None) -> tuple[str, bytes, object] | None:

@@ -430,6 +430,10 @@ class SubunitView:
     goal_changed: bool
 
 
+_OWN_FIELDS = ("t", "x", "y", "th", "centre", "centre")
+"""The names of the entries a subunit's agent reads, in ``SubunitViewDecoder`` order."""
+
+
 class SubunitViewDecoder:
     """Decodes state frames for one subunit's agent, validating what it acts on.
 
@@ -514,9 +518,6 @@ class SubunitViewDecoder:
         goal = _goal_from(raw)
         self._goal_content, self._goal = dict(raw), goal
         return goal, True
-
-
-_OWN_FIELDS = ("t", "x", "y", "th", "centre", "centre")
 
 
 class CommandEncoder:

@@ -102,3 +102,18 @@ def test_bench_physics_prints_real_time_factors() -> None:
     figures = json.loads(result.stdout)
     assert [row["subunits"] for row in figures["physics"]] == [12, 24, 48, 96]
     assert all(row["real_time_factor"] > 1 for row in figures["physics"])
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["--lockstep-timeout", "-1"],
+        ["--lockstep-timeout", "0"],
+        ["--join-timeout", "nan"],
+        ["--join-timeout", "inf"],
+    ],
+)
+def test_world_refuses_timeouts_that_are_not_positive(arguments: list[str]) -> None:
+    result = bcsr("world", *arguments, check=False)
+    assert result.returncode == 2
+    assert "must be a positive number of seconds" in result.stderr

@@ -6,9 +6,10 @@ the pymunk model. Two clocks:
 - ``realtime``: a tick every 0.1 s of wall time; each subunit runs on its latest
   command, and one whose commands are older than the command watchdog stops (no drive,
   no vibration), as a real subunit would without a controller.
-- ``lockstep``: a tick advances as soon as every live agent has answered it, or after a
-  timeout that is counted and reported; runs as fast as the processes allow and gives
-  exactly the trajectory of ``bcsr sim`` with the same options.
+- ``lockstep``: a tick advances as soon as every live agent has answered it and the
+  coordinator's goal for it has arrived, or after a timeout that is counted and
+  reported; runs as fast as the processes allow and gives exactly the trajectory of
+  ``bcsr sim`` with the same options.
 
 A subunit whose agent's liveliness token drops, or whose agent never joined, is failed:
 no drive, no vibration, pump off. When its agent comes back, it rejoins. A hardware
@@ -51,8 +52,9 @@ JOIN_TIMEOUT_S = 20.0
 first tick; subunits whose agent has not joined by then start failed."""
 
 LOCKSTEP_TIMEOUT_S = 1.0
-"""Longest a lockstep tick waits for a live agent's command before it counts a timeout
-and treats that subunit as stopped for the tick."""
+"""Longest a lockstep tick waits for the live agents' commands (a subunit without one
+is stopped for the tick), and then for the coordinator's goal, before it counts a
+timeout."""
 
 OUTCOME_WAIT_S = 5.0
 """Longest the world lingers after the task's last goal, for the coordinator's
@@ -492,7 +494,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=LOCKSTEP_TIMEOUT_S,
         metavar="S",
-        help="seconds a lockstep tick waits for an agent (default: %(default)s)",
+        help="seconds a lockstep tick waits for the agents, and then for the "
+        "coordinator's goal (default: %(default)s)",
     )
     add_process_arguments(parser)
     return parser
@@ -503,6 +506,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     arguments = parser.parse_args(argv)
     configure_logging(arguments, "world")
+    for flag, seconds in (
+        ("--join-timeout", arguments.join_timeout),
+        ("--lockstep-timeout", arguments.lockstep_timeout),
+    ):
+        if not 0 < seconds < math.inf:
+            parser.error(f"{flag} must be a positive number of seconds, got {seconds}")
     try:
         options = ScenarioOptions(
             subunits=arguments.subunits,

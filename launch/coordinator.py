@@ -14,7 +14,6 @@ import threading
 import time
 from collections.abc import Sequence
 
-import numpy as np
 import zenoh
 
 from agents import protocol
@@ -26,11 +25,10 @@ from agents.bus import (
     guarded,
     open_session,
 )
-from agents.policy import TrackingGoal
 from launch.options import add_task_arguments, scenario_from_arguments
+from world.frames import goal_message, world_state
 from world.options import add_world_arguments
 from world.scenario import build_task
-from world.simulation import WorldState
 from world.tasks import Task
 
 log = logging.getLogger("bcsr.coordinator")
@@ -38,42 +36,6 @@ log = logging.getLogger("bcsr.coordinator")
 LINGER_S = 10.0
 """Longest the coordinator stays after its outcome for the world to finish; the world
 lingers at most 5 s for the outcome (``world.world_process.OUTCOME_WAIT_S``)."""
-
-
-def world_state(frame: protocol.StateFrame) -> WorldState:
-    """A state frame as the tasks see states."""
-    failed = np.zeros(frame.subunit_count, dtype=bool)
-    failed[frame.failed] = True
-    return WorldState(
-        time_s=frame.time_s,
-        positions_m=np.column_stack([frame.x_m, frame.y_m]),
-        headings_rad=np.array(frame.heading_rad),
-        failed=failed,
-        jam_level=frame.jam_level,
-    )
-
-
-def goal_message(seq: int, state_seq: int, goal, task: Task, done: bool):  # noqa: ANN001, ANN201
-    """The wire form of a task's goal."""
-    if isinstance(goal, TrackingGoal):
-        return protocol.GoalMessage(
-            seq=seq,
-            state_seq=state_seq,
-            task="track",
-            jam=goal.jam,
-            lifters=goal.lifters,
-            cost=goal.cost,
-            target_m=goal.target_m,
-            done=done,
-        )
-    return protocol.GoalMessage(
-        seq=seq,
-        state_seq=state_seq,
-        task="shape",
-        jam=goal.jam,
-        desired_m=[tuple(p) for p in np.asarray(goal.desired_positions_m).tolist()],
-        done=done,
-    )
 
 
 class Coordinator:
@@ -139,9 +101,7 @@ class Coordinator:
                 self._started = True
             status = self.task.update(state)
             finished = status.done or frame.seq >= self.max_ticks
-            goal = goal_message(
-                self._goals_sent, frame.seq, status.goal, self.task, finished
-            )
+            goal = goal_message(self._goals_sent, frame.seq, status.goal, finished)
             self.goals.put(protocol.encode(goal))
             self._goals_sent += 1
             if finished:

@@ -10,8 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-Scenery = list[tuple[str, tuple[float, float], float, float]]
-"""Moving scenery for the pictures: (kind, position, angle, size)."""
+from world.rendering import Scenery, hinge_positions_m
 
 
 @dataclass
@@ -64,15 +63,10 @@ class History:
         return len(self.times_s)
 
     def hinge_positions_m(self, tick: int) -> NDArray[np.float64]:
-        """Where each hinge is at ``tick``.
-
-        Half a spacing behind each subunit along the membrane (a subunit's local y axis
-        is the membrane's direction).
-        """
-        headings = self.headings_rad[tick]
-        half = self.subunit_spacing_m / 2.0
-        tangent = np.stack([-np.sin(headings), np.cos(headings)], axis=1)
-        return self.positions_m[tick] - half * tangent
+        """Where each hinge is at ``tick``."""
+        return hinge_positions_m(
+            self.positions_m[tick], self.headings_rad[tick], self.subunit_spacing_m
+        )
 
     def lifters(self, tick: int) -> NDArray[np.bool_]:
         """Which subunits are lifters at ``tick``.

@@ -10,11 +10,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import pymunk
 
 from agents.algorithm1 import centre_of_geometry
 from agents.policy import TrackingGoal, decide_all, target_direction_rad
 from launch.history import History
+from world.rendering import scenery_of
 from world.scenario import ScenarioOptions, build
 from world.simulation import Simulation
 from world.tasks import ShapeTask, Task, TrackingTask
@@ -26,25 +26,6 @@ class RunResult:
 
     summary: dict[str, object]
     history: History
-
-
-def _scenery(
-    simulation: Simulation,
-) -> list[tuple[str, tuple[float, float], float, float]]:
-    """Moving scenery for the pictures: (kind, position, angle, size)."""
-    items = []
-    for body in simulation.arena.bodies_to_draw():
-        for shape in body.shapes:
-            if isinstance(shape, pymunk.Circle):
-                items.append(("circle", tuple(body.position), body.angle, shape.radius))
-            elif isinstance(shape, pymunk.Poly):
-                size = max(abs(v.x) for v in shape.get_vertices()) * 2.0
-                items.append(("box", tuple(body.position), body.angle, size))
-            elif isinstance(shape, pymunk.Segment):
-                items.append(
-                    ("plate", tuple(body.position), body.angle, shape.b.y - shape.a.y)
-                )
-    return items
 
 
 def _control_loop(
@@ -96,7 +77,7 @@ def _control_loop(
             state.jam_level,
             alpha,
             {**status.metrics, **state.readouts},
-            _scenery(simulation) if simulation.arena.bodies_to_draw() else None,
+            scenery_of(simulation.arena) if simulation.arena.bodies_to_draw() else None,
         )
         if progress is not None:
             progress(state.time_s, status.metrics)

@@ -1,0 +1,47 @@
+"""The PettingZoo env's in-process backend: the physics core in this process."""
+
+import numpy as np
+
+from agents.policy import Goal
+from world.parameters import RobotParameters
+from world.rendering import Scenery, Wall, scenery_of
+from world.scenario import ScenarioOptions, build_simulation
+from world.simulation import Simulation, WorldState
+
+
+class LocalBackend:
+    """Steps a ``Simulation`` built from the env's scenario."""
+
+    def __init__(self, scenario: ScenarioOptions) -> None:
+        self.subunit_spacing_m = RobotParameters(
+            subunit_count=scenario.subunits
+        ).subunit_spacing_m
+        self._simulation: Simulation | None = None
+
+    def reset(self, scenario: ScenarioOptions) -> WorldState:
+        """A fresh simulation of ``scenario`` (its seed set); its first state."""
+        self._simulation = build_simulation(scenario)
+        return self._simulation.state()
+
+    def step(self, eta: np.ndarray, pumps: np.ndarray, goal: Goal) -> WorldState:
+        """One control tick with these η and pumps (``goal`` is for the bus)."""
+        return self._simulation.step(eta, pumps)
+
+    def fail(self, subunit_ids: tuple[int, ...]) -> None:
+        """These subunits fail from the next tick on."""
+        self._simulation.fail(subunit_ids)
+
+    def end_episode(self, goal: Goal) -> None:
+        """Nothing to tell anyone in-process."""
+
+    def walls(self) -> list[Wall]:
+        """The arena's walls, for pictures."""
+        return self._simulation.arena.walls()
+
+    def scenery(self) -> Scenery:
+        """The arena's moving scenery as it is now, for pictures."""
+        arena = self._simulation.arena
+        return scenery_of(arena) if arena.bodies_to_draw() else []
+
+    def close(self) -> None:
+        """Nothing held."""

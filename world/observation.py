@@ -1,0 +1,155 @@
+"""What one subunit can know, as the PettingZoo env's local observation.
+
+Everything here is something a real subunit has: its own pose and its neighbours' from
+the overhead tracker's frame (``agents.protocol.StateFrame``), the world clock, the jam
+level, and the coordinator's broadcast goal. Its velocity is the change of its tracked
+position over the last control period, as a subunit would estimate it from two frames,
+so the env gives the same observation in-process and over the bus. Vectors are in the
+subunit's own frame: forward along its heading, left across it.
+"""
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.alignment import LIFTER_BEHAVIOURS
+from agents.policy import Goal, TrackingGoal, target_direction_rad
+
+FIELDS = (
+    "relative_heading_rad",
+    "target_distance_m",
+    "velocity_forward_mps",
+    "velocity_left_mps",
+    "previous_neighbour_forward_m",
+    "previous_neighbour_left_m",
+    "next_neighbour_forward_m",
+    "next_neighbour_left_m",
+    "jam_level",
+    "desired_forward_m",
+    "desired_left_m",
+    "time_s",
+    "lifters_vibrate",
+    "lifters_align",
+    "lifters_rock",
+    "goal_received",
+    "jam_commanded",
+    "shape_task",
+)
+"""The observation vector's entries, in order.
+
+- ``relative_heading_rad``: x_i = θ_i − α wrapped to [−π, π), α the direction from the
+  robot's centre of geometry to the target (Fig 3b); for shapes, to the shape's centre.
+- ``target_distance_m``: from the subunit to the target (shapes: the shape's centre).
+- ``velocity_*``: the subunit's displacement over the last control period divided by
+  the period, in its own frame (0 at reset).
+- ``previous_neighbour_*``, ``next_neighbour_*``: ring neighbours i − 1 and i + 1,
+  relative to the subunit, in its own frame.
+- ``jam_level``: the membrane's jam level, 0 soft to 1 jammed.
+- ``desired_*``: shapes only, the offset to the subunit's desired position in its own
+  frame (its forward part is eq (9)'s c_i); 0 for tracking.
+- ``time_s``: the world clock (the 0.2 Hz corridor rocking runs on it).
+- ``lifters_*``: the broadcast Algorithm 1 mode, what lifters do (one-hot; all 0 before
+  the first goal and for shapes).
+- ``goal_received``: 1 once the coordinator's first goal has arrived (it is computed
+  from the previous frame, so there is none at reset).
+- ``jam_commanded``: the broadcast pump switch.
+- ``shape_task``: 1 for a shape task, 0 for tracking.
+"""
+
+INDEX = {name: index for index, name in enumerate(FIELDS)}
+"""The position of each entry of ``FIELDS``."""
+
+_INF = math.inf
+_BOUNDS = {
+    "relative_heading_rad": (-math.pi, math.pi),
+    "target_distance_m": (0.0, _INF),
+    "jam_level": (0.0, 1.0),
+    "time_s": (0.0, _INF),
+    "lifters_vibrate": (0.0, 1.0),
+    "lifters_align": (0.0, 1.0),
+    "lifters_rock": (0.0, 1.0),
+    "goal_received": (0.0, 1.0),
+    "jam_commanded": (0.0, 1.0),
+    "shape_task": (0.0, 1.0),
+}
+LOW = np.array([_BOUNDS.get(name, (-_INF, _INF))[0] for name in FIELDS])
+HIGH = np.array([_BOUNDS.get(name, (-_INF, _INF))[1] for name in FIELDS])
+"""Bounds of each entry (unbounded where physics sets none)."""
+
+_LIFTER_COLUMNS = {
+    behaviour: INDEX[f"lifters_{behaviour}"] for behaviour in LIFTER_BEHAVIOURS
+}
+
+
+def _own_frame(
+    dx: NDArray[np.float64],
+    dy: NDArray[np.float64],
+    cos: NDArray[np.float64],
+    sin: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """World-frame vectors (dx, dy) as (forward, left) in each subunit's frame.
+
+    Forward is computed as ``agents.shape_control.heading_projection_m`` computes c_i,
+    term for term, so a policy reading it decides exactly as the shape law would.
+    """
+    return dx * cos + dy * sin, dy * cos - dx * sin
+
+
+def local_observations(
+    positions_m: NDArray[np.float64],
+    headings_rad: NDArray[np.float64],
+    previous_positions_m: NDArray[np.float64],
+    period_s: float,
+    jam_level: float,
+    time_s: float,
+    target_m: tuple[float, float],
+    goal: Goal | None,
+    desired_positions_m: NDArray[np.float64] | None,
+) -> NDArray[np.float64]:
+    """Every subunit's observation, one row each (N, len(FIELDS)).
+
+    ``target_m``: the tracking target, or the shape's centre. ``goal``: the broadcast
+    goal the subunits act on now (None before the first). ``desired_positions_m``: the
+    shape's assignment, None for tracking.
+    """
+    count = len(positions_m)
+    observations = np.zeros((count, len(FIELDS)))
+    x, y = positions_m[:, 0], positions_m[:, 1]
+    cos, sin = np.cos(headings_rad), np.sin(headings_rad)
+    centre = (positions_m.sum(axis=0) / count).tolist()
+    alpha = target_direction_rad(centre, target_m)
+    relative = headings_rad - alpha
+    observations[:, 0] = (relative + math.pi) % (2.0 * math.pi) - math.pi
+    observations[:, 1] = np.hypot(target_m[0] - x, target_m[1] - y)
+    velocity = (positions_m - previous_positions_m) / period_s
+    observations[:, 2], observations[:, 3] = _own_frame(
+        velocity[:, 0], velocity[:, 1], cos, sin
+    )
+    for column, shift in ((4, 1), (6, -1)):  # i − 1 is rolled forward by one
+        neighbour = np.roll(positions_m, shift, axis=0)
+        observations[:, column], observations[:, column + 1] = _own_frame(
+            neighbour[:, 0] - x, neighbour[:, 1] - y, cos, sin
+        )
+    observations[:, INDEX["jam_level"]] = jam_level
+    if desired_positions_m is not None:
+        column = INDEX["desired_forward_m"]
+        observations[:, column], observations[:, column + 1] = _own_frame(
+            desired_positions_m[:, 0] - x, desired_positions_m[:, 1] - y, cos, sin
+        )
+        observations[:, INDEX["shape_task"]] = 1.0
+    observations[:, INDEX["time_s"]] = time_s
+    if goal is not None:
+        observations[:, INDEX["goal_received"]] = 1.0
+        observations[:, INDEX["jam_commanded"]] = float(goal.jam)
+        if isinstance(goal, TrackingGoal):
+            observations[:, _LIFTER_COLUMNS[goal.lifters]] = 1.0
+    return observations
+
+
+def lifters_of(observation: NDArray[np.float64]) -> str | None:
+    """The broadcast lifter behaviour in one observation, None if there is none."""
+    for behaviour, column in _LIFTER_COLUMNS.items():
+        if observation[column] == 1.0:
+            return behaviour
+    return None

@@ -1,0 +1,304 @@
+"""The PettingZoo env: PettingZoo's own API tests, and what the env promises."""
+
+import math
+
+import numpy as np
+import pytest
+from pettingzoo.test import (
+    api_test,
+    max_cycles_test,
+    parallel_api_test,
+    parallel_seed_test,
+)
+
+from launch.sim import run
+from world import bcsr_v0
+from world.observation import FIELDS, INDEX
+from world.scenario import ScenarioOptions
+
+CONFIGURATIONS = {
+    "track": {},
+    "track-align-jam": {"align": True, "jam": "auto"},
+    "track-jam-always": {"jam": "always", "n_subunits": 16},
+    "shape-line": {"task": "shape", "shape": "line"},
+    "shape-triangle": {"task": "shape", "shape": "triangle", "n_subunits": 14},
+    "corridor-line": {"task": "corridor", "start": "line"},
+    "failures": {"failures": {0: [3], 20: [0, 5], 40: 9}},
+}
+
+
+@pytest.mark.parametrize("name", CONFIGURATIONS)
+def test_parallel_api(name):
+    env = bcsr_v0.parallel_env(**CONFIGURATIONS[name])
+    parallel_api_test(env, num_cycles=150)
+    env.close()
+
+
+@pytest.mark.parametrize("name", ["track", "shape-line", "failures"])
+def test_parallel_seed(name):
+    parallel_seed_test(
+        lambda: bcsr_v0.parallel_env(max_cycles=120, **CONFIGURATIONS[name]),
+        num_cycles=120,
+    )
+
+
+def test_max_cycles():
+    max_cycles_test(bcsr_v0)
+
+
+def test_aec_api():
+    api_test(bcsr_v0.env(max_cycles=60), num_cycles=60)
+
+
+def test_metadata_and_spaces():
+    env = bcsr_v0.parallel_env(n_subunits=8)
+    assert env.metadata["name"] == "bcsr_v0"
+    assert env.possible_agents == [f"subunit_{i}" for i in range(8)]
+    assert env.action_space("subunit_3").n == 3
+    assert env.observation_space("subunit_3").shape == (len(FIELDS),)
+    observations, _ = env.reset(seed=1)
+    for agent, observation in observations.items():
+        assert env.observation_space(agent).contains(observation)
+    assert env.state().shape == env.state_space.shape == (8 * 8 + 4,)
+
+
+def _turn(vectors, headings):
+    """World-frame vectors turned into each subunit's (forward, left) frame."""
+    cos, sin = np.cos(headings), np.sin(headings)
+    return np.stack(
+        [
+            vectors[:, 0] * cos + vectors[:, 1] * sin,
+            vectors[:, 1] * cos - vectors[:, 0] * sin,
+        ],
+        axis=1,
+    )
+
+
+def test_observation_is_what_the_subunit_sees():
+    env = bcsr_v0.parallel_env(align=True, target=(1.0, 0.5))
+    env.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        before = env.state().reshape(-1)[: 8 * 12].reshape(12, 8)[:, :2].copy()
+        actions = {agent: int(rng.integers(3)) for agent in env.agents}
+        observations, *_ = env.step(actions)
+    state = env.state()[: 8 * 12].reshape(12, 8)
+    positions, headings = state[:, :2], state[:, 2]
+    rows = np.array([observations[f"subunit_{i}"] for i in range(12)])
+    centre = positions.mean(axis=0)
+    alpha = math.atan2(0.5 - centre[1], 1.0 - centre[0])
+    relative = np.angle(np.exp(1j * (headings - alpha)))
+    np.testing.assert_allclose(
+        rows[:, INDEX["relative_heading_rad"]], relative, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        rows[:, INDEX["target_distance_m"]],
+        np.hypot(1.0 - positions[:, 0], 0.5 - positions[:, 1]),
+    )
+    velocity = _turn((positions - before) / 0.1, headings)
+    np.testing.assert_allclose(
+        rows[:, [INDEX["velocity_forward_mps"], INDEX["velocity_left_mps"]]],
+        velocity,
+        atol=1e-12,
+    )
+    for name, neighbour in (("previous", -1), ("next", 1)):
+        offsets = positions[(np.arange(12) + neighbour) % 12] - positions
+        np.testing.assert_allclose(
+            rows[
+                :,
+                [
+                    INDEX[f"{name}_neighbour_forward_m"],
+                    INDEX[f"{name}_neighbour_left_m"],
+                ],
+            ],
+            _turn(offsets, headings),
+            atol=1e-12,
+        )
+        # Neighbours on the loop sit about one spacing (18 cm) apart.
+        distances = np.hypot(*offsets.T)
+        assert np.all((distances > 0.09) & (distances < 0.19))
+    assert np.all(rows[:, INDEX["goal_received"]] == 1.0)
+    assert np.all(rows[:, INDEX["shape_task"]] == 0.0)
+    lifters = rows[
+        :, [INDEX["lifters_vibrate"], INDEX["lifters_align"], INDEX["lifters_rock"]]
+    ]
+    assert np.all(lifters.sum(axis=1) == 1.0)
+
+
+def test_first_observation_has_no_goal_and_no_velocity():
+    env = bcsr_v0.parallel_env()
+    observations, _ = env.reset(seed=0)
+    rows = np.array(list(observations.values()))
+    assert np.all(rows[:, INDEX["goal_received"]] == 0.0)
+    assert np.all(rows[:, INDEX["velocity_forward_mps"]] == 0.0)
+    assert all(bcsr_v0.baseline_action(row) == bcsr_v0.LIFT_ACTION for row in rows)
+
+
+def test_shape_observation_offsets_to_the_desired_positions():
+    env = bcsr_v0.parallel_env(task="shape", shape="c")
+    observations, _ = env.reset(seed=2)
+    state = env.state()[: 8 * 12].reshape(12, 8)
+    offsets = _turn(state[:, 6:8] - state[:, :2], state[:, 2])
+    rows = np.array([observations[f"subunit_{i}"] for i in range(12)])
+    np.testing.assert_allclose(
+        rows[:, [INDEX["desired_forward_m"], INDEX["desired_left_m"]]],
+        offsets,
+        atol=1e-12,
+    )
+    assert np.all(rows[:, INDEX["shape_task"]] == 1.0)
+
+
+@pytest.mark.parametrize(
+    ("env_options", "sim_options"),
+    [
+        ({"align": True}, {"align": True}),
+        ({"align": True, "jam": "auto"}, {"align": True, "jam": True}),
+        ({"task": "shape", "shape": "triangle"}, {"shape": "triangle"}),
+        (
+            {"task": "corridor", "start": "line", "max_cycles": 300},
+            {"arena": "corridor", "start": "line", "max_time_s": 30.0},
+        ),
+        ({"failures": {0: [1, 6]}}, {"failed": (1, 6)}),
+    ],
+    ids=["align", "align-jam", "shape", "corridor", "failed"],
+)
+def test_baseline_reproduces_bcsr_sim(env_options, sim_options):
+    seed = 3
+    env = bcsr_v0.parallel_env(**env_options)
+    observations, _ = env.reset(seed=seed)
+    positions = [env.state()[: 8 * 12].reshape(12, 8)[:, :2]]
+    while env.agents:
+        observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
+        positions.append(env.state()[: 8 * 12].reshape(12, 8)[:, :2])
+    history = run(ScenarioOptions(seed=seed, **sim_options)).history
+    assert len(positions) == len(history)
+    for tick, (ours, theirs) in enumerate(
+        zip(positions, history.positions_m, strict=True)
+    ):
+        assert np.abs(ours - theirs).max() <= 1e-9, f"tick {tick}"
+
+
+def test_baseline_reaches_the_target_and_rewards_add_up_to_the_progress():
+    env = bcsr_v0.parallel_env(align=True)
+    observations, infos = env.reset(seed=0)
+    start_distance = infos["subunit_0"]["distance_m"]
+    total = 0.0
+    while env.agents:
+        observations, rewards, terminations, truncations, infos = env.step(
+            bcsr_v0.baseline_actions(observations)
+        )
+        assert len(set(rewards.values())) == 1  # shared by the team
+        total += rewards["subunit_0"]
+    assert all(terminations.values()) and not any(truncations.values())
+    assert env.cycles < env.max_cycles
+    final = infos["subunit_0"]
+    assert total == pytest.approx(start_distance - final["distance_m"], abs=1e-9)
+    assert 0.0 <= final["normalised_alignment"] <= 1.0
+    assert final["f_active"] == pytest.approx(1.0)
+
+
+def test_baseline_beats_random_actions():
+    def progress(policy, seed):
+        env = bcsr_v0.parallel_env(align=True, max_cycles=150)
+        observations, _ = env.reset(seed=seed)
+        env.action_space("subunit_0").seed(seed)
+        total = 0.0
+        while env.agents:
+            observations, rewards, *_ = env.step(policy(env, observations))
+            total += next(iter(rewards.values()))
+        return total
+
+    def random_policy(env, observations):
+        return {agent: env.action_space(agent).sample() for agent in observations}
+
+    def baseline(env, observations):
+        return bcsr_v0.baseline_actions(observations)
+
+    for seed in range(2):
+        assert progress(baseline, seed) > progress(random_policy, seed) + 0.1
+
+
+def test_failures_remove_agents_and_stop_their_subunits():
+    env = bcsr_v0.parallel_env(align=True, failures={0: [4], 10: [2, 7]})
+    observations, _ = env.reset(seed=0)
+    assert "subunit_4" not in env.agents and len(env.agents) == 11
+    for step in range(1, 13):
+        observations, rewards, terminations, truncations, infos = env.step(
+            bcsr_v0.baseline_actions(observations)
+        )
+        dying = {"subunit_2", "subunit_7"} if step == 10 else set()
+        assert {agent for agent, done in terminations.items() if done} == dying
+        if step == 10:
+            assert set(rewards) == set(terminations) and len(rewards) == 11
+    assert sorted(env.agents) == sorted(
+        f"subunit_{i}" for i in range(12) if i not in (2, 4, 7)
+    )
+    failed = env.state()[: 8 * 12].reshape(12, 8)[:, 5]
+    assert failed.nonzero()[0].tolist() == [2, 4, 7]
+    # f_active (eq 12) counts only the live subunits' share of the pulling.
+    assert infos["subunit_0"]["f_active"] < 1.0
+
+
+def test_jam_always_jams_within_the_papers_five_seconds():
+    env = bcsr_v0.parallel_env(jam="always", max_cycles=60)
+    observations, _ = env.reset(seed=0)
+    while env.agents:
+        observations, *_ = env.step(dict.fromkeys(env.agents, bcsr_v0.LIFT_ACTION))
+    level = observations["subunit_0"][INDEX["jam_level"]]
+    assert level == pytest.approx(1.0)
+    never = bcsr_v0.parallel_env(jam="never", max_cycles=60)
+    observations, _ = never.reset(seed=0)
+    while never.agents:
+        observations, *_ = never.step(dict.fromkeys(never.agents, bcsr_v0.LIFT_ACTION))
+    assert observations["subunit_0"][INDEX["jam_level"]] == 0.0
+
+
+def test_rgb_array_render():
+    env = bcsr_v0.parallel_env(render_mode="rgb_array", failures={0: [0]})
+    env.reset(seed=0)
+    env.step(dict.fromkeys(env.agents, 2))
+    picture = env.render()
+    assert picture.shape == (480, 480, 3) and picture.dtype == np.uint8
+    colours = {tuple(c) for c in picture.reshape(-1, 3)[::7].tolist()}
+    assert (255, 255, 255) in colours  # the floor
+    assert (40, 110, 220) in colours  # a subunit pulling forward
+    assert (90, 90, 90) in colours  # the failed subunit
+
+
+@pytest.mark.parametrize(
+    ("options", "named"),
+    [
+        ({"n_subunit": 12, "colour": "red"}, "colour, n_subunit"),
+        ({"task": "swim"}, "task"),
+        ({"jam": "sometimes"}, "jam"),
+        ({"render_mode": "ascii"}, "render_mode"),
+        ({"n_subunits": 3}, "subunits"),
+        ({"n_subunits": 12.5}, "n_subunits"),
+        ({"task": "shape"}, "shape"),
+        ({"task": "shape", "shape": "star"}, "shape"),
+        ({"shape": "line"}, "shape"),
+        ({"max_cycles": 0}, "max_cycles"),
+        ({"target": "far"}, "target"),
+        ({"target": (1.0, math.nan)}, "target"),
+        ({"failures": {3: [12]}}, "failures"),
+        ({"failures": {-1: [2]}}, "failures"),
+        ({"failures": {3: [2], 5: [2]}}, "failures"),
+        ({"failures": [2, 3]}, "failures"),
+        ({"backend": "ros"}, "backend"),
+    ],
+)
+def test_invalid_options_are_named(options, named):
+    with pytest.raises(ValueError, match=named):
+        bcsr_v0.parallel_env(**options)
+
+
+def test_invalid_actions_are_refused():
+    env = bcsr_v0.parallel_env()
+    env.reset(seed=0)
+    actions = dict.fromkeys(env.agents, 1)
+    with pytest.raises(ValueError, match="subunit_3"):
+        env.step({**actions, "subunit_3": 5})
+    with pytest.raises(ValueError, match="no action for subunit_0"):
+        env.step({agent: 1 for agent in env.agents[1:]})
+    with pytest.raises(ValueError, match="subunit_99"):
+        env.step({**actions, "subunit_99": 1})

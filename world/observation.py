@@ -8,6 +8,7 @@ so the env gives the same observation in-process and over the bus. Vectors are i
 subunit's own frame: forward along its heading, left across it.
 """
 
+import functools
 import math
 
 import numpy as np
@@ -96,6 +97,13 @@ def _own_frame(
     return dx * cos + dy * sin, dy * cos - dx * sin
 
 
+@functools.cache
+def _ring_neighbours(count: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Each subunit's ring neighbours i − 1 and i + 1 (the loop closes)."""
+    ids = np.arange(count)
+    return (ids - 1) % count, (ids + 1) % count
+
+
 def local_observations(
     positions_m: NDArray[np.float64],
     headings_rad: NDArray[np.float64],
@@ -126,8 +134,9 @@ def local_observations(
     observations[:, 2], observations[:, 3] = _own_frame(
         velocity[:, 0], velocity[:, 1], cos, sin
     )
-    for column, shift in ((4, 1), (6, -1)):  # i − 1 is rolled forward by one
-        neighbour = np.roll(positions_m, shift, axis=0)
+    previous, following = _ring_neighbours(count)
+    for column, neighbours in ((4, previous), (6, following)):
+        neighbour = positions_m[neighbours]
         observations[:, column], observations[:, column + 1] = _own_frame(
             neighbour[:, 0] - x, neighbour[:, 1] - y, cos, sin
         )

@@ -166,7 +166,6 @@ class Robot:
         self._modes = np.full(n, VIBRATING, dtype=np.int8)
         self._last_eta: NDArray[np.integer] | None = None
         self._last_failed: NDArray[np.bool_] | None = None
-        self._eta = np.zeros(n, dtype=np.int8)
         self._jam_level = 0.0
         self._clutches_in_space = False
         self._table = _BodyTable(space, self.subunits)
@@ -185,11 +184,11 @@ class Robot:
         for i in changed:
             self._floors[i].set_mode(int(modes[i]))
         self._modes = modes
-        self._eta = eta * (modes == DRIVING)
+        self._table.set_drive(eta * (modes == DRIVING), self.parameters)
 
     def drive(self) -> None:
         """Apply every driving wheg's force for the next physics step."""
-        self._table.wheg_forces(self._eta, self.parameters)
+        self._table.wheg_forces()
 
     def set_jam_level(self, level: float) -> None:
         """Set how rigid the membrane is, 0 (soft) to 1 (fully jammed).
@@ -245,6 +244,7 @@ class _BodyTable:
         self._complex_forces = self._forces.view(np.complex128).reshape(-1)
         self._force_write = pymunk.batch.Buffer()
         self._force_write.set_float_buf(self._forces.reshape(-1))
+        self._driving = False
 
     def _get(self, fields: pymunk.batch.BodyFields, width: int) -> NDArray[np.float64]:
         self._read.clear()
@@ -258,16 +258,26 @@ class _BodyTable:
         table = self._get(self._POSE, 3)[self._subunit_rows]
         return table[:, :2].copy(), table[:, 2].copy()
 
-    def wheg_forces(self, eta: NDArray[np.int8], p: RobotParameters) -> None:
+    def set_drive(self, eta: NDArray[np.int8], p: RobotParameters) -> None:
+        """Take each subunit's η (0 for any not driving) until the next call."""
+        self._driving = bool(eta.any())
+        self._stall_n = p.wheg_traction_n
+        self._drive_n = p.wheg_traction_n * eta.astype(np.float64)
+        self._drives = (eta != 0).astype(np.float64)
+        self._along_per_mps = -p.wheg_traction_n / p.wheg_speed_mps
+        self._across_per_mps = -1j * p.wheg_lateral_grip_n / p.wheg_speed_mps
+
+    def wheg_forces(self) -> None:
         """Set each driving subunit's wheg force (see the module docstring).
 
         Runs before every physics step, so it is written for few numpy calls: at a dozen
-        subunits each call's overhead, not the arithmetic, is the cost. Velocities are
+        subunits each call's overhead, not the arithmetic, is the cost, and what
+        depends only on η is computed once per tick in ``set_drive``. Velocities are
         taken as complex numbers, turned into the subunit's frame by the conjugate of
         its heading's unit vector, and the force turned back. Chipmunk clears forces
         after every step, so with no wheg driving there is nothing to write.
         """
-        if not eta.any():
+        if not self._driving:
             return
         self._read.clear()
         pymunk.batch.get_space_bodies(
@@ -275,17 +285,19 @@ class _BodyTable:
         )
         table = np.frombuffer(self._read.float_buf(), dtype=np.float64)
         table = table.reshape(self._body_count, 3)[self._subunit_rows]
-        heading = np.exp(1j * table[:, 0])
-        local = table[:, 1:3].view(np.complex128)[:, 0] * heading.conjugate()
-        stall = p.wheg_traction_n
+        turn_back = np.exp(table[:, 0] * -1j)  # the heading's conjugate
+        local = table[:, 1:3].view(np.complex128)[:, 0] * turn_back
         # In the subunit's frame, along: F = f_w (η − v_h / v_max), within ±f_w where
         # the wheg slips; across: −(grip / v_max) v_across. Real part along, imaginary
         # part across.
-        force = stall * eta - (stall / p.wheg_speed_mps) * local.real
-        np.clip(force, -stall, stall, out=force)
-        force = force - (1j * p.wheg_lateral_grip_n / p.wheg_speed_mps) * local.imag
-        force *= heading
-        force[eta == 0] = 0.0
+        along = local.real * self._along_per_mps
+        along += self._drive_n
+        np.minimum(along, self._stall_n, out=along)
+        np.maximum(along, -self._stall_n, out=along)
+        force = local.imag * self._across_per_mps
+        force += along
+        force /= turn_back
+        force *= self._drives
         self._complex_forces[self._subunit_rows] = force
         pymunk.batch.set_space_bodies(self._space, self._FORCE, self._force_write)
 
@@ -313,20 +325,21 @@ class SingleSubunit:
         self.space.add(self.body, shape)
         self._floor = _SubunitFloor(self.space, self.body, p)
         self._table = _BodyTable(self.space, [self.body])
-        self._eta = np.zeros(1, dtype=np.int8)
+        self._table.set_drive(np.zeros(1, dtype=np.int8), p)
 
     def command(self, eta: int, failed: bool = False) -> None:
         """Drive (η = ±1), vibrate (η = 0), or fail."""
         mode = FAILED if failed else (DRIVING if eta else VIBRATING)
         if mode != self._floor.mode:
             self._floor.set_mode(mode)
-        self._eta[0] = eta if mode == DRIVING else 0
+        drive = np.array([eta if mode == DRIVING else 0], dtype=np.int8)
+        self._table.set_drive(drive, self.parameters)
 
     def step(
         self, duration_s: float, step_s: float, force_n: tuple[float, float] = (0, 0)
     ):
         """Advance ``duration_s`` with a constant external force on the subunit."""
         for _ in range(round(duration_s / step_s)):
-            self._table.wheg_forces(self._eta, self.parameters)
+            self._table.wheg_forces()
             self.body.apply_force_at_world_point(force_n, self.body.position)
             self.space.step(step_s)

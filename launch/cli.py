@@ -124,6 +124,10 @@ def command_bench(
         from launch.bench_runtime import bench_runtime
 
         return bench_runtime(arguments.json)
+    if arguments.what == "env":
+        from launch.bench_env import bench_env
+
+        return bench_env(arguments.json)
     parser.error(f"unknown benchmark {arguments.what!r}")
     return 2
 
@@ -163,16 +167,21 @@ def build_parser() -> argparse.ArgumentParser:
     bench = commands.add_parser(
         "bench",
         help="measure speed",
-        description="Measure speed and print the figures. 'physics': real-time factor "
-        "of the in-process loop for N = 12, 24, 48 and 96; exits 1 if a goal "
-        "is missed.",
+        description="Measure speed and print the figures; exits 1 if a goal is "
+        "missed. 'physics': real-time factor of the in-process loop for N = 12, 24, "
+        "48 and 96. 'runtime': the distributed runtime with real processes (lockstep "
+        "ticks/s, realtime latency, memory, start-up, failure detection). 'env': "
+        "PettingZoo env steps/s with random actions for N = 12 and 96, next to "
+        "MPE2's simple_spread_v3 (pip install 'bcsr[bench]').",
     )
-    bench.add_argument("what", choices=("physics", "runtime"), help="what to measure")
+    bench.add_argument(
+        "what", choices=("physics", "runtime", "env"), help="what to measure"
+    )
     bench.add_argument(
         "--seconds",
         type=float,
         default=60.0,
-        help="simulated seconds per measurement (default: %(default)s)",
+        help="physics: simulated seconds per measurement (default: %(default)s)",
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(handler=command_bench, parser=bench)

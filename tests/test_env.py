@@ -302,3 +302,26 @@ def test_invalid_actions_are_refused():
         env.step({agent: 1 for agent in env.agents[1:]})
     with pytest.raises(ValueError, match="subunit_99"):
         env.step({**actions, "subunit_99": 1})
+
+
+def test_readme_example_runs_and_prints_its_table():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    block = readme.split("<!-- example: env -->")[1].split("<!-- end example -->")[0]
+    script = block.split("```python\n")[1].split("```")[0]
+    result = subprocess.run(
+        [sys.executable, "-c", script],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
+    rows = result.stdout.strip().splitlines()
+    assert rows[0].split()[0] == "policy" and len(rows) == 7
+    assert all(row.endswith("True") for row in rows[1:4])  # the controller arrives
+    assert all(row.endswith("False") for row in rows[4:])  # random actions do not

@@ -351,11 +351,12 @@ class BcsrEnv(ParallelEnv):
                     f"action for {agent} must be 0, 1 or 2 (η + 1), got {action!r}"
                 )
             eta[self._index[agent]] = int(action) - 1
-        unknown = set(actions) - set(self._index)
-        if unknown:
-            raise ValueError(
-                f"actions for unknown agents: {', '.join(sorted(unknown))}"
-            )
+        if len(actions) > len(self.agents):  # actions for agents gone are ignored
+            unknown = set(actions) - set(self._index)
+            if unknown:
+                raise ValueError(
+                    f"actions for unknown agents: {', '.join(sorted(unknown))}"
+                )
         live = ~self._failed
         pumps = live & self._pumps_on()
         acting = list(self.agents)
@@ -367,7 +368,7 @@ class BcsrEnv(ParallelEnv):
         if newly_failed:
             self._backend.fail(newly_failed)
             self._failed[list(newly_failed)] = True
-        state = dataclasses.replace(state, failed=self._failed.copy())
+        np.copyto(state.failed, self._failed)  # over the bus, ours before the world's
         previous = self._status
         self._goal = self._with_jam_mode(previous.goal)
         self._status = self._task.update(state)

@@ -61,6 +61,13 @@ FIELDS = (
 INDEX = {name: index for index, name in enumerate(FIELDS)}
 """The position of each entry of ``FIELDS``."""
 
+_VECTORS = (
+    ("velocity", "_mps"),
+    ("previous_neighbour", "_m"),
+    ("next_neighbour", "_m"),
+    ("desired", "_m"),
+)
+
 _INF = math.inf
 _BOUNDS = {
     "relative_heading_rad": (-math.pi, math.pi),
@@ -78,6 +85,14 @@ LOW = np.array([_BOUNDS.get(name, (-_INF, _INF))[0] for name in FIELDS])
 HIGH = np.array([_BOUNDS.get(name, (-_INF, _INF))[1] for name in FIELDS])
 """Bounds of each entry (unbounded where physics sets none)."""
 
+_VECTOR_COLUMNS = (
+    [INDEX[f"{name}_forward{unit}"] for name, unit in _VECTORS[:3]],
+    [INDEX[f"{name}_left{unit}"] for name, unit in _VECTORS[:3]],
+)
+_VECTOR_COLUMNS_SHAPE = (
+    [INDEX[f"{name}_forward{unit}"] for name, unit in _VECTORS],
+    [INDEX[f"{name}_left{unit}"] for name, unit in _VECTORS],
+)
 _LIFTER_COLUMNS = {
     behaviour: INDEX[f"lifters_{behaviour}"] for behaviour in LIFTER_BEHAVIOURS
 }
@@ -130,23 +145,23 @@ def local_observations(
     relative = headings_rad - alpha
     observations[:, 0] = (relative + math.pi) % (2.0 * math.pi) - math.pi
     observations[:, 1] = np.hypot(target_m[0] - x, target_m[1] - y)
-    velocity = (positions_m - previous_positions_m) / period_s
-    observations[:, 2], observations[:, 3] = _own_frame(
-        velocity[:, 0], velocity[:, 1], cos, sin
-    )
+    # Every vector a subunit sees, turned into its own frame in one go: its
+    # velocity, its two neighbours' offsets and (shapes) its desired position's.
+    vectors = np.empty((3 if desired_positions_m is None else 4, count, 2))
+    np.subtract(positions_m, previous_positions_m, out=vectors[0])
+    vectors[0] /= period_s
     previous, following = _ring_neighbours(count)
-    for column, neighbours in ((4, previous), (6, following)):
-        neighbour = positions_m[neighbours]
-        observations[:, column], observations[:, column + 1] = _own_frame(
-            neighbour[:, 0] - x, neighbour[:, 1] - y, cos, sin
-        )
-    observations[:, INDEX["jam_level"]] = jam_level
+    np.subtract(positions_m[previous], positions_m, out=vectors[1])
+    np.subtract(positions_m[following], positions_m, out=vectors[2])
+    columns = _VECTOR_COLUMNS
     if desired_positions_m is not None:
-        column = INDEX["desired_forward_m"]
-        observations[:, column], observations[:, column + 1] = _own_frame(
-            desired_positions_m[:, 0] - x, desired_positions_m[:, 1] - y, cos, sin
-        )
+        np.subtract(desired_positions_m, positions_m, out=vectors[3])
         observations[:, INDEX["shape_task"]] = 1.0
+        columns = _VECTOR_COLUMNS_SHAPE
+    forward, left = _own_frame(vectors[..., 0], vectors[..., 1], cos, sin)
+    observations[:, columns[0]] = forward.T
+    observations[:, columns[1]] = left.T
+    observations[:, INDEX["jam_level"]] = jam_level
     observations[:, INDEX["time_s"]] = time_s
     if goal is not None:
         observations[:, INDEX["goal_received"]] = 1.0

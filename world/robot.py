@@ -80,6 +80,11 @@ class _SubunitFloor:
         self.spin = pymunk.GearJoint(floor, body, 0.0, 1.0)
         self.spin.max_bias = 0.0
         space.add(self.spin, self.slide)
+        self._friction_n = {
+            DRIVING: p.wheg_lateral_grip_n,
+            VIBRATING: p.vibrating_friction_n,
+            FAILED: p.failed_friction_n,
+        }
         self.mode = VIBRATING
         self._set_friction(p.vibrating_friction_n)
 
@@ -89,18 +94,11 @@ class _SubunitFloor:
 
     def set_mode(self, mode: int) -> None:
         """Switch between driving, vibrating and failed contact with the floor."""
-        p = self.parameters
         if mode == DRIVING and self.mode != DRIVING:
             self.space.remove(self.slide)
         elif mode != DRIVING and self.mode == DRIVING:
             self.space.add(self.slide)
-        self._set_friction(
-            {
-                DRIVING: p.wheg_lateral_grip_n,
-                VIBRATING: p.vibrating_friction_n,
-                FAILED: p.failed_friction_n,
-            }[mode]
-        )
+        self._set_friction(self._friction_n[mode])
         self.mode = mode
 
 
@@ -164,19 +162,18 @@ class Robot:
 
         self._space = space
         self._modes = np.full(n, VIBRATING, dtype=np.int8)
-        self._last_eta: NDArray[np.integer] | None = None
-        self._last_failed: NDArray[np.bool_] | None = None
+        self._last_commands: tuple[bytes, bytes] | None = None
         self._jam_level = 0.0
         self._clutches_in_space = False
         self._table = _BodyTable(space, self.subunits)
 
     def set_commands(self, eta: NDArray[np.integer], failed: NDArray[np.bool_]) -> None:
         """Apply each subunit's η (−1, 0, +1); failed subunits ignore theirs."""
-        if np.array_equal(eta, self._last_eta) and np.array_equal(
-            failed, self._last_failed
-        ):
+        # Compared as bytes: at a dozen subunits np.array_equal costs more.
+        commands = (eta.astype(np.int8, copy=False).tobytes(), failed.tobytes())
+        if commands == self._last_commands:
             return  # the usual tick: nobody changed role
-        self._last_eta, self._last_failed = eta.copy(), failed.copy()
+        self._last_commands = commands
         modes = np.full(len(eta), VIBRATING, dtype=np.int8)
         modes[eta != 0] = DRIVING
         modes[failed] = FAILED

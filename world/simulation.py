@@ -148,9 +148,10 @@ class Simulation:
         n = self.subunit_count
         if eta.shape != (n,) or pumps.shape != (n,):
             raise ValueError(f"need one η and one pump switch per subunit ({n})")
-        eta_int = eta.astype(np.int8)
+        eta_int = eta if eta.dtype == np.int8 else eta.astype(np.int8)
         if not (
-            np.array_equal(eta_int, eta) and -1 <= eta_int.min() <= eta_int.max() <= 1
+            (eta_int is eta or np.array_equal(eta_int, eta))
+            and -1 <= eta_int.min() <= eta_int.max() <= 1
         ):
             raise ValueError("η must be −1, 0 or +1")
         inert = (

@@ -1,0 +1,96 @@
+"""``bcsr bench env``: steps per second of the PettingZoo env, next to MPE2's.
+
+Both envs are stepped with random actions drawn beforehand (so the figure is the env's
+cost, not the sampler's) for N = 12 and N = 96 agents: ours (``world.bcsr_v0``,
+in-process backend) and PettingZoo's MPE2 ``simple_spread_v3`` with as many agents, if
+``mpe2`` is installed (``pip install 'bcsr[bench]'``). An episode that ends is reset,
+off the clock.
+"""
+
+import json
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+GOALS = {
+    "bcsr_steps_per_s_12_over_mpe2": (">=", 10.0),
+    "bcsr_steps_per_s_96": (">=", 300.0),
+}
+"""What issue #4 asks for."""
+
+STEPS = {("bcsr", 12): 3000, ("bcsr", 96): 600, ("mpe2", 12): 600, ("mpe2", 96): 30}
+"""Steps timed per measurement: a few seconds each on a 2-core machine."""
+
+
+def _steps_per_s(make: Callable, agents: int, steps: int, seed: int = 0) -> float:
+    """Random-action steps per second of the parallel env ``make()``."""
+    env = make()
+    env.reset(seed=seed)
+    names = list(env.possible_agents)
+    choices = env.action_space(names[0]).n
+    actions = (
+        np.random.default_rng(seed).integers(0, choices, size=(steps, agents)).tolist()
+    )
+    elapsed = 0.0
+    for row in actions:
+        if not env.agents:
+            env.reset()
+        step_actions = dict(zip(env.agents, row, strict=False))
+        started = time.perf_counter()
+        env.step(step_actions)
+        elapsed += time.perf_counter() - started
+    env.close()
+    return steps / elapsed
+
+
+def _bcsr(agents: int) -> Callable:
+    from world import bcsr_v0
+
+    return lambda: bcsr_v0.parallel_env(n_subunits=agents, max_cycles=10**9)
+
+
+def _mpe2(agents: int) -> Callable | None:
+    try:
+        from mpe2 import simple_spread_v3
+    except ImportError:
+        return None
+    return lambda: simple_spread_v3.parallel_env(N=agents, max_cycles=10**9)
+
+
+def bench_env(emit_json: bool = False) -> int:
+    """Print the env figures; exit 1 if a goal is missed or cannot be measured."""
+    figures: dict[str, float | None] = {}
+    for agents in (12, 96):
+        _steps_per_s(_bcsr(agents), agents, 50)  # warm caches first
+        ours = _steps_per_s(_bcsr(agents), agents, STEPS[("bcsr", agents)])
+        figures[f"bcsr_steps_per_s_{agents}"] = ours
+        make_mpe2 = _mpe2(agents)
+        theirs = (
+            None
+            if make_mpe2 is None
+            else _steps_per_s(make_mpe2, agents, STEPS[("mpe2", agents)])
+        )
+        figures[f"mpe2_steps_per_s_{agents}"] = theirs
+        figures[f"bcsr_steps_per_s_{agents}_over_mpe2"] = (
+            None if theirs is None else ours / theirs
+        )
+        if not emit_json:
+            line = f"N = {agents:2d}: bcsr_v0 {ours:7.0f} steps/s"
+            if theirs is None:
+                line += "; MPE2 not installed (pip install 'bcsr[bench]')"
+            else:
+                line += f", MPE2 simple_spread_v3 {theirs:6.1f} steps/s"
+                line += f" ({ours / theirs:.1f}×)"
+            print(line, flush=True)
+    missed = [
+        name
+        for name, (sense, goal) in GOALS.items()
+        if figures.get(name) is None
+        or (figures[name] < goal if sense == ">=" else figures[name] > goal)
+    ]
+    if emit_json:
+        print(json.dumps({"env": figures, "goals_missed": missed}))
+    else:
+        print("goals: " + ("all met" if not missed else "MISSED " + ", ".join(missed)))
+    return 1 if missed else 0

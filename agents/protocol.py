@@ -14,6 +14,7 @@ Keys, all under ``bcsr/<robot>/`` so several robots share one bus:
 | ``agent/<id>/command`` | agent ``id`` | ``CommandMessage`` |
 | ``world/event`` | world | ``EventMessage`` (failures, rejoins, drops) |
 | ``coordinator/outcome`` | coordinator | ``OutcomeMessage`` when the task ends |
+| ``world/reset`` | PettingZoo env | ``ResetMessage`` (worlds with ``--serve``) |
 | ``alive/world`` | world | liveliness token |
 | ``alive/coordinator`` | coordinator | liveliness token |
 | ``alive/agent/<id>`` | agent ``id`` | liveliness token |
@@ -72,6 +73,11 @@ class Keys:
         return f"{self.prefix}/world/event"
 
     @property
+    def reset(self) -> str:
+        """Requests to start a new episode (a world started with ``--serve``)."""
+        return f"{self.prefix}/world/reset"
+
+    @property
     def goal(self) -> str:
         """The coordinator's broadcast goal."""
         return f"{self.prefix}/coordinator/goal"
@@ -128,6 +134,7 @@ class StateFrame:
     world waits for every agent's answer before the next tick. ``goal`` is the
     coordinator's latest goal, relayed by the world: the one every subunit acts on this
     tick (in lockstep, the goal computed from the previous frame; none at frame 0).
+    ``episode`` is the ``ResetMessage`` that started this episode (0 without one).
     """
 
     seq: int
@@ -141,6 +148,7 @@ class StateFrame:
     jam_level: float = 0.0
     dropped: int = 0
     lockstep: bool = False
+    episode: int = 0
 
     @property
     def subunit_count(self) -> int:
@@ -163,6 +171,7 @@ class StateFrame:
             "jam": self.jam_level,
             "dropped": self.dropped,
             "lockstep": self.lockstep,
+            "episode": self.episode,
         }
 
 
@@ -273,9 +282,45 @@ class OutcomeMessage:
         return {"v": PROTOCOL_VERSION, "kind": "outcome", "summary": self.summary}
 
 
-def encode(
-    message: StateFrame | GoalMessage | CommandMessage | EventMessage | OutcomeMessage,
-) -> bytes:
+@dataclass(frozen=True)
+class ResetMessage:
+    """A request to a world serving episodes (``bcsr world --serve``) to start one.
+
+    ``seq`` names the episode (its frames carry it as ``episode``; choose one not used
+    before, and > 0). The world rebuilds its robot at the initial rotation of ``seed``
+    (as ``bcsr sim --seed``), with the ``failed`` subunits failed and every other one
+    live, and ends the episode after ``max_ticks`` ticks, when a goal says done, or
+    when the next reset comes.
+    """
+
+    seq: int
+    seed: int
+    max_ticks: int
+    failed: list[int] = field(default_factory=list)
+
+    def to_wire(self) -> dict[str, Any]:
+        """This message as the plain dict that ``encode`` packs."""
+        return {
+            "v": PROTOCOL_VERSION,
+            "kind": "reset",
+            "seq": self.seq,
+            "seed": self.seed,
+            "max_ticks": self.max_ticks,
+            "failed": self.failed,
+        }
+
+
+Message = (
+    StateFrame
+    | GoalMessage
+    | CommandMessage
+    | EventMessage
+    | OutcomeMessage
+    | ResetMessage
+)
+
+
+def encode(message: Message) -> bytes:
     """The msgpack bytes of a message."""
     return msgpack.packb(message.to_wire(), use_bin_type=True)
 
@@ -404,6 +449,7 @@ def decode_state(payload: bytes) -> DecodeResult:
                 dropped=_integer(data, "dropped", 0, 2**62),
                 lockstep=_flag(data, "lockstep"),
                 goal=goal,
+                episode=_integer(data, "episode", 0, 2**62) if "episode" in data else 0,
             )
         )
     except Malformed as error:
@@ -631,5 +677,26 @@ def decode_outcome(payload: bytes) -> DecodeResult:
         if not isinstance(summary, dict):
             raise Malformed("summary must be a map")
         return DecodeResult(OutcomeMessage(summary=summary))
+    except Malformed as error:
+        return DecodeResult(error=str(error))
+
+
+def decode_reset(payload: bytes, subunit_count: int) -> DecodeResult:
+    """A ``ResetMessage`` from bytes, or why it is malformed or out of range."""
+    try:
+        data = _unpack(payload, "reset", max_bytes=65536)
+        failed = data.get("failed")
+        if not isinstance(failed, list) or len(failed) > subunit_count:
+            raise Malformed("failed must be a list of subunit ids")
+        return DecodeResult(
+            ResetMessage(
+                seq=_integer(data, "seq", 1, 2**62),
+                seed=_integer(data, "seed", 0, 2**62),
+                max_ticks=_integer(data, "max_ticks", 1, 2**62),
+                failed=sorted(
+                    {_integer({"id": i}, "id", 0, subunit_count - 1) for i in failed}
+                ),
+            )
+        )
     except Malformed as error:
         return DecodeResult(error=str(error))

@@ -117,3 +117,17 @@ def test_world_refuses_timeouts_that_are_not_positive(arguments: list[str]) -> N
     result = bcsr("world", *arguments, check=False)
     assert result.returncode == 2
     assert "must be a positive number of seconds" in result.stderr
+
+
+def test_world_serves_episodes_only_in_lockstep() -> None:
+    result = bcsr("world", "--serve", "--clock", "realtime", check=False)
+    assert result.returncode == 2
+    assert "--serve needs --clock lockstep" in result.stderr
+    assert "--serve" in bcsr("world", "--help").stdout
+
+
+def test_bench_env_prints_steps_per_second() -> None:
+    result = bcsr("bench", "env", "--json", check=False)
+    assert result.returncode in (0, 1)  # 1 only if a goal is missed on a busy machine
+    figures = json.loads(result.stdout)["env"]
+    assert figures["bcsr_steps_per_s_12"] > 0 and figures["bcsr_steps_per_s_96"] > 0

@@ -195,13 +195,14 @@ def test_malformed_messages_on_every_key_crash_nothing_and_are_counted(bus) -> N
         bus.keys.goal,
         bus.keys.outcome,
         bus.keys.event,
+        bus.keys.reset,  # this world does not serve episodes: every reset is dropped
         f"{bus.keys.prefix}/agent/x/command",
     ]
     sent_to_world = 0
     for key in keys:
         for payload in payloads:
             session.put(key, payload)
-            if "/agent/" in key and key.endswith("/command"):
+            if ("/agent/" in key and key.endswith("/command")) or key == bus.keys.reset:
                 sent_to_world += 1
     # A malformed liveliness token: not a subunit the world knows.
     token = session.liveliness().declare_token(f"{bus.keys.prefix}/alive/agent/77")

@@ -308,6 +308,7 @@ class BcsrEnv(ParallelEnv):
         else:
             episode_seed = int(self._seeds.integers(2**31 - 1))
         scenario = dataclasses.replace(self._scenario, seed=episode_seed)
+        self._backend.max_ticks = self.max_cycles
         state = self._backend.reset(scenario)
         self._task: Task = build_task(scenario)
         self._task.start(state)

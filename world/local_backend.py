@@ -17,6 +17,7 @@ class LocalBackend:
             subunit_count=scenario.subunits
         ).subunit_spacing_m
         self._simulation: Simulation | None = None
+        self.max_ticks = 1  # the bus backend's; the env truncates by itself
 
     def reset(self, scenario: ScenarioOptions) -> WorldState:
         """A fresh simulation of ``scenario`` (its seed set); its first state."""

@@ -18,6 +18,7 @@ bridge replaces this process by speaking the same protocol (``agents.protocol``)
 
 import argparse
 import collections
+import dataclasses
 import json
 import logging
 import math
@@ -83,7 +84,9 @@ class WorldProcess:
         recorder: Recorder | None = None,
         lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
         command_watchdog_s: float = COMMAND_WATCHDOG_S,
+        scenario: ScenarioOptions | None = None,
     ) -> None:
+        """``scenario``: serve episodes of it (``serve``), each started by a reset."""
         self.session = session
         self.keys = keys
         self.simulation = simulation
@@ -116,6 +119,12 @@ class WorldProcess:
         self._pending: set[int] = set()
         self._goal_due = False
         self._awaiting = "agents"  # or "goal": what the tick loop waits for
+        # Serving episodes: frame numbers run on across episodes, so a command or goal
+        # that answers a frame of an earlier episode can never be taken for this one.
+        self.scenario = scenario
+        self.episode = 0
+        self._next_seq = 0
+        self._reset_pending: protocol.ResetMessage | None = None
         self._condition = threading.Condition()
         self.presence = Inbox(keep_latest=False, condition=self._condition)
         self.outcomes = Inbox(keep_latest=True, condition=self._condition)
@@ -133,6 +142,9 @@ class WorldProcess:
             ),
             session.declare_subscriber(keys.goal, guarded(self._on_goal, self._error)),
             session.declare_subscriber(keys.outcome, self.outcomes.callback),
+            session.declare_subscriber(
+                keys.reset, guarded(self._on_reset, self._error)
+            ),
         ]
         self.state_publisher = session.declare_publisher(keys.state, express=True)
         self.event_publisher = session.declare_publisher(keys.event)
@@ -217,6 +229,19 @@ class WorldProcess:
                 self._goal_due = False
                 self._notify_if_complete()
 
+    def _on_reset(self, sample: zenoh.Sample) -> None:
+        """The reset subscriber's callback: note the request, wake the tick loop."""
+        decoded = protocol.decode_reset(
+            sample.payload.to_bytes(), self.simulation.subunit_count
+        )
+        with self._condition:
+            if decoded.message is None or self.scenario is None:
+                self.dropped += 1
+                log.debug("dropped reset: %s", decoded.error or "not serving (--serve)")
+                return
+            self._reset_pending = decoded.message
+            self._condition.notify_all()
+
     def _notify_if_complete(self) -> None:
         if self.lockstep and not self._still_awaited():
             self._condition.notify_all()
@@ -262,6 +287,7 @@ class WorldProcess:
             goal=self.goal,
             dropped=self.dropped,
             lockstep=self.lockstep,
+            episode=self.episode,
         )
 
     def _open(self, seq: int) -> None:
@@ -297,7 +323,7 @@ class WorldProcess:
                     i for i in self.alive if not self.simulation.failed[i]
                 }
                 self._goal_due = self._goal_due and self.coordinator_alive
-                if not self._still_awaited():
+                if not self._still_awaited() or self._reset_pending is not None:
                     return
                 remaining = deadline - time.monotonic()
                 if remaining <= 0 or not self.running:
@@ -359,11 +385,72 @@ class WorldProcess:
         records the tick and steps the simulation. Publishes a ``stopped`` event with
         the run's statistics at the end.
         """
+        self._episode()
+        self._await_outcome()
+        self.event("stopped", None, json.dumps(self.statistics()))
+
+    def serve(self, join_timeout_s: float = JOIN_TIMEOUT_S) -> None:
+        """Serve episodes until stopped: each starts with a reset and runs as ``run``.
+
+        For the PettingZoo env's bus backend, which speaks for every agent and for the
+        coordinator. An episode ends when a goal says done, after the reset's
+        ``max_ticks``, or when the next reset comes.
+        """
+        while self.running:
+            reset = self._next_reset()
+            if reset is None:
+                break
+            self._begin_episode(reset, join_timeout_s)
+            self._episode()
+            self.event("ended", None, json.dumps(self.statistics()))
+        self.event("stopped", None, json.dumps(self.statistics()))
+
+    def _next_reset(self) -> protocol.ResetMessage | None:
+        while self.running:
+            self._presence()
+            with self._condition:
+                if self._reset_pending is not None:
+                    reset, self._reset_pending = self._reset_pending, None
+                    return reset
+                if not self.presence.pending():
+                    self._condition.wait(0.5)
+        return None
+
+    def _begin_episode(
+        self, reset: protocol.ResetMessage, join_timeout_s: float
+    ) -> None:
+        """A fresh robot for ``reset``; wait until every live subunit's agent is."""
+        scenario = dataclasses.replace(
+            self.scenario, seed=reset.seed, failed=tuple(reset.failed)
+        )
+        period = scenario.simulation.control_period_s
+        with self._condition:
+            self.simulation = build_simulation(scenario)
+            n = self.simulation.subunit_count
+            self.latest = [None] * n
+            self.received_at = [-math.inf] * n
+            self.goal = None
+            self.outcome = None
+            self.max_time_s = reset.max_ticks * period
+            self.episode = reset.seq
+        # The reset says who is live; liveliness may not have caught up yet.
+        expected = set(range(n)) - set(reset.failed)
+        deadline = time.monotonic() + join_timeout_s
+        while self.running and time.monotonic() < deadline:
+            self._presence()
+            if expected <= self.alive and self.coordinator_alive:
+                break
+            self.presence.wait(min(0.1, max(0.0, deadline - time.monotonic())))
+        self.started = True
+        self.event("episode", None, f"{reset.seq} seed {reset.seed}")
+
+    def _episode(self) -> None:
         period = self.simulation.parameters.control_period_s
-        seq = 0
+        seq = self._next_seq
         next_tick = time.monotonic()
         started = time.monotonic()
-        while self.running:
+        self.frames_published = 0
+        while self.running and self._reset_pending is None:
             with self._condition:
                 frame = self.frame(seq)
             self._open(seq)
@@ -371,6 +458,8 @@ class WorldProcess:
             self.frames_published += 1
             if self.lockstep:
                 self._await(seq, "agents", time.monotonic() + self.lockstep_timeout_s)
+                if self._reset_pending is not None:
+                    break
             else:
                 # Commands arrive in their callbacks meanwhile; each subunit runs on
                 # its latest.
@@ -391,9 +480,8 @@ class WorldProcess:
             next_tick += period
             if time.monotonic() > next_tick + period:
                 next_tick = time.monotonic()  # fell behind: do not try to catch up
+        self._next_seq = seq + 1
         self.wall_s = time.monotonic() - started
-        self._await_outcome()
-        self.event("stopped", None, json.dumps(self.statistics()))
 
     def statistics(self) -> dict[str, float]:
         """Figures of the run, for ``bcsr bench runtime`` and the logs."""
@@ -483,6 +571,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--record", metavar="FILE", help="record the run (msgpack stream)")
     run.add_argument(
+        "--serve",
+        action="store_true",
+        help="lockstep only: serve episodes to the PettingZoo env "
+        "(bcsr_v0.parallel_env(backend='bus')), each started by its reset, until "
+        "stopped; --seed, --fail and --max-time are then the env's to choose",
+    )
+    run.add_argument(
         "--join-timeout",
         type=float,
         default=JOIN_TIMEOUT_S,
@@ -512,6 +607,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ):
         if not 0 < seconds < math.inf:
             parser.error(f"{flag} must be a positive number of seconds, got {seconds}")
+    if arguments.serve and arguments.clock != "lockstep":
+        parser.error("--serve needs --clock lockstep")
     try:
         options = ScenarioOptions(
             subunits=arguments.subunits,
@@ -554,6 +651,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             options.max_time_s,
             recorder,
             lockstep_timeout_s=arguments.lockstep_timeout,
+            scenario=options if arguments.serve else None,
         )
 
         def stop(signum: int, frame: object) -> None:
@@ -563,8 +661,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, stop)
         try:
-            world.join(arguments.join_timeout)
-            world.run()
+            if arguments.serve:
+                world.serve(arguments.join_timeout)
+            else:
+                world.join(arguments.join_timeout)
+                world.run()
         finally:
             world.close()
             if recorder is not None:

@@ -1,0 +1,127 @@
+"""The env's bus backend against a real ``bcsr world --clock lockstep --serve``."""
+
+import msgpack
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+from agents import protocol
+from tests.runtime_helpers import PATIENCE_S, Bus, Collector
+from world import bcsr_v0
+
+
+@pytest.fixture
+def served(tmp_path):
+    bus = Bus(tmp_path)
+    bus.start_world("--clock", "lockstep", "--serve", "--subunits", "12")
+    yield bus
+    bus.close()
+
+
+def bus_env(bus, **options):
+    return bcsr_v0.parallel_env(
+        backend="bus",
+        connect=bus.endpoint,
+        robot=bus.robot,
+        timeout_s=PATIENCE_S,
+        **options,
+    )
+
+
+def test_parallel_api_against_a_world_process(served):
+    env = bus_env(served, align=True, failures={0: [5], 25: [3, 9]})
+    parallel_api_test(env, num_cycles=60)
+    env.close()
+
+
+def _trajectory(env, seed):
+    observations, _ = env.reset(seed=seed)
+    states, rows = [env.state()], [np.array(list(observations.values()))]
+    while env.agents:
+        observations, rewards, terminations, truncations, infos = env.step(
+            bcsr_v0.baseline_actions(observations)
+        )
+        states.append(env.state())
+        rows.append(np.array([observations[agent] for agent in sorted(observations)]))
+    return np.array(states), rows
+
+
+def test_the_bus_gives_the_in_process_run_exactly(served):
+    options = {"align": True, "jam": "auto", "failures": {0: [1], 40: [4, 8]}}
+    over_the_bus = bus_env(served, max_cycles=150, **options)
+    in_process = bcsr_v0.parallel_env(max_cycles=150, **options)
+    for seed in (2, 7):  # two episodes on the same world process
+        bus_states, bus_rows = _trajectory(over_the_bus, seed)
+        local_states, local_rows = _trajectory(in_process, seed)
+        assert bus_states.shape == local_states.shape
+        assert np.abs(bus_states - local_states).max() <= 1e-9
+        for ours, theirs in zip(bus_rows, local_rows, strict=True):
+            assert np.abs(ours - theirs).max() <= 1e-9
+    over_the_bus.close()
+
+
+def test_the_world_counts_bad_resets_and_serves_on(served):
+    env = bus_env(served, max_cycles=20)
+    session = served.open()
+    states = Collector(session, served.keys.state, protocol.decode_state)
+    bad = [
+        b"\x00garbage",
+        msgpack.packb({"v": 1, "kind": "reset", "seq": 0, "seed": 1, "max_ticks": 5}),
+        msgpack.packb(
+            {
+                "v": 1,
+                "kind": "reset",
+                "seq": 5,
+                "seed": -1,
+                "max_ticks": 5,
+                "failed": [],
+            }
+        ),
+        msgpack.packb(
+            {
+                "v": 1,
+                "kind": "reset",
+                "seq": 5,
+                "seed": 1,
+                "max_ticks": 5,
+                "failed": [12],
+            }
+        ),
+        msgpack.packb({"v": 1, "kind": "reset", "seq": 5, "seed": 1, "max_ticks": "x"}),
+    ]
+    for payload in bad:
+        session.put(served.keys.reset, payload)
+    observations, _ = env.reset(seed=0)
+    while env.agents:
+        observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
+    frame = states.wait_for(lambda f: f.dropped >= len(bad), "the bad resets counted")
+    assert frame.dropped >= len(bad)
+    assert served.processes.children["world"].running()
+    env.close()
+
+
+def test_an_env_of_another_size_is_refused(served):
+    env = bus_env(served, n_subunits=14)
+    with pytest.raises(ValueError, match="n_subunits=14"):
+        env.reset(seed=0)
+    env.close()
+
+
+def test_no_world_is_a_clear_error(tmp_path):
+    bus = Bus(tmp_path)  # nobody listens on its endpoint
+    with pytest.raises(ConnectionError, match="bcsr world"):
+        bcsr_v0.parallel_env(
+            backend="bus", connect=bus.endpoint, robot=bus.robot, timeout_s=1.0
+        )
+
+
+def test_a_world_that_dies_is_a_clear_error(served):
+    env = bus_env(served, max_cycles=10_000)
+    env.timeout_s = 1.0
+    observations, _ = env.reset(seed=0)
+    env._backend.timeout_s = 2.0
+    served.processes.kill("world")
+    with pytest.raises(TimeoutError, match="no state frame"):
+        for _ in range(10_000):
+            observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
+    env.close()

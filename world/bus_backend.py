@@ -1,0 +1,247 @@
+"""The PettingZoo env's bus backend: a running ``bcsr world --clock lockstep --serve``.
+
+The env speaks for every agent and for the coordinator, over the same protocol
+(``agents.protocol``) as the agent and coordinator processes: it holds each live
+subunit's liveliness token and the coordinator's, publishes each live subunit's command
+and the coordinator's goal for every state frame, and starts each episode with a reset.
+A subunit the env fails loses its token, as a killed agent does, and the world fails it.
+Until the world notices, the subunit has no command, and a lockstep world stops a
+subunit without one for the tick exactly as a failed one, so the run does not depend on
+when the token's removal arrives.
+"""
+
+import itertools
+import threading
+import time
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from agents import protocol
+from agents.bus import BusOptions, Inbox, guarded, open_session
+from agents.policy import Goal
+from world.arenas import make_arena
+from world.frames import goal_message, world_state
+from world.parameters import RobotParameters
+from world.rendering import Scenery, Wall
+from world.scenario import ScenarioOptions
+from world.simulation import WorldState
+
+
+class BusBackend:
+    """Steps a world process over zenoh, speaking for the agents and the coordinator."""
+
+    def __init__(self, scenario: ScenarioOptions, options: dict[str, Any]) -> None:
+        self.subunits = scenario.subunits
+        self.subunit_spacing_m = RobotParameters(
+            subunit_count=scenario.subunits
+        ).subunit_spacing_m
+        arena_options = (
+            {"width_m": scenario.corridor_width_m}
+            if scenario.arena == "corridor"
+            else {}
+        )
+        self._walls = make_arena(scenario.arena, **arena_options).walls()
+        self.timeout_s = float(options["timeout_s"])
+        self.endpoint = options["connect"]
+        self.keys = protocol.Keys(options["robot"])
+        self.dropped = 0
+        self.max_ticks = 1
+        self._condition = threading.Condition()
+        self._frames: dict[int, protocol.StateFrame] = {}
+        self._episode = 0
+        self._episodes = itertools.count(time.time_ns() // 1000 % 2**40 + 1)
+        self._frame: protocol.StateFrame | None = None
+        self._failed: set[int] = set()
+        self._goals_sent = 0
+        self._ticks_answered = 0
+        self._world_up = False
+        self._closed = False
+        try:
+            self.session = open_session(
+                BusOptions(connect=(self.endpoint,), robot=self.keys.robot),
+                give_up_after_s=self.timeout_s,
+            )
+        except ConnectionError as error:
+            raise ConnectionError(
+                f"bcsr_v0 backend='bus': no zenoh peer at {self.endpoint} ({error}); "
+                "start `bcsr world --clock lockstep --serve` there first"
+            ) from None
+        self._world = Inbox(keep_latest=True, condition=self._condition)
+        self._declared: list[Any] = [
+            self.session.declare_subscriber(
+                self.keys.state, guarded(self._on_state, self._error)
+            ),
+            self.session.liveliness().declare_subscriber(
+                self.keys.alive_world, self._world.callback, history=True
+            ),
+            self.session.liveliness().declare_token(self.keys.alive_coordinator),
+        ]
+        # Every tick sends N commands and a goal at once from this one session: with
+        # zenoh's default congestion control (drop) a burst can lose some, and the
+        # world would stop those subunits for the tick. Blocking never loses one.
+        block = zenoh.CongestionControl.BLOCK
+        self._resets = self.session.declare_publisher(
+            self.keys.reset, congestion_control=block
+        )
+        self._goals = self.session.declare_publisher(
+            self.keys.goal, express=True, congestion_control=block
+        )
+        self._commands = [
+            self.session.declare_publisher(
+                self.keys.command(i), express=True, congestion_control=block
+            )
+            for i in range(self.subunits)
+        ]
+        self._encoders = [protocol.CommandEncoder(i) for i in range(self.subunits)]
+        self._tokens: dict[int, Any] = {}
+        self._await_world()
+
+    # ------------------------------------------------------------ bus
+    def _error(self, error: Exception) -> None:
+        with self._condition:
+            self.dropped += 1
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        frame = protocol.decode_state(sample.payload.to_bytes()).message
+        with self._condition:
+            if frame is None:
+                self.dropped += 1
+            elif frame.episode == self._episode:
+                self._frames[frame.seq] = frame
+                self._condition.notify_all()
+
+    def _world_is_up(self) -> bool:
+        item = self._world.get(0)
+        if item is not None:
+            self._world_up = item[2] == zenoh.SampleKind.PUT
+        return self._world_up
+
+    def _await_world(self) -> None:
+        deadline = time.monotonic() + self.timeout_s
+        while not self._world_is_up():
+            if time.monotonic() > deadline:
+                self.close()
+                raise ConnectionError(
+                    f"bcsr_v0 backend='bus': no world for robot {self.keys.robot!r} at "
+                    f"{self.endpoint} within {self.timeout_s:g} s; start `bcsr world "
+                    f"--clock lockstep --serve --robot {self.keys.robot}` first"
+                )
+            self._world.wait(min(0.1, max(0.0, deadline - time.monotonic())))
+
+    def _await_frame(self, seq: int | None) -> protocol.StateFrame:
+        """Frame ``seq`` of this episode (None: its first), or a clear error."""
+        deadline = time.monotonic() + self.timeout_s
+        with self._condition:
+            while True:
+                if seq is None and self._frames:
+                    seq = min(self._frames)
+                if seq is not None and seq in self._frames:
+                    frame = self._frames.pop(seq)
+                    self._frames = {k: v for k, v in self._frames.items() if k > seq}
+                    return frame
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise TimeoutError(
+                        f"bcsr_v0 backend='bus': no state frame from the world for "
+                        f"robot {self.keys.robot!r} within {self.timeout_s:g} s; is "
+                        "`bcsr world --clock lockstep --serve` still running?"
+                    )
+                self._condition.wait(remaining)
+
+    def _set_tokens(self, live: set[int]) -> None:
+        """Hold exactly the live subunits' liveliness tokens."""
+        for subunit in sorted(set(self._tokens) - live):
+            self._tokens.pop(subunit).undeclare()
+        for subunit in sorted(live - set(self._tokens)):
+            self._tokens[subunit] = self.session.liveliness().declare_token(
+                self.keys.alive_agent(subunit)
+            )
+
+    def _publish(self, eta: np.ndarray, pumps: np.ndarray, safe_stop: bool) -> None:
+        seq = self._frame.seq
+        for subunit in range(self.subunits):
+            if subunit in self._failed:
+                continue
+            self._commands[subunit].put(
+                self._encoders[subunit].encode(
+                    self._ticks_answered,
+                    seq,
+                    int(eta[subunit]),
+                    bool(pumps[subunit]),
+                    safe_stop,
+                )
+            )
+        self._ticks_answered += 1
+
+    def _publish_goal(self, goal: Goal, done: bool) -> None:
+        message = goal_message(self._goals_sent, self._frame.seq, goal, done)
+        self._goals.put(protocol.encode(message))
+        self._goals_sent += 1
+
+    # ------------------------------------------------------------ backend
+    def reset(self, scenario: ScenarioOptions) -> WorldState:
+        """Start an episode of ``scenario`` on the world; its first state."""
+        if scenario.subunits != self.subunits:
+            raise ValueError("the scenario changed its number of subunits")
+        self._failed = set(scenario.failed)
+        self._set_tokens(set(range(self.subunits)) - self._failed)
+        with self._condition:
+            self._episode = next(self._episodes)
+            self._frames.clear()
+        reset = protocol.ResetMessage(
+            seq=self._episode,
+            seed=int(scenario.seed or 0),
+            max_ticks=int(self.max_ticks),
+            failed=sorted(self._failed),
+        )
+        self._resets.put(protocol.encode(reset))
+        self._frame = self._await_frame(None)
+        if self._frame.subunit_count != self.subunits:
+            raise ValueError(
+                f"the world for robot {self.keys.robot!r} has "
+                f"{self._frame.subunit_count} subunits; this env was made with "
+                f"n_subunits={self.subunits}: start the world with --subunits "
+                f"{self.subunits}"
+            )
+        return world_state(self._frame)
+
+    def step(self, eta: np.ndarray, pumps: np.ndarray, goal: Goal) -> WorldState:
+        """Answer the current frame for every live subunit and the coordinator."""
+        self._publish(eta, pumps, safe_stop=False)
+        self._publish_goal(goal, done=False)
+        self._frame = self._await_frame(self._frame.seq + 1)
+        return world_state(self._frame)
+
+    def fail(self, subunit_ids: tuple[int, ...]) -> None:
+        """These subunits' agents leave, as killed ones would."""
+        self._failed |= set(subunit_ids)
+        self._set_tokens(set(self._tokens) - self._failed)
+
+    def end_episode(self, goal: Goal) -> None:
+        """Answer the last frame with safe stops and a done goal: the episode ends."""
+        if self._frame is None:
+            return
+        zeros = np.zeros(self.subunits, dtype=np.int8)
+        self._publish(zeros, zeros.astype(bool), safe_stop=True)
+        self._publish_goal(goal, done=True)
+
+    def walls(self) -> list[Wall]:
+        """The arena's walls, for pictures (the world has the same arena)."""
+        return self._walls
+
+    def scenery(self) -> Scenery:
+        """Moving scenery is not on the bus; the env's tasks have none."""
+        return []
+
+    def close(self) -> None:
+        """Leave the bus: the world sees every agent and the coordinator go."""
+        if self._closed:
+            return
+        self._closed = True
+        self._set_tokens(set())
+        for declared in self._declared:
+            declared.undeclare()
+        self._declared = []
+        self.session.close()

@@ -325,3 +325,23 @@ def test_readme_example_runs_and_prints_its_table():
     assert rows[0].split()[0] == "policy" and len(rows) == 7
     assert all(row.endswith("True") for row in rows[1:4])  # the controller arrives
     assert all(row.endswith("False") for row in rows[4:])  # random actions do not
+
+
+def test_human_render_without_a_display_is_a_clear_error():
+    import os
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from world import bcsr_v0; bcsr_v0.parallel_env(render_mode='human')",
+        ],
+        env={**os.environ, "MPLBACKEND": "agg"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode != 0
+    assert "render_mode 'human' needs a display" in result.stderr

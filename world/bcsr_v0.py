@@ -247,6 +247,22 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
     return merged
 
 
+NON_INTERACTIVE_BACKENDS = ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
+"""matplotlib backends that cannot open a window."""
+
+
+def _check_display() -> None:
+    """``render_mode="human"`` opens a matplotlib window: refuse if none can open."""
+    import matplotlib
+
+    backend = matplotlib.get_backend().lower()
+    if backend in NON_INTERACTIVE_BACKENDS:
+        raise ValueError(
+            f"render_mode 'human' needs a display, but matplotlib's backend is "
+            f"{backend!r} (no window can open here); use render_mode='rgb_array'"
+        )
+
+
 class BcsrEnv(ParallelEnv):
     """The robot as a native PettingZoo ``ParallelEnv``: see the module docstring."""
 
@@ -264,6 +280,8 @@ class BcsrEnv(ParallelEnv):
         self._scenario = _scenario(self.options, self._schedule.get(0, ()))
         self.max_cycles = int(self.options["max_cycles"])
         self.render_mode = self.options["render_mode"]
+        if self.render_mode == "human":
+            _check_display()
         self.jam_mode = self.options["jam"]
         self.possible_agents = [_agent(i) for i in range(subunits)]
         self.agents: list[str] = []

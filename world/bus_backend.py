@@ -10,6 +10,7 @@ subunit without one for the tick exactly as a failed one, so the run does not de
 when the token's removal arrives.
 """
 
+import atexit
 import itertools
 import threading
 import time
@@ -69,12 +70,20 @@ class BusBackend:
                 "start `bcsr world --clock lockstep --serve` there first"
             ) from None
         self._world = Inbox(keep_latest=True, condition=self._condition)
+        # Callbacks run on zenoh's own threads (not indirect): zenoh-python's indirect
+        # callbacks run on Python threads that keep the interpreter from exiting while
+        # the session is open, and a user's script may end without env.close().
         self._declared: list[Any] = [
             self.session.declare_subscriber(
-                self.keys.state, guarded(self._on_state, self._error)
+                self.keys.state,
+                zenoh.handlers.Callback(
+                    guarded(self._on_state, self._error), indirect=False
+                ),
             ),
             self.session.liveliness().declare_subscriber(
-                self.keys.alive_world, self._world.callback, history=True
+                self.keys.alive_world,
+                zenoh.handlers.Callback(self._world.callback, indirect=False),
+                history=True,
             ),
             self.session.liveliness().declare_token(self.keys.alive_coordinator),
         ]
@@ -96,6 +105,7 @@ class BusBackend:
         ]
         self._encoders = [protocol.CommandEncoder(i) for i in range(self.subunits)]
         self._tokens: dict[int, Any] = {}
+        atexit.register(self.close)  # leave the bus cleanly if the user never closes
         self._await_world()
 
     # ------------------------------------------------------------ bus
@@ -240,6 +250,7 @@ class BusBackend:
         if self._closed:
             return
         self._closed = True
+        atexit.unregister(self.close)
         self._set_tokens(set())
         for declared in self._declared:
             declared.undeclare()

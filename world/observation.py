@@ -137,7 +137,19 @@ def local_observations(
     shape's assignment, None for tracking.
     """
     count = len(positions_m)
-    observations = np.zeros((count, len(FIELDS)))
+    # What every subunit hears alike, set once and copied to every row.
+    shared = np.zeros(len(FIELDS))
+    shared[INDEX["jam_level"]] = jam_level
+    shared[INDEX["time_s"]] = time_s
+    if desired_positions_m is not None:
+        shared[INDEX["shape_task"]] = 1.0
+    if goal is not None:
+        shared[INDEX["goal_received"]] = 1.0
+        shared[INDEX["jam_commanded"]] = float(goal.jam)
+        if isinstance(goal, TrackingGoal):
+            shared[_LIFTER_COLUMNS[goal.lifters]] = 1.0
+    observations = np.empty((count, len(FIELDS)))
+    observations[:] = shared
     x, y = positions_m[:, 0], positions_m[:, 1]
     cos, sin = np.cos(headings_rad), np.sin(headings_rad)
     centre = (positions_m.sum(axis=0) / count).tolist()
@@ -156,18 +168,10 @@ def local_observations(
     columns = _VECTOR_COLUMNS
     if desired_positions_m is not None:
         np.subtract(desired_positions_m, positions_m, out=vectors[3])
-        observations[:, INDEX["shape_task"]] = 1.0
         columns = _VECTOR_COLUMNS_SHAPE
     forward, left = _own_frame(vectors[..., 0], vectors[..., 1], cos, sin)
     observations[:, columns[0]] = forward.T
     observations[:, columns[1]] = left.T
-    observations[:, INDEX["jam_level"]] = jam_level
-    observations[:, INDEX["time_s"]] = time_s
-    if goal is not None:
-        observations[:, INDEX["goal_received"]] = 1.0
-        observations[:, INDEX["jam_commanded"]] = float(goal.jam)
-        if isinstance(goal, TrackingGoal):
-            observations[:, _LIFTER_COLUMNS[goal.lifters]] = 1.0
     return observations
 
 

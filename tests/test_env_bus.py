@@ -125,3 +125,26 @@ def test_a_world_that_dies_is_a_clear_error(served):
         for _ in range(10_000):
             observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
     env.close()
+
+
+def test_a_script_that_never_closes_the_env_still_exits(served):
+    import subprocess
+    import sys
+
+    script = (
+        "from world import bcsr_v0\n"
+        f"env = bcsr_v0.parallel_env(backend='bus', connect='{served.endpoint}', "
+        f"robot='{served.robot}', max_cycles=5, timeout_s={PATIENCE_S})\n"
+        "observations, _ = env.reset(seed=0)\n"
+        "while env.agents:\n"
+        "    observations, *_ = env.step(bcsr_v0.baseline_actions(observations))\n"
+        "print('done')\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        timeout=PATIENCE_S,
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "done"

@@ -1,10 +1,11 @@
 """``bcsr bench env``: steps per second of the PettingZoo env, next to MPE2's.
 
 Both envs are stepped with random actions drawn beforehand (so the figure is the env's
-cost, not the sampler's) for N = 12 and N = 96 agents: ours (``world.bcsr_v0``,
-in-process backend) and PettingZoo's MPE2 ``simple_spread_v3`` with as many agents, if
-``mpe2`` is installed (``pip install 'bcsr[bench]'``). An episode that ends is reset,
-off the clock.
+cost, not the sampler's) for N = 12 and N = 96 agents, best of three alternated runs
+each (as ``timeit`` reports: the run least disturbed by the rest of the machine):
+ours (``world.bcsr_v0``, in-process backend) and PettingZoo's MPE2 ``simple_spread_v3``
+with as many agents, if ``mpe2`` is installed (``pip install 'bcsr[bench]'``). An
+episode that ends is reset, off the clock.
 """
 
 import json
@@ -19,8 +20,11 @@ GOALS = {
 }
 """What issue #4 asks for."""
 
-STEPS = {("bcsr", 12): 3000, ("bcsr", 96): 600, ("mpe2", 12): 600, ("mpe2", 96): 30}
-"""Steps timed per measurement: a few seconds each on a 2-core machine."""
+STEPS = {("bcsr", 12): 3000, ("bcsr", 96): 600, ("mpe2", 12): 600, ("mpe2", 96): 20}
+"""Steps timed per run: a few seconds each on a 2-core machine."""
+
+RUNS = 3
+"""Runs per measurement; the fastest counts."""
 
 
 def _steps_per_s(make: Callable, agents: int, steps: int, seed: int = 0) -> float:
@@ -63,14 +67,19 @@ def bench_env(emit_json: bool = False) -> int:
     figures: dict[str, float | None] = {}
     for agents in (12, 96):
         _steps_per_s(_bcsr(agents), agents, 50)  # warm caches first
-        ours = _steps_per_s(_bcsr(agents), agents, STEPS[("bcsr", agents)])
-        figures[f"bcsr_steps_per_s_{agents}"] = ours
         make_mpe2 = _mpe2(agents)
-        theirs = (
-            None
-            if make_mpe2 is None
-            else _steps_per_s(make_mpe2, agents, STEPS[("mpe2", agents)])
-        )
+        ours_runs, theirs_runs = [], []
+        for run in range(RUNS):  # alternated, so a slow spell of the machine hits both
+            ours_runs.append(
+                _steps_per_s(_bcsr(agents), agents, STEPS[("bcsr", agents)], run)
+            )
+            if make_mpe2 is not None:
+                theirs_runs.append(
+                    _steps_per_s(make_mpe2, agents, STEPS[("mpe2", agents)], run)
+                )
+        ours = max(ours_runs)
+        theirs = max(theirs_runs) if theirs_runs else None
+        figures[f"bcsr_steps_per_s_{agents}"] = ours
         figures[f"mpe2_steps_per_s_{agents}"] = theirs
         figures[f"bcsr_steps_per_s_{agents}_over_mpe2"] = (
             None if theirs is None else ours / theirs

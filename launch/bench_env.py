@@ -8,13 +8,14 @@ with as many agents, if ``mpe2`` is installed (``pip install 'bcsr[bench]'``). A
 episode that ends is reset, off the clock.
 """
 
-import json
 import time
 from collections.abc import Callable
 
 import numpy as np
 
-GOALS = {
+from launch.goals import Goals, report
+
+GOALS: Goals = {
     "bcsr_steps_per_s_12_over_mpe2": (">=", 10.0),
     "bcsr_steps_per_s_96": (">=", 300.0),
 }
@@ -92,14 +93,4 @@ def bench_env(emit_json: bool = False) -> int:
                 line += f", MPE2 simple_spread_v3 {theirs:6.1f} steps/s"
                 line += f" ({ours / theirs:.1f}×)"
             print(line, flush=True)
-    missed = [
-        name
-        for name, (sense, goal) in GOALS.items()
-        if figures.get(name) is None
-        or (figures[name] < goal if sense == ">=" else figures[name] > goal)
-    ]
-    if emit_json:
-        print(json.dumps({"env": figures, "goals_missed": missed}))
-    else:
-        print("goals: " + ("all met" if not missed else "MISSED " + ", ".join(missed)))
-    return 1 if missed else 0
+    return report("env", figures, GOALS, emit_json)

@@ -15,10 +15,11 @@ from pathlib import Path
 
 from agents import protocol
 from agents.bus import BusOptions, open_session
+from launch.goals import Goals, report
 from launch.launcher import free_loopback_endpoint
 from launch.processes import ProcessGroup, agent_command, python_module
 
-GOALS = {
+GOALS: Goals = {
     "lockstep_ticks_per_s_12": (">=", 500.0),
     "lockstep_ticks_per_s_96": (">=", 50.0),
     "realtime_latency_p99_ms_12": ("<=", 3.0),
@@ -199,14 +200,4 @@ def bench_runtime(emit_json: bool = False) -> int:
         f"ms mean, {1e3 * figures['detection_delay_s_max']:.0f} ms max "
         f"({len(result['detection_delays_s'])} kills)"
     )
-    missed = [
-        name
-        for name, (sense, goal) in GOALS.items()
-        if figures.get(name) is None
-        or (figures[name] < goal if sense == ">=" else figures[name] > goal)
-    ]
-    if emit_json:
-        print(json.dumps({"runtime": figures, "goals_missed": missed}))
-    else:
-        show("goals: " + ("all met" if not missed else "MISSED " + ", ".join(missed)))
-    return 1 if missed else 0
+    return report("runtime", figures, GOALS, emit_json)

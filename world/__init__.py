@@ -1,6 +1,7 @@
 """The physics of bcsr.
 
-The pymunk model of the robot, its arenas, and (later) the PettingZoo env and the world
-process. Imports ``agents`` for the paper's constants and shape geometry; never
-imported by it.
+The pymunk model of the robot and its arenas, the world process that owns it on the
+bus, and the same physics as a PettingZoo parallel env (``world.bcsr_v0``). Imports
+``agents`` for the paper's constants, control laws and wire protocol; never imported by
+it.
 """

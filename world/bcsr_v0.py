@@ -399,17 +399,23 @@ class BcsrEnv(ParallelEnv):
         out_of_time = self.cycles >= self.max_cycles
         failing = {_agent(i) for i in newly_failed}
         info = self._info(state)
+        if len(acting) == len(self.possible_agents):  # the usual: nobody failed yet
+            agent_observations = dict(zip(acting, observations, strict=True))
+        else:
+            agent_observations = {a: observations[self._index[a]] for a in acting}
         result = (
-            {agent: observations[self._index[agent]] for agent in acting},
+            agent_observations,
             dict.fromkeys(acting, reward),
-            {agent: done or agent in failing for agent in acting},
+            {agent: done or agent in failing for agent in acting}
+            if failing
+            else dict.fromkeys(acting, done),
             dict.fromkeys(acting, out_of_time and not done),
             {agent: dict(info) for agent in acting},
         )
         if done or out_of_time:
             self.agents = []
             self._backend.end_episode(self._with_jam_mode(self._status.goal))
-        else:
+        elif failing:
             self.agents = [a for a in acting if a not in failing]
         if self.render_mode == "human":
             self.render()

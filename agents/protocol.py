@@ -289,14 +289,19 @@ class ResetMessage:
     ``seq`` names the episode (its frames carry it as ``episode``; choose one not used
     before, and > 0). The world rebuilds its robot at the initial rotation of ``seed``
     (as ``bcsr sim --seed``), with the ``failed`` subunits failed and every other one
-    live, and ends the episode after ``max_ticks`` ticks, when a goal says done, or
-    when the next reset comes.
+    live, in ``arena`` (with a corridor's ``corridor_width_m``) from the ``start``
+    configuration, and ends the episode after ``max_ticks`` ticks, when a goal says
+    done, or when the next reset comes. A world that cannot do what a reset asks drops
+    it, counts it and says why in its log.
     """
 
     seq: int
     seed: int
     max_ticks: int
     failed: list[int] = field(default_factory=list)
+    arena: str = "open"
+    corridor_width_m: float = 0.4
+    start: str = "circle"
 
     def to_wire(self) -> dict[str, Any]:
         """This message as the plain dict that ``encode`` packs."""
@@ -307,6 +312,9 @@ class ResetMessage:
             "seed": self.seed,
             "max_ticks": self.max_ticks,
             "failed": self.failed,
+            "arena": self.arena,
+            "corridor_width": self.corridor_width_m,
+            "start": self.start,
         }
 
 
@@ -681,6 +689,22 @@ def decode_outcome(payload: bytes) -> DecodeResult:
         return DecodeResult(error=str(error))
 
 
+def _name(data: dict[str, Any], key: str, default: str) -> str:
+    """An optional short lowercase name (the receiver checks it means something)."""
+    value = data.get(key, default)
+    if not isinstance(value, str) or not re.fullmatch(r"[a-z_]{1,32}", value):
+        raise Malformed(f"{key} must be a short lowercase name, got {value!r}")
+    return value
+
+
+def _positive(data: dict[str, Any], key: str, default: float) -> float:
+    """An optional positive finite number."""
+    value = _real(data.get(key, default), key)
+    if value <= 0.0:
+        raise Malformed(f"{key} must be positive, got {value}")
+    return value
+
+
 def decode_reset(payload: bytes, subunit_count: int) -> DecodeResult:
     """A ``ResetMessage`` from bytes, or why it is malformed or out of range."""
     try:
@@ -696,6 +720,9 @@ def decode_reset(payload: bytes, subunit_count: int) -> DecodeResult:
                 failed=sorted(
                     {_integer({"id": i}, "id", 0, subunit_count - 1) for i in failed}
                 ),
+                arena=_name(data, "arena", "open"),
+                corridor_width_m=_positive(data, "corridor_width", 0.4),
+                start=_name(data, "start", "circle"),
             )
         )
     except Malformed as error:

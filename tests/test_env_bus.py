@@ -60,6 +60,15 @@ def test_the_bus_gives_the_in_process_run_exactly(served):
     over_the_bus.close()
 
 
+def test_the_corridor_over_the_bus_is_the_in_process_corridor(served):
+    # The world was started for the open floor: the reset brings the arena.
+    options = {"task": "corridor", "start": "line", "max_cycles": 80}
+    bus_states, _ = _trajectory(bus_env(served, **options), seed=4)
+    local_states, _ = _trajectory(bcsr_v0.parallel_env(**options), seed=4)
+    assert bus_states.shape == local_states.shape
+    assert np.abs(bus_states - local_states).max() <= 1e-9
+
+
 def test_the_world_counts_bad_resets_and_serves_on(served):
     env = bus_env(served, max_cycles=20)
     session = served.open()
@@ -88,6 +97,16 @@ def test_the_world_counts_bad_resets_and_serves_on(served):
             }
         ),
         msgpack.packb({"v": 1, "kind": "reset", "seq": 5, "seed": 1, "max_ticks": "x"}),
+        # Well formed, but not an episode this world can run.
+        protocol.encode(
+            protocol.ResetMessage(seq=5, seed=1, max_ticks=5, arena="moon")
+        ),
+        protocol.encode(
+            protocol.ResetMessage(seq=5, seed=1, max_ticks=5, start="ring")
+        ),
+        protocol.encode(
+            protocol.ResetMessage(seq=5, seed=1, max_ticks=5, corridor_width_m=-1.0)
+        ),
     ]
     for payload in bad:
         session.put(served.keys.reset, payload)

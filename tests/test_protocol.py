@@ -63,6 +63,18 @@ def rewired(message, **overrides) -> bytes:  # noqa: ANN001, ANN003
         ),
         (protocol.EventMessage("failed", 3, 1.5, 1e9, "gone"), protocol.decode_event),
         (protocol.OutcomeMessage({"reached": True}), protocol.decode_outcome),
+        (
+            protocol.ResetMessage(
+                seq=7,
+                seed=3,
+                max_ticks=90,
+                failed=[1, 4],
+                arena="corridor",
+                corridor_width_m=0.35,
+                start="line",
+            ),
+            lambda payload: protocol.decode_reset(payload, 12),
+        ),
     ],
 )
 def test_every_message_round_trips(message, decode) -> None:  # noqa: ANN001

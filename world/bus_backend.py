@@ -205,6 +205,9 @@ class BusBackend:
             seed=int(scenario.seed or 0),
             max_ticks=int(self.max_ticks),
             failed=sorted(self._failed),
+            arena=scenario.arena,
+            corridor_width_m=scenario.corridor_width_m,
+            start=scenario.start,
         )
         self._resets.put(protocol.encode(reset))
         self._frame = self._await_frame(None)

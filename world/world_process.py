@@ -239,8 +239,27 @@ class WorldProcess:
                 self.dropped += 1
                 log.debug("dropped reset: %s", decoded.error or "not serving (--serve)")
                 return
+            unservable = self._unservable(decoded.message)
+            if unservable:  # well formed, but not an episode this world can run
+                self.dropped += 1
+                log.warning("dropped reset %d: %s", decoded.message.seq, unservable)
+                return
             self._reset_pending = decoded.message
             self._condition.notify_all()
+
+    def _unservable(self, reset: protocol.ResetMessage) -> str:
+        """Why this world cannot start the episode ``reset`` asks for ("" if it can)."""
+        try:
+            dataclasses.replace(
+                self.scenario,
+                failed=tuple(reset.failed),
+                arena=reset.arena,
+                corridor_width_m=reset.corridor_width_m,
+                start=reset.start,
+            )
+        except ValueError as error:
+            return str(error)
+        return ""
 
     def _notify_if_complete(self) -> None:
         if self.lockstep and not self._still_awaited():
@@ -421,7 +440,12 @@ class WorldProcess:
     ) -> None:
         """A fresh robot for ``reset``; wait until every live subunit's agent is."""
         scenario = dataclasses.replace(
-            self.scenario, seed=reset.seed, failed=tuple(reset.failed)
+            self.scenario,
+            seed=reset.seed,
+            failed=tuple(reset.failed),
+            arena=reset.arena,
+            corridor_width_m=reset.corridor_width_m,
+            start=reset.start,
         )
         period = scenario.simulation.control_period_s
         with self._condition:

@@ -1,7 +1,7 @@
 """``bcsr bench env``: steps per second of the PettingZoo env, next to MPE2's.
 
 Both envs are stepped with random actions drawn beforehand (so the figure is the env's
-cost, not the sampler's) for N = 12 and N = 96 agents, best of three alternated runs
+cost, not the sampler's) for N = 12 and N = 96 agents, best of five alternated runs
 each (as ``timeit`` reports: the run least disturbed by the rest of the machine):
 ours (``world.bcsr_v0``, in-process backend) and PettingZoo's MPE2 ``simple_spread_v3``
 with as many agents, if ``mpe2`` is installed (``pip install 'bcsr[bench]'``). An
@@ -21,10 +21,10 @@ GOALS: Goals = {
 }
 """What issue #4 asks for."""
 
-STEPS = {("bcsr", 12): 3000, ("bcsr", 96): 600, ("mpe2", 12): 600, ("mpe2", 96): 20}
+STEPS = {("bcsr", 12): 1500, ("bcsr", 96): 300, ("mpe2", 12): 300, ("mpe2", 96): 10}
 """Steps timed per run: a few seconds each on a 2-core machine."""
 
-RUNS = 3
+RUNS = 5
 """Runs per measurement; the fastest counts."""
 
 

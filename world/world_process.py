@@ -599,7 +599,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="lockstep only: serve episodes to the PettingZoo env "
         "(bcsr_v0.parallel_env(backend='bus')), each started by its reset, until "
-        "stopped; --seed, --fail and --max-time are then the env's to choose",
+        "stopped; seed, failed subunits, length, arena, corridor width and start "
+        "are then each reset's to choose",
     )
     run.add_argument(
         "--join-timeout",

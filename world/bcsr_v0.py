@@ -28,8 +28,9 @@ lockstep``. The paper's own controller is ``bcsr_v0.baseline_action``.
   target x, y (m).
 - **Reward**: shared by the team, the progress of one tick in metres.
 - **Termination**: Algorithm 1's stop condition (a subunit within 15 cm of the target),
-  or the shape settled; a subunit whose failure the schedule reaches is terminated
-  alone.
+  or the shape settled or stalled (``world.tasks.shape``); a subunit whose failure the
+  schedule reaches is terminated alone. Subunits failed from step 0 are never in
+  ``env.agents``.
 - **Truncation**: after ``max_cycles`` ticks.
 
 **Observation** (``world.observation.FIELDS``, indices in ``world.observation.INDEX``):
@@ -63,7 +64,8 @@ naming it):
   (None: where the robot starts).
 - ``align`` (False): Algorithm 1 broadcasts "align" to lifters while NA < NA_desired.
 - ``jam`` (``"never"``): ``"auto"`` jams by Algorithm 1's rule (once NA ≥ NA_desired,
-  then stays jammed), ``"never"``, or ``"always"`` (every pump on from the start).
+  then stays jammed), ``"never"``, or ``"always"`` (every pump on from the start, and
+  Algorithm 1 treats the robot as jammed: no alignment).
 - ``failures`` (None): ``{step: [subunit ids]}``; those subunits fail after that many
   steps (0: from the start) and leave ``env.agents``. A failed subunit neither drives
   nor vibrates, and its pump is off.
@@ -86,7 +88,6 @@ naming it):
 """
 
 import dataclasses
-import functools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -111,6 +112,8 @@ TASKS = ("track", "shape", "corridor")
 JAM_MODES = ("auto", "never", "always")
 RENDER_MODES = ("rgb_array", "human")
 BACKENDS = ("local", "bus")
+MAX_SEED = 2**62
+"""Largest seed: what the wire protocol's reset carries."""
 
 DEFAULTS: dict[str, Any] = {
     "n_subunits": 12,
@@ -161,7 +164,12 @@ def _failure_schedule(failures: Any, subunits: int) -> dict[int, tuple[int, ...]
     for step, ids in failures.items():
         if isinstance(step, bool) or not isinstance(step, int | np.integer) or step < 0:
             raise ValueError(f"failures: step {step!r} must be an integer ≥ 0")
-        members = (ids,) if isinstance(ids, int | np.integer) else tuple(ids)
+        try:
+            members = (ids,) if isinstance(ids, int | np.integer) else tuple(ids)
+        except TypeError:
+            raise ValueError(
+                f"failures: step {step} must map to subunit ids, got {ids!r}"
+            ) from None
         for subunit in members:
             if isinstance(subunit, bool) or not isinstance(subunit, int | np.integer):
                 raise ValueError(f"failures: subunit id {subunit!r} is not an integer")
@@ -195,12 +203,9 @@ def _scenario(options: dict[str, Any], failed_at_start: tuple[int, ...]):  # noq
         raise ValueError(f"task 'shape' needs a shape: one of {', '.join(SHAPE_NAMES)}")
     if task != "shape" and options["shape"] is not None:
         raise ValueError(f"shape is only for task 'shape', not {task!r}")
-    subunits = options["n_subunits"]
-    if isinstance(subunits, bool) or not isinstance(subunits, int | np.integer):
-        raise ValueError(f"n_subunits must be an integer, got {subunits!r}")
     try:
         return ScenarioOptions(
-            subunits=int(subunits),
+            subunits=int(options["n_subunits"]),
             target_m=target,
             align=bool(options["align"]),
             jam=options["jam"] == "auto",
@@ -234,6 +239,14 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
                 f"{name} must be one of {', '.join(map(repr, allowed))}, "
                 f"got {merged[name]!r}"
             )
+    subunits = merged["n_subunits"]
+    if isinstance(subunits, bool) or not isinstance(subunits, int | np.integer):
+        raise ValueError(f"n_subunits must be an integer, got {subunits!r}")
+    if not isinstance(merged["align"], bool | np.bool_):
+        raise ValueError(f"align must be True or False, got {merged['align']!r}")
+    width = merged["corridor_width"]
+    if isinstance(width, bool) or not isinstance(width, int | float | np.floating):
+        raise ValueError(f"corridor_width must be a number of metres, got {width!r}")
     cycles = merged["max_cycles"]
     if (
         isinstance(cycles, bool)
@@ -242,7 +255,11 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
     ):
         raise ValueError(f"max_cycles must be a positive integer, got {cycles!r}")
     timeout = merged["timeout_s"]
-    if not isinstance(timeout, int | float) or not 0 < timeout < math.inf:
+    if (
+        isinstance(timeout, bool)
+        or not isinstance(timeout, int | float)
+        or not 0 < timeout < math.inf
+    ):
         raise ValueError(f"timeout_s must be a positive number, got {timeout!r}")
     return merged
 
@@ -305,14 +322,12 @@ class BcsrEnv(ParallelEnv):
         self._state: WorldState | None = None
 
     # ------------------------------------------------------------ spaces
-    @functools.cache  # noqa: B019 - one space object per agent, kept
     def observation_space(self, agent: str) -> spaces.Box:
-        """The same Box for every agent (see ``world.observation.FIELDS``)."""
+        """The same Box object for every agent (see ``world.observation.FIELDS``)."""
         return self._observation_space
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Discrete:
-        """``Discrete(3)``: η + 1."""
+        """The same ``Discrete(3)`` object for every agent: η + 1."""
         return self._action_space
 
     # ------------------------------------------------------------ episode
@@ -321,15 +336,24 @@ class BcsrEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         """Start an episode; ``options`` is accepted for the API and ignored."""
         if seed is not None:
+            if (
+                isinstance(seed, bool)
+                or not isinstance(seed, int | np.integer)
+                or not 0 <= seed <= MAX_SEED
+            ):
+                raise ValueError(f"seed must be an integer in 0..2**62, got {seed!r}")
             self._seeds = np.random.default_rng(seed)
             episode_seed = int(seed)
         else:
             episode_seed = int(self._seeds.integers(2**31 - 1))
         scenario = dataclasses.replace(self._scenario, seed=episode_seed)
-        self._backend.max_ticks = self.max_cycles
+        # Fixed for the episode: a bus world learns it with the reset.
+        self._episode_cycles = self._backend.max_ticks = self.max_cycles
         state = self._backend.reset(scenario)
         self._task: Task = build_task(scenario)
         self._task.start(state)
+        if self.jam_mode == "always" and isinstance(self._task, TrackingTask):
+            self._task.hold_jammed()
         self._failed = state.failed.copy()
         self._desired = None
         if isinstance(self._task, ShapeTask):
@@ -350,10 +374,16 @@ class BcsrEnv(ParallelEnv):
         ]
         observations = self._observe(state)
         info = self._info(state)
-        return (
+        result = (
             {agent: observations[self._index[agent]] for agent in self.agents},
             {agent: dict(info) for agent in self.agents},
         )
+        if self._status.done:  # already there: as bcsr sim, the run ends at once
+            self.agents = []
+            self._backend.end_episode(self._with_jam_mode(self._status.goal))
+        if self.render_mode == "human":
+            self.render()
+        return result
 
     def step(self, actions: dict[str, Any]):  # noqa: ANN201 - PettingZoo's 5 dicts
         """Apply every live agent's action for one tick and advance the physics."""
@@ -365,7 +395,11 @@ class BcsrEnv(ParallelEnv):
                 action = actions[agent]
             except KeyError:
                 raise ValueError(f"no action for {agent}") from None
-            if action not in (0, 1, 2):
+            if (
+                isinstance(action, bool)
+                or not isinstance(action, int | np.integer)
+                or not 0 <= action <= 2
+            ):
                 raise ValueError(
                     f"action for {agent} must be 0, 1 or 2 (η + 1), got {action!r}"
                 )
@@ -396,7 +430,7 @@ class BcsrEnv(ParallelEnv):
         self._state, self._eta = state, eta
         observations = self._observe(state)
         done = self._status.done
-        out_of_time = self.cycles >= self.max_cycles
+        out_of_time = self.cycles >= self._episode_cycles
         failing = {_agent(i) for i in newly_failed}
         info = self._info(state)
         if len(acting) == len(self.possible_agents):  # the usual: nobody failed yet
@@ -409,7 +443,12 @@ class BcsrEnv(ParallelEnv):
             {agent: done or agent in failing for agent in acting}
             if failing
             else dict.fromkeys(acting, done),
-            dict.fromkeys(acting, out_of_time and not done),
+            {
+                agent: out_of_time and not done and agent not in failing
+                for agent in acting
+            }
+            if failing
+            else dict.fromkeys(acting, out_of_time and not done),
             {agent: dict(info) for agent in acting},
         )
         if done or out_of_time:
@@ -417,6 +456,8 @@ class BcsrEnv(ParallelEnv):
             self._backend.end_episode(self._with_jam_mode(self._status.goal))
         elif failing:
             self.agents = [a for a in acting if a not in failing]
+            if not self.agents:  # every subunit failed: nobody is left to act
+                self._backend.end_episode(self._with_jam_mode(self._status.goal))
         if self.render_mode == "human":
             self.render()
         return result

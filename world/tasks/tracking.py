@@ -41,6 +41,13 @@ class TrackingTask(Task):
         self._reached_at_s = None
         self._initial_distance_m = self.centroid_distance_m(state)
 
+    def hold_jammed(self) -> None:
+        """Treat the robot as jammed from now on: its pumps are held on.
+
+        Lifters then no longer align, as Algorithm 1 never aligns a jammed robot.
+        """
+        self._jammed = True
+
     def update(self, state: WorldState) -> TaskStatus:
         """Broadcast the target direction and Algorithm 1's modes; done on arrival."""
         centre = algorithm1.centre_of_geometry(state.positions_m).tolist()

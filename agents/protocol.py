@@ -302,6 +302,8 @@ class ResetMessage:
     arena: str = "open"
     corridor_width_m: float = 0.4
     start: str = "circle"
+    subunits: int = 0
+    """The robot size the sender expects (0: not said); another size is refused."""
 
     def to_wire(self) -> dict[str, Any]:
         """This message as the plain dict that ``encode`` packs."""
@@ -315,6 +317,7 @@ class ResetMessage:
             "arena": self.arena,
             "corridor_width": self.corridor_width_m,
             "start": self.start,
+            "subunits": self.subunits,
         }
 
 
@@ -709,7 +712,7 @@ def decode_reset(payload: bytes, subunit_count: int) -> DecodeResult:
     """A ``ResetMessage`` from bytes, or why it is malformed or out of range."""
     try:
         data = _unpack(payload, "reset", max_bytes=65536)
-        failed = data.get("failed")
+        failed = data.get("failed", [])
         if not isinstance(failed, list) or len(failed) > subunit_count:
             raise Malformed("failed must be a list of subunit ids")
         return DecodeResult(
@@ -723,6 +726,9 @@ def decode_reset(payload: bytes, subunit_count: int) -> DecodeResult:
                 arena=_name(data, "arena", "open"),
                 corridor_width_m=_positive(data, "corridor_width", 0.4),
                 start=_name(data, "start", "circle"),
+                subunits=_integer(data, "subunits", 0, MAX_SUBUNITS)
+                if "subunits" in data
+                else 0,
             )
         )
     except Malformed as error:

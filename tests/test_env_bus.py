@@ -121,7 +121,7 @@ def test_the_world_counts_bad_resets_and_serves_on(served):
 
 def test_an_env_of_another_size_is_refused(served):
     env = bus_env(served, n_subunits=14)
-    with pytest.raises(ValueError, match="n_subunits=14"):
+    with pytest.raises(ValueError, match="14 subunits; this world has 12"):
         env.reset(seed=0)
     env.close()
 
@@ -167,3 +167,71 @@ def test_a_script_that_never_closes_the_env_still_exits(served):
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "done"
+
+
+@pytest.fixture
+def impatient(tmp_path):
+    """A serving world whose lockstep timeout is far shorter than a slow policy."""
+    bus = Bus(tmp_path)
+    bus.start_world(
+        "--clock",
+        "lockstep",
+        "--serve",
+        "--subunits",
+        "12",
+        "--lockstep-timeout",
+        "0.05",
+    )
+    yield bus
+    bus.close()
+
+
+def test_a_slow_policy_does_not_change_the_run(impatient):
+    import time
+
+    def slow_baseline(observations, cycle):
+        if cycle in (5, 6):
+            time.sleep(0.3)  # a training update between two steps: the stimulus
+        return bcsr_v0.baseline_actions(observations)
+
+    runs = []
+    for env in (bus_env(impatient, max_cycles=12), bcsr_v0.parallel_env(max_cycles=12)):
+        observations, _ = env.reset(seed=1)
+        states = [env.state()]
+        while env.agents:
+            observations, *_ = env.step(slow_baseline(observations, env.cycles))
+            states.append(env.state())
+        runs.append(np.array(states))
+        env.close()
+    assert np.abs(runs[0] - runs[1]).max() <= 1e-9
+
+
+def test_the_world_ends_an_episode_whose_env_leaves(served):
+    events = Collector(served.open(), served.keys.event, protocol.decode_event)
+    env = bus_env(served, max_cycles=10**6)
+    observations, _ = env.reset(seed=0)
+    for _ in range(3):
+        observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
+    env.close()
+    ended = events.wait_for(lambda e: e.kind == "ended", "the episode's end")
+    assert ended.kind == "ended"
+
+
+def test_each_episode_starts_without_a_goal(served):
+    session = served.open()
+    states = Collector(session, served.keys.state, protocol.decode_state)
+    env = bus_env(served, max_cycles=2)
+    episodes = []
+    for seed in range(6):
+        observations, _ = env.reset(seed=seed)
+        episodes.append(env._backend._episode)
+        while env.agents:
+            observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
+    last = episodes[-1]
+    states.wait_for(lambda f: f.episode == last and f.goal is not None, "the last one")
+    for episode in episodes:
+        first = min(
+            (f for f in states.messages if f.episode == episode), key=lambda f: f.seq
+        )
+        assert first.goal is None  # "none at frame 0", whatever came before
+    env.close()

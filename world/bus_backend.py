@@ -59,6 +59,9 @@ class BusBackend:
         self._ticks_answered = 0
         self._world_up = False
         self._closed = False
+        self._episode_open = False
+        self._last_goal: Goal | None = None
+        self._refusal = ""
         try:
             self.session = open_session(
                 BusOptions(connect=(self.endpoint,), robot=self.keys.robot),
@@ -84,6 +87,12 @@ class BusBackend:
                 self.keys.alive_world,
                 zenoh.handlers.Callback(self._world.callback, indirect=False),
                 history=True,
+            ),
+            self.session.declare_subscriber(
+                self.keys.event,
+                zenoh.handlers.Callback(
+                    guarded(self._on_event, self._error), indirect=False
+                ),
             ),
             self.session.liveliness().declare_token(self.keys.alive_coordinator),
         ]
@@ -122,6 +131,15 @@ class BusBackend:
                 self._frames[frame.seq] = frame
                 self._condition.notify_all()
 
+    def _on_event(self, sample: zenoh.Sample) -> None:
+        event = protocol.decode_event(sample.payload.to_bytes()).message
+        if event is None or event.kind != "refused":
+            return
+        with self._condition:
+            if event.detail.startswith(f"reset {self._episode}: "):
+                self._refusal = event.detail.split(": ", 1)[1]
+                self._condition.notify_all()
+
     def _world_is_up(self) -> bool:
         item = self._world.get(0)
         if item is not None:
@@ -147,6 +165,12 @@ class BusBackend:
             while True:
                 if seq is None and self._frames:
                     seq = min(self._frames)
+                if self._refusal:
+                    refusal, self._refusal = self._refusal, ""
+                    raise ValueError(
+                        f"bcsr_v0 backend='bus': the world for robot "
+                        f"{self.keys.robot!r} refused the episode: {refusal}"
+                    )
                 if seq is not None and seq in self._frames:
                     frame = self._frames.pop(seq)
                     self._frames = {k: v for k, v in self._frames.items() if k > seq}
@@ -156,7 +180,9 @@ class BusBackend:
                     raise TimeoutError(
                         f"bcsr_v0 backend='bus': no state frame from the world for "
                         f"robot {self.keys.robot!r} within {self.timeout_s:g} s; is "
-                        "`bcsr world --clock lockstep --serve` still running?"
+                        "`bcsr world --clock lockstep --serve` still running, with "
+                        f"--subunits {self.subunits} and no other env on it? (its "
+                        "log says why it refused a reset)"
                     )
                 self._condition.wait(remaining)
 
@@ -208,8 +234,10 @@ class BusBackend:
             arena=scenario.arena,
             corridor_width_m=scenario.corridor_width_m,
             start=scenario.start,
+            subunits=self.subunits,
         )
         self._resets.put(protocol.encode(reset))
+        self._episode_open, self._last_goal = True, None
         self._frame = self._await_frame(None)
         if self._frame.subunit_count != self.subunits:
             raise ValueError(
@@ -224,6 +252,7 @@ class BusBackend:
         """Answer the current frame for every live subunit and the coordinator."""
         self._publish(eta, pumps, safe_stop=False)
         self._publish_goal(goal, done=False)
+        self._last_goal = goal
         self._frame = self._await_frame(self._frame.seq + 1)
         return world_state(self._frame)
 
@@ -234,11 +263,12 @@ class BusBackend:
 
     def end_episode(self, goal: Goal) -> None:
         """Answer the last frame with safe stops and a done goal: the episode ends."""
-        if self._frame is None:
+        if self._frame is None or not self._episode_open:
             return
         zeros = np.zeros(self.subunits, dtype=np.int8)
         self._publish(zeros, zeros.astype(bool), safe_stop=True)
         self._publish_goal(goal, done=True)
+        self._episode_open = False
 
     def walls(self) -> list[Wall]:
         """The arena's walls, for pictures (the world has the same arena)."""
@@ -254,6 +284,8 @@ class BusBackend:
             return
         self._closed = True
         atexit.unregister(self.close)
+        if self._episode_open and self._last_goal is not None:
+            self.end_episode(self._last_goal)  # else the world sees us leave
         self._set_tokens(set())
         for declared in self._declared:
             declared.undeclare()

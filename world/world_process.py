@@ -124,6 +124,7 @@ class WorldProcess:
         self.scenario = scenario
         self.episode = 0
         self._next_seq = 0
+        self._first_seq = 0  # the current episode's first frame
         self._reset_pending: protocol.ResetMessage | None = None
         self._condition = threading.Condition()
         self.presence = Inbox(keep_latest=False, condition=self._condition)
@@ -204,6 +205,8 @@ class WorldProcess:
             current = self.latest[command.subunit_id]
             if current is not None and command.state_seq < current.state_seq:
                 return  # overtaken by a newer one
+            if command.state_seq < self._first_seq:
+                return  # answers a frame of an earlier episode
             now = time.monotonic()
             self.latest[command.subunit_id] = command
             self.received_at[command.subunit_id] = now
@@ -224,6 +227,8 @@ class WorldProcess:
                 return
             if self.goal is not None and goal.seq < self.goal.seq:
                 return
+            if goal.state_seq < self._first_seq:
+                return  # computed from a frame of an earlier episode
             self.goal = goal
             if goal.state_seq >= self._open_seq:
                 self._goal_due = False
@@ -243,12 +248,26 @@ class WorldProcess:
             if unservable:  # well formed, but not an episode this world can run
                 self.dropped += 1
                 log.warning("dropped reset %d: %s", decoded.message.seq, unservable)
+                # Said on the bus too, so the env can tell its user at once.
+                refusal = protocol.EventMessage(
+                    "refused",
+                    None,
+                    self.simulation.time_s,
+                    time.time(),
+                    f"reset {decoded.message.seq}: {unservable}",
+                )
+                self.event_publisher.put(protocol.encode(refusal))
                 return
             self._reset_pending = decoded.message
             self._condition.notify_all()
 
     def _unservable(self, reset: protocol.ResetMessage) -> str:
         """Why this world cannot start the episode ``reset`` asks for ("" if it can)."""
+        if reset.subunits and reset.subunits != self.simulation.subunit_count:
+            return (
+                f"it asks for {reset.subunits} subunits; this world has "
+                f"{self.simulation.subunit_count} (--subunits)"
+            )
         try:
             dataclasses.replace(
                 self.scenario,
@@ -345,7 +364,13 @@ class WorldProcess:
                 if not self._still_awaited() or self._reset_pending is not None:
                     return
                 remaining = deadline - time.monotonic()
-                if remaining <= 0 or not self.running:
+                if self.scenario is not None:
+                    # Serving: the env answers every frame, however long its policy
+                    # takes; only its leaving (the coordinator's token) ends the wait.
+                    if not self.coordinator_alive or not self.running:
+                        return
+                    remaining = 0.5
+                elif remaining <= 0 or not self.running:
                     self.lockstep_timeouts += 1
                     log.warning(
                         "tick %d: no answer from %s in time",
@@ -457,15 +482,20 @@ class WorldProcess:
             self.outcome = None
             self.max_time_s = reset.max_ticks * period
             self.episode = reset.seq
+            self._first_seq = self._next_seq
         # The reset says who is live; liveliness may not have caught up yet.
         expected = set(range(n)) - set(reset.failed)
         deadline = time.monotonic() + join_timeout_s
-        while self.running and time.monotonic() < deadline:
+        while (
+            self.running and self._reset_pending is None and time.monotonic() < deadline
+        ):
             self._presence()
             if expected <= self.alive and self.coordinator_alive:
                 break
             self.presence.wait(min(0.1, max(0.0, deadline - time.monotonic())))
         self.started = True
+        if self.recorder is not None:
+            self.recorder.write({"kind": "episode", **reset.to_wire()})
         self.event("episode", None, f"{reset.seq} seed {reset.seed}")
 
     def _episode(self) -> None:
@@ -482,7 +512,9 @@ class WorldProcess:
             self.frames_published += 1
             if self.lockstep:
                 self._await(seq, "agents", time.monotonic() + self.lockstep_timeout_s)
-                if self._reset_pending is not None:
+                if self._reset_pending is not None or (
+                    self.scenario is not None and not self.coordinator_alive
+                ):
                     break
             else:
                 # Commands arrive in their callbacks meanwhile; each subunit runs on
@@ -499,6 +531,9 @@ class WorldProcess:
                 # frame, the step just taken is never published.
                 self._await(seq, "goal", time.monotonic() + self.lockstep_timeout_s)
             if self._task_ended(frame):
+                break
+            if self.scenario is not None and not self.coordinator_alive:
+                log.warning("the env left during episode %d: it ends", self.episode)
                 break
             seq += 1
             next_tick += period
@@ -634,6 +669,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error(f"{flag} must be a positive number of seconds, got {seconds}")
     if arguments.serve and arguments.clock != "lockstep":
         parser.error("--serve needs --clock lockstep")
+    if arguments.serve and arguments.start_jammed:
+        parser.error(
+            "--serve starts every episode as its reset says: no --start-jammed"
+        )
     try:
         options = ScenarioOptions(
             subunits=arguments.subunits,

@@ -414,8 +414,9 @@ class BcsrEnv(ParallelEnv):
         pumps = live & self._pumps_on()
         acting = list(self.agents)
         # The coordinator's goal from the current frame: over the bus, the world
-        # waits for it (and relays it with the next frame, as it does here).
-        state = self._backend.step(eta, pumps, self._with_jam_mode(self._status.goal))
+        # waits for it and relays it with the next frame, as it does here.
+        broadcast = self._with_jam_mode(self._status.goal)
+        state = self._backend.step(eta, pumps, broadcast)
         self.cycles += 1
         newly_failed = self._schedule.get(self.cycles, ())
         if newly_failed:
@@ -423,7 +424,7 @@ class BcsrEnv(ParallelEnv):
             self._failed[list(newly_failed)] = True
         np.copyto(state.failed, self._failed)  # over the bus, ours before the world's
         previous = self._status
-        self._goal = self._with_jam_mode(previous.goal)
+        self._goal = broadcast
         self._status = self._task.update(state)
         reward = self._progress(previous, self._status)
         self._previous_positions = self._state.positions_m

@@ -85,14 +85,12 @@ LOW = np.array([_BOUNDS.get(name, (-_INF, _INF))[0] for name in FIELDS])
 HIGH = np.array([_BOUNDS.get(name, (-_INF, _INF))[1] for name in FIELDS])
 """Bounds of each entry (unbounded where physics sets none)."""
 
-_VECTOR_COLUMNS = (
-    [INDEX[f"{name}_forward{unit}"] for name, unit in _VECTORS[:3]],
-    [INDEX[f"{name}_left{unit}"] for name, unit in _VECTORS[:3]],
-)
 _VECTOR_COLUMNS_SHAPE = (
     [INDEX[f"{name}_forward{unit}"] for name, unit in _VECTORS],
     [INDEX[f"{name}_left{unit}"] for name, unit in _VECTORS],
 )
+_VECTOR_COLUMNS = tuple(columns[:3] for columns in _VECTOR_COLUMNS_SHAPE)
+"""Where each vector's forward and left parts go; tracking has no desired offset."""
 _LIFTER_COLUMNS = {
     behaviour: INDEX[f"lifters_{behaviour}"] for behaviour in LIFTER_BEHAVIOURS
 }

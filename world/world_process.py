@@ -269,16 +269,21 @@ class WorldProcess:
                 f"{self.simulation.subunit_count} (--subunits)"
             )
         try:
-            dataclasses.replace(
-                self.scenario,
-                failed=tuple(reset.failed),
-                arena=reset.arena,
-                corridor_width_m=reset.corridor_width_m,
-                start=reset.start,
-            )
+            self._episode_scenario(reset)
         except ValueError as error:
             return str(error)
         return ""
+
+    def _episode_scenario(self, reset: protocol.ResetMessage) -> ScenarioOptions:
+        """The scenario of the episode ``reset`` asks for (ValueError if none)."""
+        return dataclasses.replace(
+            self.scenario,
+            seed=reset.seed,
+            failed=tuple(reset.failed),
+            arena=reset.arena,
+            corridor_width_m=reset.corridor_width_m,
+            start=reset.start,
+        )
 
     def _notify_if_complete(self) -> None:
         if self.lockstep and not self._still_awaited():
@@ -464,14 +469,7 @@ class WorldProcess:
         self, reset: protocol.ResetMessage, join_timeout_s: float
     ) -> None:
         """A fresh robot for ``reset``; wait until every live subunit's agent is."""
-        scenario = dataclasses.replace(
-            self.scenario,
-            seed=reset.seed,
-            failed=tuple(reset.failed),
-            arena=reset.arena,
-            corridor_width_m=reset.corridor_width_m,
-            start=reset.start,
-        )
+        scenario = self._episode_scenario(reset)
         period = scenario.simulation.control_period_s
         with self._condition:
             self.simulation = build_simulation(scenario)

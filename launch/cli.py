@@ -112,6 +112,58 @@ def _print_summary(summary: dict[str, object]) -> None:
     print("\n".join(lines))
 
 
+def command_experiment(
+    arguments: argparse.Namespace, parser: argparse.ArgumentParser
+) -> int:
+    """Run one of the paper's experiments (or all) and report its claims."""
+    from launch.experiments import EXPERIMENTS
+    from launch.experiments.report import printed
+    from launch.experiments.run import run_experiment
+
+    names = EXPERIMENTS if arguments.name == "all" else (arguments.name,)
+    out = Path(arguments.out)
+    reports = []
+    interrupted = False
+    for name in names:
+        try:
+            findings, interrupted = run_experiment(
+                name,
+                arguments.trials,
+                arguments.seed,
+                arguments.quick,
+                out / name if len(names) > 1 else out,
+                arguments.runtime,
+                arguments.workers,
+            )
+        except ValueError as error:
+            parser.error(str(error))
+        reports.append(findings)
+        if not arguments.json:
+            print(printed(findings))
+            print(f"report: {(out / name if len(names) > 1 else out) / 'results.md'}")
+        if interrupted:
+            break
+    if arguments.json:
+        from dataclasses import asdict
+
+        print(json.dumps([asdict(f) for f in reports], default=str))
+    return 130 if interrupted else 0
+
+
+def command_results(
+    arguments: argparse.Namespace, parser: argparse.ArgumentParser
+) -> int:
+    """Write the results page from experiments' outputs."""
+    from launch.experiments.results_page import write_results_page
+
+    try:
+        path = write_results_page(Path(arguments.source), Path(arguments.out))
+    except (FileNotFoundError, ValueError) as error:
+        parser.error(str(error))
+    print(f"results page: {path}")
+    return 0
+
+
 def command_bench(
     arguments: argparse.Namespace, parser: argparse.ArgumentParser
 ) -> int:
@@ -151,6 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
         "writes run.gif, run.png and summary.json there.",
     )
     from launch.options import add_scenario_arguments
+    from world.options import positive
 
     add_scenario_arguments(sim)
     output = sim.add_argument_group("output")
@@ -163,6 +216,82 @@ def build_parser() -> argparse.ArgumentParser:
         help="print one JSON object instead of text and progress",
     )
     sim.set_defaults(handler=command_sim, parser=sim)
+
+    from launch.experiments import EXPERIMENTS
+
+    experiment = commands.add_parser(
+        "experiment",
+        help="reproduce one of the paper's experiments, with tables and figures",
+        description="Run one of the paper's experiments (or 'all'): its trials in "
+        "parallel worker processes, then a Markdown table, PNG figures and each of "
+        "the paper's claims next to the measured value, marked reproduced or not. "
+        "Every experiment uses the same parameters (world/parameters.py).",
+    )
+    experiment.add_argument("name", choices=(*EXPERIMENTS, "all"), help="experiment")
+    experiment.add_argument(
+        "--trials",
+        type=positive(int),
+        default=5,
+        metavar="K",
+        help="trials per condition, each from another initial rotation "
+        "(default: %(default)s, as the paper)",
+    )
+    experiment.add_argument(
+        "--seed", type=int, default=0, help="seed of the first trial (default: 0)"
+    )
+    experiment.add_argument(
+        "--quick",
+        action="store_true",
+        help="fewer conditions and shorter runs (for tests and a first look)",
+    )
+    experiment.add_argument(
+        "--runtime",
+        choices=("local", "distributed"),
+        default="local",
+        help="local: each trial in one process; distributed: tracking and failures "
+        "also through bcsr launch, one process per subunit, failures as SIGKILLs "
+        "(default: %(default)s)",
+    )
+    experiment.add_argument(
+        "--workers",
+        type=positive(int),
+        default=None,
+        metavar="W",
+        help="trials run side by side (default: one per core)",
+    )
+    experiment.add_argument(
+        "--out",
+        metavar="DIR",
+        default="experiments",
+        help="where the report goes; with 'all', one folder per experiment "
+        "(default: %(default)s)",
+    )
+    experiment.add_argument(
+        "--json", action="store_true", help="print the findings as one JSON list"
+    )
+    experiment.set_defaults(handler=command_experiment, parser=experiment)
+
+    results = commands.add_parser(
+        "results",
+        help="write docs/results.md from the experiments' outputs",
+        description="Collect every experiment's results.json under SOURCE (one "
+        "folder per experiment, as 'bcsr experiment all' writes them) into one "
+        "page, with its figures copied beside it.",
+    )
+    results.add_argument(
+        "--from",
+        dest="source",
+        metavar="SOURCE",
+        default="experiments",
+        help="the experiments' output folder (default: %(default)s)",
+    )
+    results.add_argument(
+        "--out",
+        metavar="FILE",
+        default="docs/results.md",
+        help="the page to write (default: %(default)s)",
+    )
+    results.set_defaults(handler=command_results, parser=results)
 
     bench = commands.add_parser(
         "bench",

@@ -1,0 +1,273 @@
+"""How a trial runs: the scenario in this process, the same through real processes, and
+the two bench tests that are not a task of their own (grasp and pull, compression).
+
+Each procedure takes a ``Trial`` and returns ``(summary, series)``: the figures the
+experiment's table needs and thinned time series for its plots.
+"""
+
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from agents.policy import TrackingGoal, decide_all
+from launch.experiments.trials import Trial, thin
+from launch.sim import run
+from world.scenario import ScenarioOptions, build, build_simulation
+
+Result = tuple[dict[str, Any], dict[str, list[float]]]
+
+SERIES_KEYS = ("normalised_alignment", "distance_m", "shape_rms_m")
+
+
+def scenario(trial: Trial) -> Result:
+    """The trial's scenario as ``bcsr sim`` runs it, in this process."""
+    result = run(trial.options)
+    history = result.history
+    series = {"time_s": thin(history.times_s), "jam_level": thin(history.jam_level)}
+    for key in SERIES_KEYS:
+        if key in history.metrics:
+            series[key] = thin(history.metrics[key])
+    summary = dict(result.summary)
+    summary["final_positions_m"] = history.positions_m[-1].tolist()
+    if history.desired_positions_m is not None:
+        summary["desired_positions_m"] = np.asarray(history.desired_positions_m).tolist()
+    return summary, series
+
+
+def launch_flags(options: ScenarioOptions) -> list[str]:
+    """``bcsr launch`` flags for the same scenario (failed subunits excluded)."""
+    flags = [
+        "--subunits", str(options.subunits),
+        "--arena", options.arena,
+        "--corridor-width", str(options.corridor_width_m),
+        "--start", options.start,
+        "--seed", str(options.seed),
+        "--max-time", str(options.max_time_s),
+        "--na-desired", str(options.alignment_desired),
+        "--cost", options.cost,
+    ]  # fmt: skip
+    if options.target_m is not None:
+        flags += ["--target", f"{options.target_m[0]},{options.target_m[1]}"]
+    for flag, value in (
+        ("--align", options.align),
+        ("--jam", options.jam),
+        ("--start-jammed", options.start_jammed),
+    ):
+        if value:
+            flags.append(flag)
+    if options.rock is not None:
+        flags.append("--rock" if options.rock else "--no-rock")
+    if options.shape is not None:
+        flags += ["--shape", options.shape]
+    return flags
+
+
+def distributed(trial: Trial) -> Result:
+    """The trial through ``bcsr launch``: one OS process per subunit, lockstep clock.
+
+    Subunits the trial fails are started and then SIGKILLed at 0 s, so the world
+    learns of each failure as it would of a real one: its liveliness token drops.
+    """
+    options = trial.options
+    command = [sys.executable, "-m", "launch", "launch", "--clock", "lockstep"]
+    command += launch_flags(options) + ["--json"]
+    if options.failed:
+        command += ["--kill", ",".join(map(str, options.failed)) + "@0"]
+    with tempfile.TemporaryDirectory(prefix="bcsr-experiment-") as out:
+        completed = subprocess.run(
+            [*command, "--out", out],
+            capture_output=True,
+            text=True,
+            timeout=max(120.0, 3.0 * options.max_time_s),
+            check=False,
+        )
+    lines = [line for line in completed.stdout.splitlines() if line.startswith("{")]
+    if completed.returncode != 0 or not lines:
+        raise RuntimeError(
+            f"bcsr launch exited {completed.returncode}: {completed.stderr[-2000:]}"
+        )
+    summary = json.loads(lines[-1])
+    summary["killed"] = sorted(f["id"] for f in summary.get("failures", ()))
+    return summary, {}
+
+
+# --- grasp and pull (Fig 8) ---------------------------------------------------------
+
+APPROACH_S = 40.0
+"""Driving into the object: long enough for the soft front to wrap it (a 0.4 m gap at
+the loop's 3 cm/s, then pressing)."""
+JAM_HOLD_S = 8.0
+"""Pumps on while still pressing: the 5 s transition (§II-A) and settling."""
+PULL_S = 30.0
+"""Pulling away from the load cell: long past the peak in every run tried."""
+PULL_TARGET_M = (-5.0, 0.0)
+"""Far behind the start, straight away from the load cell: the pull direction."""
+
+
+def _drive(simulation, goal, jam: bool, seconds: float, on_tick: Callable) -> None:  # noqa: ANN001
+    """Every subunit runs its local tracking decision toward ``goal`` for ``seconds``."""
+    n = simulation.subunit_count
+    ticks = round(seconds / simulation.parameters.control_period_s)
+    pumps = np.full(n, jam)
+    for _ in range(ticks):
+        state = simulation.state()
+        centre = (state.positions_m.sum(axis=0) / n).tolist()
+        eta = decide_all(
+            state.positions_m.tolist(),
+            state.headings_rad.tolist(),
+            (~state.failed).tolist(),
+            state.time_s,
+            goal,
+            centre,
+        )
+        state = simulation.step(np.array(eta, dtype=np.int8), pumps & ~state.failed)
+        on_tick(state)
+
+
+def grasp(trial: Trial) -> Result:
+    """Engulf the object, jam (or not), then pull it away from the load cell (Fig 8).
+
+    The subunits run the paper's target tracking throughout (lifters vibrating): first
+    toward the object, so the soft loop presses onto it and wraps it; then, in the
+    jammed condition, the pumps run while it keeps pressing; then the target moves
+    behind the robot and the load cell reads how hard the grip pulls the object. The
+    maximum reading is the trial's pull force.
+    """
+    jammed = bool(trial.parameters["jammed"])
+    scale = float(trial.parameters.get("time_scale", 1.0))
+    simulation = build_simulation(trial.options)
+    object_m = simulation.arena.default_target_m
+    times, forces = [], []
+
+    def record(state) -> None:  # noqa: ANN001
+        times.append(state.time_s)
+        forces.append(state.readouts["load_cell_force_n"])
+
+    toward = TrackingGoal(target_m=object_m, lifters="vibrate", jam=False)
+    _drive(simulation, toward, False, APPROACH_S * scale, record)
+    pull_starts_s = simulation.time_s
+    if jammed:
+        _drive(simulation, toward, True, JAM_HOLD_S, record)
+        pull_starts_s = simulation.time_s
+    away = TrackingGoal(target_m=PULL_TARGET_M, lifters="vibrate", jam=jammed)
+    _drive(simulation, away, jammed, PULL_S * scale, record)
+    pulling = [f for t, f in zip(times, forces, strict=True) if t > pull_starts_s]
+    summary = {
+        "max_pull_force_n": max(pulling),
+        "jam_level_at_pull": simulation.jam_level,
+        "final_positions_m": simulation.state().positions_m.tolist(),
+    }
+    return summary, {"time_s": thin(times), "load_cell_force_n": thin(forces)}
+
+
+# --- compression of a C shape (Fig 7) ----------------------------------------------
+
+SHAPE_TIME_S = 120.0
+"""Longest time to form the C before the test starts from wherever it got to."""
+PLATE_SPEED_MPS = 0.01
+"""The plates close at 1 cm/s each side: slow against the loop's dynamics, so the
+reading is quasi-static (a 2 cm interval takes 1 s, ten control periods)."""
+COMPRESSION_M = 0.2
+"""Plate travel after first contact: the paper's curves span about 20 cm (Fig 7b, c)."""
+CONTACT_FORCE_N = 0.05
+"""A plate touches the robot once it reads more than this."""
+STIFFNESS_INTERVAL_M = 0.02
+"""Average stiffness is the mean slope over 2 cm intervals (§V-A, Fig 7)."""
+
+
+def compression(trial: Trial) -> Result:
+    """Form a C, jam it (or not), close two plates on it; force against displacement.
+
+    The subunits stop (unpowered, as on the test platform) once the C is formed; in the
+    jammed condition the pumps then run for the full transition before the plates move.
+    """
+    jammed = bool(trial.parameters["jammed"])
+    scale = float(trial.parameters.get("time_scale", 1.0))
+    options = trial.options
+    simulation, task = build(options)
+    n = simulation.subunit_count
+    period_s = simulation.parameters.control_period_s
+    state = simulation.state()
+    goal = None
+    for _ in range(round(SHAPE_TIME_S * scale / period_s)):
+        status = task.update(state)
+        if status.done:
+            break
+        eta = (
+            np.zeros(n, dtype=np.int8)
+            if goal is None
+            else np.array(
+                decide_all(
+                    state.positions_m.tolist(),
+                    state.headings_rad.tolist(),
+                    (~state.failed).tolist(),
+                    state.time_s,
+                    goal,
+                    (state.positions_m.sum(axis=0) / n).tolist(),
+                ),
+                dtype=np.int8,
+            )
+        )
+        state = simulation.step(eta, np.zeros(n, dtype=bool))
+        goal = status.goal
+    shape_rms_m = task.update(state).metrics["shape_rms_m"]
+    still = np.zeros(n, dtype=np.int8)
+    stopped = np.ones(n, dtype=bool)
+    pumps = np.full(n, jammed)
+    for _ in range(round(JAM_HOLD_S / period_s)):
+        simulation.step(still, pumps, stopped)
+    arena = simulation.arena
+    arena.plate_speed_mps = PLATE_SPEED_MPS
+    gaps, forces = [], []
+    contact_gap_m = None
+    limit = round(2.0 * arena.initial_gap_m / (2 * PLATE_SPEED_MPS) / period_s)
+    for _ in range(limit):
+        state = simulation.step(still, pumps, stopped)
+        gap, force = state.readouts["plate_gap_m"], state.readouts["plate_force_n"]
+        if contact_gap_m is None and force > CONTACT_FORCE_N:
+            contact_gap_m = gap
+        if contact_gap_m is not None:
+            gaps.append(contact_gap_m - gap)
+            forces.append(force)
+            if contact_gap_m - gap >= COMPRESSION_M:
+                break
+    arena.plate_speed_mps = 0.0
+    displacement = np.array(gaps)
+    force_n = np.array(forces)
+    summary = {
+        "shape_rms_m": shape_rms_m,
+        "contact_gap_m": contact_gap_m,
+        "average_stiffness_n_per_m": average_stiffness(displacement, force_n),
+        "max_force_n": float(force_n.max()) if len(force_n) else 0.0,
+    }
+    return summary, {"displacement_m": thin(gaps), "force_n": thin(forces)}
+
+
+def average_stiffness(displacement_m: np.ndarray, force_n: np.ndarray) -> float:
+    """Mean slope of force against displacement over 2 cm intervals (§V-A).
+
+    The force is read at every 2 cm of displacement (interpolated); the slopes between
+    successive readings are averaged.
+    """
+    if len(displacement_m) < 2 or displacement_m[-1] < STIFFNESS_INTERVAL_M:
+        return math.nan
+    order = np.argsort(displacement_m, kind="stable")
+    marks = np.arange(0.0, displacement_m[-1] + 1e-12, STIFFNESS_INTERVAL_M)
+    readings = np.interp(marks, displacement_m[order], force_n[order])
+    return float(np.mean(np.diff(readings) / STIFFNESS_INTERVAL_M))
+
+
+PROCEDURES: dict[str, Callable[[Trial], Result]] = {
+    "scenario": scenario,
+    "distributed": distributed,
+    "grasp": grasp,
+    "compression": compression,
+}
+"""Procedures by name, as a ``Trial`` refers to them."""
+

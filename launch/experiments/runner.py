@@ -1,0 +1,84 @@
+"""Run an experiment's trials side by side in worker processes, with progress.
+
+Trials are independent, so they run in a process pool (one worker per core by
+default). Trials through the distributed runtime run one at a time: each already
+starts a process per subunit.
+"""
+
+import multiprocessing
+import os
+import sys
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from launch.experiments.trials import Outcome, Trial, run_trial
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_trials(
+    trials: Sequence[Trial],
+    workers: int | None = None,
+    label: str = "trials",
+    on_outcome: Callable[[Outcome], None] | None = None,
+) -> tuple[list[Outcome], bool]:
+    """The outcomes of the trials that ran, in the order of ``trials``, and whether
+    Ctrl-C cut the run short.
+
+    A bar on a terminal, a line per finished trial elsewhere. ``on_outcome`` sees each
+    outcome as it arrives (to save it at once). A trial that raises gives an outcome
+    carrying the error; the others still run.
+    """
+    workers = workers or default_workers()
+    if any(t.runtime == "distributed" for t in trials):
+        workers = 1
+    outcomes: list[Outcome | None] = [None] * len(trials)
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(trials), desc=label, unit="trial", leave=False)
+    else:
+        print(f"{label}: {len(trials)} trials on {workers} workers", file=sys.stderr)
+
+    def finished(index: int, outcome: Outcome) -> None:
+        outcomes[index] = outcome
+        if on_outcome is not None:
+            on_outcome(outcome)
+        if bar is not None:
+            bar.update()
+        else:
+            done = sum(o is not None for o in outcomes)
+            state = "FAILED" if outcome.error else f"{outcome.wall_time_s:.1f} s"
+            print(
+                f"  {done}/{len(trials)} {outcome.trial.condition} "
+                f"seed {outcome.trial.seed}: {state}",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    interrupted = False
+    try:
+        if workers == 1:
+            for index, trial in enumerate(trials):
+                finished(index, run_trial(trial))
+        else:
+            # Spawned, not forked: a forked copy of a process holding zenoh or
+            # matplotlib threads can deadlock.
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(workers, mp_context=context) as pool:
+                futures = {pool.submit(run_trial, t): i for i, t in enumerate(trials)}
+                for future in as_completed(futures):
+                    finished(futures[future], future.result())
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    return [o for o in outcomes if o is not None], interrupted

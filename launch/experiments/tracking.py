@@ -1,0 +1,195 @@
+"""``tracking`` (Fig 10): target tracking without alignment, with it, and with jamming.
+
+Each condition runs the paper's 12-subunit robot from a circle to the default target
+1.5 m ahead. Mean velocity is the fall of the centre's distance to the target over the
+run's time, as ``bcsr sim`` reports it.
+"""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from agents import paper
+from launch.experiments import common
+from launch.experiments.report import Claim, Findings, mean_std
+from launch.experiments.trials import Outcome, Trial
+from world.scenario import ScenarioOptions
+
+NAME = "tracking"
+TITLE = "Target tracking (Fig 10)"
+RUNTIMES = ("local", "distributed")
+
+CONDITIONS = {
+    "none": ScenarioOptions(),
+    "alignment": ScenarioOptions(align=True),
+    "alignment + jamming": ScenarioOptions(align=True, jam=True),
+}
+QUICK_MAX_TIME_S = 60.0
+"""--quick stops runs after a minute: enough for every condition to arrive or nearly."""
+SETTLED_FRACTION = 0.5
+"""NA counts as settled over the second half of a run."""
+OSCILLATION_NA = 0.02
+"""NA oscillates when its standard deviation over the second half is at least this:
+a swing of a few subunits' worth of alignment (one of 12 turning 30° moves NA ~0.01)."""
+
+
+def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial]:
+    """Every condition for every seed, in the chosen runtime (local always too)."""
+    result = []
+    for condition, options in CONDITIONS.items():
+        for seed in common.seeds(count, first_seed):
+            trial_options = replace(options, seed=seed)
+            if quick:
+                trial_options = replace(trial_options, max_time_s=QUICK_MAX_TIME_S)
+            result.append(Trial(NAME, condition, seed, trial_options))
+            if runtime == "distributed":
+                result.append(
+                    Trial(
+                        NAME, condition, seed, trial_options, "distributed",
+                        runtime="distributed",
+                    )
+                )  # fmt: skip
+    return result
+
+
+def _settled(outcome: Outcome) -> tuple[float, float]:
+    """Mean and standard deviation of NA over the second half of the run."""
+    na = outcome.series.get("normalised_alignment")
+    if not na:
+        return float(outcome.summary["final_na"]), float("nan")
+    tail = np.asarray(na[int(len(na) * SETTLED_FRACTION) :])
+    return float(tail.mean()), float(tail.std())
+
+
+def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
+    """Velocities by condition and runtime, NA settling, and the paper's claims."""
+    local = common.by_condition(outcomes, "local")
+    distributed = common.by_condition(outcomes, "distributed")
+    judged = distributed if runtime == "distributed" else local
+    columns = ["condition", "trials", "reached", "mean velocity cm/s", "std cm/s"]
+    columns += ["settled NA", "NA std (2nd half)"]
+    if runtime == "distributed":
+        columns += ["distributed: mean velocity cm/s", "distributed: reached"]
+    rows = []
+    velocity = {}
+    for condition in CONDITIONS:
+        group = local.get(condition, [])
+        v_mean, v_std = mean_std(common.figure_values(group, "mean_speed_mps"))
+        settled = [_settled(o) for o in group]
+        row = [
+            condition,
+            len(group),
+            sum(bool(o.summary.get("reached")) for o in group),
+            100 * v_mean,
+            100 * v_std,
+            float(np.mean([s[0] for s in settled])) if settled else float("nan"),
+            float(np.mean([s[1] for s in settled])) if settled else float("nan"),
+        ]
+        if runtime == "distributed":
+            remote = distributed.get(condition, [])
+            row += [
+                100 * common.mean_of(remote, "mean_speed_mps"),
+                sum(bool(o.summary.get("reached")) for o in remote),
+            ]
+        rows.append(row)
+        velocity[condition] = common.mean_of(
+            judged.get(condition, []), "mean_speed_mps"
+        )
+    align_ratio = common.ratio(velocity["alignment"], velocity["none"])
+    jam_ratio = common.ratio(velocity["alignment + jamming"], velocity["alignment"])
+    desired = paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION
+    aligned_na = [_settled(o) for o in local.get("alignment", [])]
+    plain_na = [_settled(o) for o in local.get("none", [])]
+    na_error = max((abs(m - desired) for m, _ in aligned_na), default=float("nan"))
+    na_std_aligned = float(np.mean([s for _, s in aligned_na])) if aligned_na else 0.0
+    na_std_plain = float(np.mean([s for _, s in plain_na])) if plain_na else 0.0
+    claims = [
+        Claim(
+            "alignment raises mean velocity",
+            "markedly",
+            "v(align) / v(none) ≥ 1.2",
+            f"{align_ratio:.2f}",
+            align_ratio >= 1.2,
+        ),
+        Claim(
+            "jamming adds about 20 %",
+            "+20 %",
+            "v(align + jam) / v(align) in [1.1, 1.35]",
+            f"{jam_ratio:.2f}",
+            common.within(jam_ratio, 1.1, 1.35),
+            "Jamming freezes the aligned shape, but the model's soft loop already "
+            "keeps it: with the lifters vibrating, nothing in the plane deforms the "
+            "loop out of its aligned shape, so jamming has nothing to preserve. The "
+            "model lacks the real membrane's losses when soft: out-of-plane buckling "
+            "that lifts whegs off the floor (§II-B) and granules flowing as it bends.",
+        ),
+        Claim(
+            "NA settles at NA_desired with alignment",
+            f"NA → {desired}",
+            "|settled NA − NA_desired| ≤ 0.05",
+            f"largest |error| {na_error:.3f}",
+            na_error <= 0.05,
+        ),
+        Claim(
+            "NA oscillates without alignment, settles with it",
+            "oscillates without",
+            f"NA std (2nd half) without ≥ {OSCILLATION_NA} and above with",
+            f"{na_std_plain:.4f} without, {na_std_aligned:.4f} with",
+            na_std_plain >= OSCILLATION_NA and na_std_plain > na_std_aligned,
+            "Without alignment the model's loop keeps its circle: no lifter drives "
+            "across the travel, so NA stays near the circle's 0.63. The real robot's "
+            "NA wanders as subunits bounce and slip; the model has no such noise.",
+        ),
+    ]
+    notes = common.errors(outcomes)
+    if runtime == "distributed":
+        notes.append(
+            "Claims are judged on the distributed runs (one process per subunit, "
+            "lockstep clock); the in-process columns are the same trials in one "
+            "process."
+        )
+    return Findings(
+        NAME,
+        TITLE,
+        columns,
+        rows,
+        claims,
+        notes=notes,
+        settings={"subunits": 12, "target": "1.5 m ahead", "runtime": runtime},
+    )
+
+
+def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]:
+    """Velocity by condition (bars) and NA over time (one line per trial)."""
+    plt = common.pyplot()
+    local = common.by_condition(outcomes, "local")
+    figure, (bars, curves) = plt.subplots(1, 2, figsize=(10, 4))
+    names = list(CONDITIONS)
+    means, stds = [], []
+    for name in names:
+        m, s = mean_std(common.figure_values(local.get(name, []), "mean_speed_mps"))
+        means.append(100 * m)
+        stds.append(100 * s)
+    bars.bar(names, means, yerr=stds, capsize=4, color=["#999", "#4c72b0", "#55a868"])
+    bars.set_ylabel("mean velocity (cm/s)")
+    bars.set_title("Mean velocity (error bars: std over trials)")
+    colours = dict(zip(names, ["#999", "#4c72b0", "#55a868"], strict=True))
+    for name in names:
+        for index, outcome in enumerate(local.get(name, [])):
+            curves.plot(
+                outcome.series["time_s"],
+                outcome.series["normalised_alignment"],
+                color=colours[name],
+                alpha=0.7,
+                label=name if index == 0 else None,
+            )
+    curves.axhline(
+        paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION, color="k", ls="--", lw=0.8,
+        label="NA_desired",
+    )  # fmt: skip
+    curves.set_xlabel("time (s)")
+    curves.set_ylabel("normalised alignment NA")
+    curves.set_title("NA over time")
+    curves.legend(fontsize=8)
+    return [common.save(figure, out / "tracking.png")]

@@ -47,7 +47,7 @@ def errors(outcomes: Iterable[Outcome]) -> list[str]:
 
 
 def pyplot():  # noqa: ANN201 - matplotlib.pyplot
-    """matplotlib's pyplot on the file-only Agg backend."""
+    """Matplotlib's pyplot on the file-only Agg backend."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -65,12 +65,12 @@ def save(figure, path: Path) -> str:  # noqa: ANN001 - a matplotlib Figure
 
 
 def ratio(numerator: float, denominator: float) -> float:
-    """numerator / denominator, NaN where the denominator is zero or missing."""
+    """Numerator / denominator, NaN where the denominator is zero or missing."""
     if not denominator or denominator != denominator:
         return float("nan")
     return numerator / denominator
 
 
 def within(value: float, low: float, high: float) -> bool:
-    """low ≤ value ≤ high (False for NaN)."""
+    """Low ≤ value ≤ high (False for NaN)."""
     return low <= value <= high

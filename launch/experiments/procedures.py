@@ -1,5 +1,7 @@
-"""How a trial runs: the scenario in this process, the same through real processes, and
-the two bench tests that are not a task of their own (grasp and pull, compression).
+"""How a trial runs.
+
+The scenario in this process, the same through real processes, and the two bench tests
+that are not a task of their own (grasp and pull, compression).
 
 Each procedure takes a ``Trial`` and returns ``(summary, series)``: the figures the
 experiment's table needs and thinned time series for its plots.
@@ -36,7 +38,9 @@ def scenario(trial: Trial) -> Result:
     summary = dict(result.summary)
     summary["final_positions_m"] = history.positions_m[-1].tolist()
     if history.desired_positions_m is not None:
-        summary["desired_positions_m"] = np.asarray(history.desired_positions_m).tolist()
+        summary["desired_positions_m"] = np.asarray(
+            history.desired_positions_m
+        ).tolist()
     return summary, series
 
 
@@ -111,7 +115,7 @@ PULL_TARGET_M = (-5.0, 0.0)
 
 
 def _drive(simulation, goal, jam: bool, seconds: float, on_tick: Callable) -> None:  # noqa: ANN001
-    """Every subunit runs its local tracking decision toward ``goal`` for ``seconds``."""
+    """Each subunit runs its local tracking decision toward ``goal`` for ``seconds``."""
     n = simulation.subunit_count
     ticks = round(seconds / simulation.parameters.control_period_s)
     pumps = np.full(n, jam)
@@ -270,4 +274,3 @@ PROCEDURES: dict[str, Callable[[Trial], Result]] = {
     "compression": compression,
 }
 """Procedures by name, as a ``Trial`` refers to them."""
-

@@ -1,5 +1,7 @@
-"""An experiment's findings: its table, the paper's claims against what we measured,
-and the Markdown and JSON files they are written to."""
+"""An experiment's findings and the files they are written to.
+
+Its table, the paper's claims against what we measured, as Markdown and JSON.
+"""
 
 import json
 import math
@@ -125,8 +127,10 @@ def read(path: Path) -> Findings:
 
 def printed(findings: Findings) -> str:
     """The claims as plain lines for the terminal."""
-    lines = [f"{findings.title}: {findings.reproduced} of {len(findings.claims)} "
-             "claims reproduced"]  # fmt: skip
+    lines = [
+        f"{findings.title}: {findings.reproduced} of {len(findings.claims)} "
+        "claims reproduced"
+    ]
     for c in findings.claims:
         mark = "reproduced    " if c.reproduced else "NOT reproduced"
         lines.append(f"  {mark}  {c.claim}: {c.measured} (target {c.target})")

@@ -28,8 +28,9 @@ def run_trials(
     label: str = "trials",
     on_outcome: Callable[[Outcome], None] | None = None,
 ) -> tuple[list[Outcome], bool]:
-    """The outcomes of the trials that ran, in the order of ``trials``, and whether
-    Ctrl-C cut the run short.
+    """The outcomes of the trials that ran, and whether Ctrl-C cut the run short.
+
+    Outcomes come in the order of ``trials``.
 
     A bar on a terminal, a line per finished trial elsewhere. ``on_outcome`` sees each
     outcome as it arrives (to save it at once). A trial that raises gives an outcome

@@ -46,10 +46,14 @@ def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial
             if runtime == "distributed":
                 result.append(
                     Trial(
-                        NAME, condition, seed, trial_options, "distributed",
+                        NAME,
+                        condition,
+                        seed,
+                        trial_options,
+                        "distributed",
                         runtime="distributed",
                     )
-                )  # fmt: skip
+                )
     return result
 
 
@@ -185,9 +189,12 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
                 label=name if index == 0 else None,
             )
     curves.axhline(
-        paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION, color="k", ls="--", lw=0.8,
+        paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION,
+        color="k",
+        ls="--",
+        lw=0.8,
         label="NA_desired",
-    )  # fmt: skip
+    )
     curves.set_xlabel("time (s)")
     curves.set_ylabel("normalised alignment NA")
     curves.set_title("NA over time")

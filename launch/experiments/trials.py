@@ -68,5 +68,7 @@ def run_trial(trial: Trial) -> Outcome:
     try:
         summary, series = procedures.PROCEDURES[trial.procedure](trial)
     except Exception:  # noqa: BLE001 - one bad trial must not lose the others
-        return Outcome(trial, {}, {}, time.perf_counter() - started, traceback.format_exc())
+        return Outcome(
+            trial, {}, {}, time.perf_counter() - started, traceback.format_exc()
+        )
     return Outcome(trial, summary, series, time.perf_counter() - started)

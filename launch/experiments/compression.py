@@ -1,0 +1,130 @@
+"""``compression`` (Fig 7): a C-shaped robot between two plates, jammed and unjammed.
+
+The robot forms a C by the shape law, stops, jams (or not), and two plates close on it
+at 1 cm/s each; force is read against displacement from first contact, and the
+average stiffness is the mean slope over 2 cm intervals, as the paper computes it.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from launch.experiments import common
+from launch.experiments.report import Claim, Findings, mean_std
+from launch.experiments.trials import Outcome, Trial
+from world.scenario import ScenarioOptions
+
+NAME = "compression"
+TITLE = "Compression of a C shape (Fig 7)"
+RUNTIMES = ("local",)
+
+JAMMED_OVER_SOFT = 3.0
+QUICK_TIME_SCALE = 0.5
+"""--quick gives the C half the time to form."""
+
+
+def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial]:
+    """Jammed and unjammed at each seed."""
+    scale = QUICK_TIME_SCALE if quick else 1.0
+    return [
+        Trial(
+            NAME,
+            "jammed" if jammed else "unjammed",
+            seed,
+            ScenarioOptions(arena="plates", shape="c", seed=seed),
+            "compression",
+            {"jammed": jammed, "time_scale": scale},
+        )
+        for jammed in (True, False)
+        for seed in common.seeds(count, first_seed)
+    ]
+
+
+def _stiffening(outcome: Outcome) -> bool:
+    """Whether the curve's slope over its last third exceeds that over its first."""
+    d = np.asarray(outcome.series["displacement_m"])
+    f = np.asarray(outcome.series["force_n"])
+    if len(d) < 6:
+        return False
+    third = len(d) // 3
+    first = (f[third] - f[0]) / max(d[third] - d[0], 1e-9)
+    last = (f[-1] - f[-third]) / max(d[-1] - d[-third], 1e-9)
+    return bool(last > first)
+
+
+def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
+    """Average stiffness of each state, its ratio, and strain stiffening."""
+    groups = common.by_condition(outcomes)
+    rows, stiffness = [], {}
+    for condition in ("jammed", "unjammed"):
+        group = groups.get(condition, [])
+        k_mean, k_std = mean_std(
+            common.figure_values(group, "average_stiffness_n_per_m")
+        )
+        stiffness[condition] = k_mean
+        rows.append(
+            [
+                condition,
+                len(group),
+                k_mean,
+                k_std,
+                common.mean_of(group, "max_force_n"),
+                100 * common.mean_of(group, "shape_rms_m"),
+            ]
+        )
+    ratio = common.ratio(stiffness["jammed"], stiffness["unjammed"])
+    jammed = groups.get("jammed", [])
+    stiffening = sum(_stiffening(o) for o in jammed)
+    claims = [
+        Claim(
+            "jammed stiffness far above unjammed",
+            "jammed ≫ unjammed",
+            f"jammed ≥ {JAMMED_OVER_SOFT:.0f}× unjammed",
+            f"{ratio:.1f}×",
+            ratio >= JAMMED_OVER_SOFT,
+        ),
+        Claim(
+            "strain-stiffening force–displacement curve",
+            "nonlinear, stiffening",
+            "jammed: slope over the last third above the first, in most trials",
+            f"{stiffening} of {len(jammed)} trials",
+            stiffening * 2 > len(jammed),
+            "The model's jammed hinges hold until the yield torque and then slip "
+            "at it, a plastic law; the real membrane stiffens as it buckles and its "
+            "granules pack (§V-A), which the model does not represent.",
+        ),
+    ]
+    return Findings(
+        NAME,
+        TITLE,
+        [
+            "state",
+            "trials",
+            "average stiffness N/m",
+            "std N/m",
+            "max force N",
+            "C shape RMS cm",
+        ],
+        rows,
+        claims,
+        notes=common.errors(outcomes),
+        settings={"plates": "1 cm/s each", "travel after contact": "20 cm"},
+    )
+
+
+def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]:
+    """Force against displacement, every trial, jammed and unjammed."""
+    plt = common.pyplot()
+    groups = common.by_condition(outcomes)
+    figure, panels = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for axes, condition in zip(panels, ("jammed", "unjammed"), strict=True):
+        for outcome in groups.get(condition, []):
+            axes.plot(
+                100 * np.asarray(outcome.series["displacement_m"]),
+                outcome.series["force_n"],
+                alpha=0.7,
+            )
+        axes.set_title(condition)
+        axes.set_xlabel("displacement (cm)")
+    panels[0].set_ylabel("plate force (N)")
+    return [common.save(figure, out / "compression.png")]

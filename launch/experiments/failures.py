@@ -1,0 +1,237 @@
+"""``failures`` (Fig 13): 0, 2, 4 and 6 of 12 subunits failed, from a jammed circle.
+
+The failed sets follow the paper's description, chosen from each trial's initial
+headings relative to the target direction α: 2 failed are the subunits facing most
+nearly toward and away from the target; 4 adds the two facing most nearly across it
+(cos(θ − α) ≈ 0, so f_active, eq (12), is the same as for 2); 6 adds the next two
+nearest across. The robot starts jammed and stays jammed (Algorithm 1 never softens
+a jammed robot), and tracks without alignment.
+"""
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from agents import algorithm1
+from launch.experiments import common
+from launch.experiments.report import Claim, Findings, mean_std
+from launch.experiments.trials import Outcome, Trial
+from world.scenario import ScenarioOptions, build_simulation, build_task
+
+NAME = "failures"
+TITLE = "Subunit failures (Fig 13)"
+RUNTIMES = ("local", "distributed")
+
+FAILED_COUNTS = (0, 2, 4, 6)
+QUICK_FAILED_COUNTS = (0, 6)
+BASE = ScenarioOptions(start_jammed=True, jam=True)
+F_ACTIVE_TOLERANCE = 0.1
+"""v(k)/v(0) within 0.1 of f_active(k) (issue #5)."""
+EQUAL_F_ACTIVE = 0.02
+"""f_active of 2 and 4 failed counts as equal within this (the added two face across
+the target to within a few degrees, never exactly)."""
+
+
+def failed_sets(seed: int) -> dict[int, tuple[int, ...]]:
+    """The failed subunits for 2, 4 and 6 failures at this seed's initial rotation."""
+    options = replace(BASE, seed=seed)
+    state = build_simulation(options).state()
+    target = build_task(options).target_m
+    alpha = algorithm1.target_direction_rad(state.positions_m, target)
+    relative = np.asarray(state.headings_rad) - alpha
+    along, across = np.cos(relative), np.sin(relative)
+    front, back = int(np.argmax(along)), int(np.argmin(along))
+    chosen = [front, back]
+    sets = {0: (), 2: tuple(sorted(chosen))}
+    for count in (4, 6):
+        for side in (1.0, -1.0):  # one on each side of the travel
+            candidates = [
+                i
+                for i in range(len(relative))
+                if i not in chosen and across[i] * side > 0
+            ]
+            chosen.append(min(candidates, key=lambda i: abs(along[i])))
+        sets[count] = tuple(sorted(chosen))
+    return sets
+
+
+def f_active(seed: int, failed: tuple[int, ...]) -> float:
+    """f_active, eq (12), of the initial circle with ``failed`` inactive."""
+    options = replace(BASE, seed=seed)
+    state = build_simulation(options).state()
+    alpha = algorithm1.target_direction_rad(
+        state.positions_m, build_task(options).target_m
+    )
+    active = np.ones(len(state.headings_rad), dtype=bool)
+    active[list(failed)] = False
+    return algorithm1.active_driving_fraction(state.headings_rad, alpha, active)
+
+
+def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial]:
+    """Each failure count at each seed (and through processes with --runtime)."""
+    result = []
+    for seed in common.seeds(count, first_seed):
+        sets = failed_sets(seed)
+        for k in QUICK_FAILED_COUNTS if quick else FAILED_COUNTS:
+            options = replace(BASE, seed=seed, failed=sets[k])
+            parameters = {"f_active": f_active(seed, sets[k]), "failed": sets[k]}
+            result.append(
+                Trial(NAME, f"{k} failed", seed, options, parameters=parameters)
+            )
+            if runtime == "distributed":
+                result.append(
+                    Trial(
+                        NAME,
+                        f"{k} failed",
+                        seed,
+                        options,
+                        "distributed",
+                        parameters,
+                        "distributed",
+                    )
+                )
+    return result
+
+
+def _figures(groups: dict[str, list[Outcome]]) -> dict[int, tuple[float, float, float]]:
+    """Per failure count: mean velocity, its std, and mean f_active."""
+    figures = {}
+    for condition, group in groups.items():
+        k = int(condition.split()[0])
+        v_mean, v_std = mean_std(common.figure_values(group, "mean_speed_mps"))
+        fa = float(np.mean([o.trial.parameters["f_active"] for o in group]))
+        figures[k] = (v_mean, v_std, fa)
+    return dict(sorted(figures.items()))
+
+
+def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
+    """Velocity next to f_active; the paper's claims on the chosen runtime."""
+    local = _figures(common.by_condition(outcomes, "local"))
+    remote = _figures(common.by_condition(outcomes, "distributed"))
+    judged = remote if runtime == "distributed" else local
+    v0 = judged.get(0, (math.nan,))[0]
+    columns = ["failed", "f_active", "mean velocity cm/s", "std cm/s", "v / v(0)"]
+    if runtime == "distributed":
+        columns += ["distributed: mean velocity cm/s", "distributed: v / v(0)"]
+    rows = []
+    for k, (v, s, fa) in local.items():
+        base = local[0][0] if 0 in local else math.nan
+        row = [k, fa, 100 * v, 100 * s, common.ratio(v, base)]
+        if runtime == "distributed" and k in remote:
+            row += [100 * remote[k][0], common.ratio(remote[k][0], v0)]
+        rows.append(row)
+    ratios = {k: common.ratio(v, v0) for k, (v, _, _) in judged.items()}
+    follows = [
+        abs(ratios[k] - judged[k][2]) <= F_ACTIVE_TOLERANCE for k in judged if k > 0
+    ]
+    claims = [
+        Claim(
+            "velocity follows f_active",
+            "same trend",
+            f"|v(k)/v(0) − f_active(k)| ≤ {F_ACTIVE_TOLERANCE} for every k",
+            ", ".join(
+                f"k={k}: {ratios[k]:.2f} vs {judged[k][2]:.2f}" for k in judged if k > 0
+            ),
+            bool(follows) and all(follows),
+            "A jammed loop moves as one rigid body, so its speed is set by drive "
+            "against friction. In the model each lifter drags the paper's 0.76 N "
+            "(§II-A) and each failed subunit 1.6 N: for the 12-subunit circle that is "
+            "about half of all the drive, so losing the two strongest drivers leaves "
+            "too little to move at all (v ≈ 0 where f_active is 0.74). That the real "
+            "robot's velocity follows f_active says its sliding friction is a much "
+            "smaller part of the budget; the model lacks whatever makes it so (a "
+            "jammed membrane carrying part of the subunits' weight is one candidate) "
+            "and we do not tune friction for this experiment.",
+        ),
+        Claim(
+            "6 failed: about 40 % slower",
+            "v(6) / v(0) ≈ 0.6",
+            "v(6) / v(0) in [0.5, 0.7]",
+            f"{ratios.get(6, math.nan):.2f}",
+            common.within(ratios.get(6, math.nan), 0.5, 0.7),
+        ),
+    ]
+    if 2 in judged and 4 in judged:
+        claims.insert(
+            1,
+            Claim(
+                "f_active is the same for 2 and 4 failed",
+                "equal",
+                f"|f_active(4) − f_active(2)| ≤ {EQUAL_F_ACTIVE}",
+                f"{judged[2][2]:.3f} and {judged[4][2]:.3f}",
+                abs(judged[4][2] - judged[2][2]) <= EQUAL_F_ACTIVE,
+                "Each trial starts from a random rotation, so no subunit faces "
+                "exactly across the target: the nearest is up to 15° off and adds up "
+                "to 0.035 of f_active. The paper placed its robot by hand.",
+            ),
+        )
+    sets = {}
+    for outcome in outcomes:
+        if outcome.trial.runtime == "local":
+            failed = outcome.trial.parameters["failed"]
+            sets.setdefault(outcome.trial.seed, []).append(
+                f"{len(failed)}: {list(failed)}"
+            )
+    notes = [f"failed sets, seed {seed}: " + "; ".join(s) for seed, s in sets.items()]
+    if runtime == "distributed":
+        notes.append(
+            "Claims are judged on the distributed runs: every agent process started, "
+            "the failed ones SIGKILLed at 0 s, the world failing them when their "
+            "liveliness token dropped."
+        )
+    return Findings(
+        NAME,
+        TITLE,
+        columns,
+        rows,
+        claims,
+        notes=notes + common.errors(outcomes),
+        settings={"subunits": 12, "start": "jammed circle", "runtime": runtime},
+    )
+
+
+def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]:
+    """Normalised velocity next to f_active, and the failed sets of the first seed."""
+    plt = common.pyplot()
+    local = _figures(common.by_condition(outcomes, "local"))
+    counts = list(local)
+    v0 = local.get(0, (math.nan,))[0]
+    figure, (bars, sketch) = plt.subplots(1, 2, figsize=(10, 4))
+    x = np.arange(len(counts))
+    bars.bar(
+        x - 0.2,
+        [local[k][0] / v0 for k in counts],
+        0.4,
+        yerr=[local[k][1] / v0 for k in counts],
+        capsize=4,
+        label="v / v(0)",
+    )
+    bars.bar(x + 0.2, [local[k][2] for k in counts], 0.4, label="f_active (eq 12)")
+    bars.set_xticks(x, [f"{k} failed" for k in counts])
+    bars.set_ylim(0, 1.15)
+    bars.legend()
+    bars.set_title("Velocity follows f_active")
+    first = min((o for o in outcomes if o.error is None), key=lambda o: o.trial.seed)
+    seed = first.trial.seed
+    state = build_simulation(replace(BASE, seed=seed)).state()
+    sets = failed_sets(seed)
+    for offset, k in enumerate(counts):
+        positions = state.positions_m + np.array([offset * 0.9, 0.0])
+        failed = np.zeros(len(positions), dtype=bool)
+        failed[list(sets[k])] = True
+        sketch.scatter(*positions[~failed].T, c="#4c72b0", s=30)
+        sketch.scatter(*positions[failed].T, c="k", marker="x", s=50)
+        sketch.text(positions[:, 0].mean(), -0.5, f"{k} failed", ha="center")
+    sketch.annotate(
+        "",
+        (len(counts) * 0.9 - 0.2, 0.55),
+        (-0.2, 0.55),
+        arrowprops={"arrowstyle": "->"},
+    )
+    sketch.text(-0.2, 0.6, "to target", fontsize=8)
+    sketch.set_aspect("equal")
+    sketch.axis("off")
+    sketch.set_title(f"Failed subunits (×), seed {seed}")
+    return [common.save(figure, out / "failures.png")]

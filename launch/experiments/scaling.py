@@ -1,0 +1,147 @@
+"""``scaling`` (Fig 11): tracking with alignment as the robot grows from 12 to 96.
+
+Every size gets the same task: a target 1.5 m beyond the edge of its starting circle
+(a larger loop starts with its edge nearer any fixed point), with alignment, as in the
+paper's simulation.
+"""
+
+import math
+from pathlib import Path
+
+from launch.experiments import common
+from launch.experiments.report import Claim, Findings, mean_std
+from launch.experiments.trials import Outcome, Trial
+from world.parameters import RobotParameters
+from world.scenario import ScenarioOptions
+
+NAME = "scaling"
+TITLE = "Scaling the number of subunits (Fig 11)"
+RUNTIMES = ("local",)
+
+SIZES = (12, 24, 48, 96)
+QUICK_SIZES = (12, 48)
+TRAVEL_M = 1.5
+"""From the starting circle's edge to the target, for every size."""
+LEVEL_TOLERANCE = 0.05
+"""An asymptotic fall levels off: a larger loop within 5 % of the next smaller one (over
+a few trials, the spread between initial rotations) counts as not faster."""
+MAX_TIME_S = 600.0
+"""Long enough for the largest loop to arrive at a third of the smallest one's speed."""
+
+
+def target_m(subunits: int) -> tuple[float, float]:
+    """The target for a loop of ``subunits``: 1.5 m beyond its starting circle."""
+    spacing = RobotParameters(subunit_count=subunits).subunit_spacing_m
+    radius = subunits * spacing / (2.0 * math.pi)
+    return (radius + TRAVEL_M, 0.0)
+
+
+def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial]:
+    """Each size, each seed, with alignment."""
+    return [
+        Trial(
+            NAME,
+            f"N = {n}",
+            seed,
+            ScenarioOptions(
+                subunits=n,
+                align=True,
+                target_m=target_m(n),
+                seed=seed,
+                max_time_s=MAX_TIME_S,
+            ),
+        )
+        for n in (QUICK_SIZES if quick else SIZES)
+        for seed in common.seeds(count, first_seed)
+    ]
+
+
+def _velocities(outcomes: list[Outcome]) -> dict[int, tuple[float, float]]:
+    groups = common.by_condition(outcomes)
+    return {
+        group[0].trial.options.subunits: mean_std(
+            common.figure_values(group, "mean_speed_mps")
+        )
+        for group in groups.values()
+    }
+
+
+def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
+    """Velocity against N, its fall from the smallest to the largest loop."""
+    velocity = _velocities(outcomes)
+    groups = common.by_condition(outcomes)
+    sizes = sorted(velocity)
+    rows = [
+        [
+            f"N = {n}",
+            len(groups[f"N = {n}"]),
+            sum(bool(o.summary.get("reached")) for o in groups[f"N = {n}"]),
+            100 * velocity[n][0],
+            100 * velocity[n][1],
+            velocity[n][0] / velocity[sizes[0]][0],
+        ]
+        for n in sizes
+    ]
+    means = [velocity[n][0] for n in sizes]
+    falling = means[-1] < means[0] and all(
+        b <= a * (1.0 + LEVEL_TOLERANCE) for a, b in zip(means, means[1:], strict=False)
+    )
+    largest = sizes[-1] if sizes else 0
+    fall = common.ratio(means[-1], means[0]) if means else float("nan")
+    claims = [
+        Claim(
+            "mean velocity falls asymptotically as N grows",
+            "asymptotic fall",
+            f"never faster with N (±{LEVEL_TOLERANCE:.0%}), slower at the largest",
+            " > ".join(f"{100 * m:.2f}" for m in means) + " cm/s",
+            falling,
+        ),
+        Claim(
+            f"about 35 % slower at 8× subunits (here N = {largest} vs {sizes[0]})"
+            if sizes
+            else "about 35 % slower at 8× subunits",
+            "v(96) / v(12) ≈ 0.65",
+            "v(96) / v(12) in [0.55, 0.75]",
+            f"{fall:.2f}",
+            largest == 96 and common.within(fall, 0.55, 0.75),
+            "With --quick the largest loop is N = 48, so the 8× figure is not measured."
+            if largest != 96
+            else "The larger loop deforms more and turns fewer subunits into pullers "
+            "(the paper's reading); the model's membrane is inextensible and its soft "
+            "bending stiffness the same per hinge at every size, so how much it "
+            "deforms with N follows the hinge count only.",
+        ),
+    ]
+    return Findings(
+        NAME,
+        TITLE,
+        ["size", "trials", "reached", "mean velocity cm/s", "std cm/s", "v / v(12)"],
+        rows,
+        claims,
+        notes=common.errors(outcomes),
+        settings={
+            "task": "tracking with alignment",
+            "target": "1.5 m beyond the starting circle",
+        },
+    )
+
+
+def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]:
+    """Mean velocity against N with its spread over trials."""
+    plt = common.pyplot()
+    velocity = _velocities(outcomes)
+    sizes = sorted(velocity)
+    figure, axes = plt.subplots(figsize=(5, 4))
+    axes.errorbar(
+        sizes,
+        [100 * velocity[n][0] for n in sizes],
+        yerr=[100 * velocity[n][1] for n in sizes],
+        marker="o",
+        capsize=4,
+    )
+    axes.set_xscale("log", base=2)
+    axes.set_xticks(sizes, [str(n) for n in sizes])
+    axes.set_xlabel("number of subunits N")
+    axes.set_ylabel("mean velocity (cm/s)")
+    axes.set_title("Tracking with alignment")
+    return [common.save(figure, out / "scaling.png")]

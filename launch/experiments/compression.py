@@ -19,13 +19,15 @@ TITLE = "Compression of a C shape (Fig 7)"
 RUNTIMES = ("local",)
 
 JAMMED_OVER_SOFT = 3.0
-QUICK_TIME_SCALE = 0.5
-"""--quick gives the C half the time to form."""
 
 
 def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial]:
-    """Jammed and unjammed at each seed."""
-    scale = QUICK_TIME_SCALE if quick else 1.0
+    """Jammed and unjammed at each seed.
+
+    --quick changes nothing here but what ``--trials`` says: a trial takes under a
+    second, and a C given less time to form is a different C (its unjammed curve can
+    then meet the hinges' bending limit, which reads as stiffness).
+    """
     return [
         Trial(
             NAME,
@@ -33,7 +35,7 @@ def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial
             seed,
             ScenarioOptions(arena="plates", shape="c", seed=seed),
             "compression",
-            {"jammed": jammed, "time_scale": scale},
+            {"jammed": jammed},
         )
         for jammed in (True, False)
         for seed in common.seeds(count, first_seed)

@@ -27,6 +27,8 @@ RUNTIMES = ("local", "distributed")
 FAILED_COUNTS = (0, 2, 4, 6)
 QUICK_FAILED_COUNTS = (0, 6)
 BASE = ScenarioOptions(start_jammed=True, jam=True)
+QUICK_MAX_TIME_S = 60.0
+"""--quick stops a run after a minute: the unfailed robot arrives in under 45 s."""
 F_ACTIVE_TOLERANCE = 0.1
 """v(k)/v(0) within 0.1 of f_active(k) (issue #5)."""
 EQUAL_F_ACTIVE = 0.02
@@ -76,6 +78,8 @@ def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial
         sets = failed_sets(seed)
         for k in QUICK_FAILED_COUNTS if quick else FAILED_COUNTS:
             options = replace(BASE, seed=seed, failed=sets[k])
+            if quick:
+                options = replace(options, max_time_s=QUICK_MAX_TIME_S)
             parameters = {"f_active": f_active(seed, sets[k]), "failed": sets[k]}
             result.append(
                 Trial(NAME, f"{k} failed", seed, options, parameters=parameters)

@@ -37,8 +37,6 @@ def run_trials(
     carrying the error; the others still run.
     """
     workers = workers or default_workers()
-    if any(t.runtime == "distributed" for t in trials):
-        workers = 1
     outcomes: list[Outcome | None] = [None] * len(trials)
     bar = None
     if sys.stderr.isatty():
@@ -65,18 +63,24 @@ def run_trials(
             )
 
     interrupted = False
+    # A distributed trial already runs a process per subunit: one at a time, after
+    # the in-process trials have had every core.
+    pooled = [i for i, t in enumerate(trials) if t.runtime != "distributed"]
+    alone = [i for i, t in enumerate(trials) if t.runtime == "distributed"]
     try:
-        if workers == 1:
-            for index, trial in enumerate(trials):
-                finished(index, run_trial(trial))
+        if workers == 1 or len(pooled) <= 1:
+            for index in pooled:
+                finished(index, run_trial(trials[index]))
         else:
             # Spawned, not forked: a forked copy of a process holding zenoh or
             # matplotlib threads can deadlock.
             context = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(workers, mp_context=context) as pool:
-                futures = {pool.submit(run_trial, t): i for i, t in enumerate(trials)}
+                futures = {pool.submit(run_trial, trials[i]): i for i in pooled}
                 for future in as_completed(futures):
                     finished(futures[future], future.result())
+        for index in alone:
+            finished(index, run_trial(trials[index]))
     except KeyboardInterrupt:
         interrupted = True
     finally:

@@ -1,0 +1,225 @@
+"""The paper's experiments in their --quick form: the qualitative claims, asserted.
+
+Each experiment runs once per module (its trials in worker processes, as the command
+runs them). A claim the model does not reproduce is an ``xfail(strict=True)`` naming
+the reason its report gives: should the model start reproducing it, the test fails and
+says so.
+"""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from launch.experiments import EXPERIMENTS
+from launch.experiments.procedures import average_stiffness
+from launch.experiments.report import read
+from launch.experiments.run import run_experiment
+from launch.experiments.trials import Outcome
+
+BCSR = [sys.executable, "-m", "launch"]
+QUICK_TRIALS = 2
+
+
+def _quick(name: str, tmp_path_factory) -> tuple[dict, list[Outcome]]:  # noqa: ANN001
+    out = tmp_path_factory.mktemp(name)
+    findings, interrupted = run_experiment(name, QUICK_TRIALS, 0, True, out)
+    assert not interrupted
+    outcomes = [
+        json.loads(line) for line in (out / "outcomes.jsonl").read_text().splitlines()
+    ]
+    assert all(o["error"] is None for o in outcomes), [o["error"] for o in outcomes]
+    return {"findings": findings, "out": out}, outcomes
+
+
+def _by(outcomes: list[dict], key: str) -> dict[str, list[float]]:
+    values: dict[str, list[float]] = {}
+    for outcome in outcomes:
+        values.setdefault(outcome["trial"]["condition"], []).append(
+            outcome["summary"][key]
+        )
+    return values
+
+
+def _mean(values: list[float]) -> float:
+    return sum(values) / len(values)
+
+
+@pytest.fixture(scope="module")
+def tracking(tmp_path_factory):  # noqa: ANN001, ANN201
+    return _quick("tracking", tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def failures(tmp_path_factory):  # noqa: ANN001, ANN201
+    return _quick("failures", tmp_path_factory)
+
+
+def test_alignment_is_faster_than_none(tracking) -> None:  # noqa: ANN001
+    speed = _by(tracking[1], "mean_speed_mps")
+    assert _mean(speed["alignment"]) > 1.2 * _mean(speed["none"])
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the model's soft loop keeps its aligned shape unjammed (docs/results.md)",
+)
+def test_jamming_is_faster_still(tracking) -> None:  # noqa: ANN001
+    speed = _by(tracking[1], "mean_speed_mps")
+    assert _mean(speed["alignment + jamming"]) > 1.05 * _mean(speed["alignment"])
+
+
+def test_tracking_report_has_its_table_figure_and_claims(tracking) -> None:  # noqa: ANN001
+    out = tracking[0]["out"]
+    findings = read(out / "results.json")
+    assert [row[0] for row in findings.rows] == [
+        "none",
+        "alignment",
+        "alignment + jamming",
+    ]
+    assert (out / "tracking.png").stat().st_size > 10_000
+    text = (out / "results.md").read_text()
+    assert "| alignment raises mean velocity |" in text and "✓" in text
+    assert findings.claims[0].reproduced  # alignment raises velocity
+
+
+def test_velocity_falls_with_the_number_of_subunits(tmp_path_factory) -> None:  # noqa: ANN001
+    _, outcomes = _quick("scaling", tmp_path_factory)
+    speed = _by(outcomes, "mean_speed_mps")
+    assert _mean(speed["N = 48"]) < _mean(speed["N = 12"])
+
+
+def test_velocity_falls_with_failures(failures) -> None:  # noqa: ANN001
+    speed = _by(failures[1], "mean_speed_mps")
+    assert _mean(speed["6 failed"]) < _mean(speed["0 failed"])
+
+
+def test_failed_sets_are_printed_and_follow_the_paper(failures) -> None:  # noqa: ANN001
+    notes = failures[0]["findings"].notes
+    assert any(note.startswith("failed sets, seed 0") for note in notes)
+    from launch.experiments.failures import f_active, failed_sets
+
+    for seed in range(3):
+        sets = failed_sets(seed)
+        assert set(sets[2]) < set(sets[4]) < set(sets[6])
+        assert len(sets[6]) == 6
+        # The two added for 4 face nearly across the target: f_active barely moves,
+        # by at most what 30° between headings allows.
+        assert abs(f_active(seed, sets[4]) - f_active(seed, sets[2])) < 0.08
+        assert f_active(seed, sets[6]) < f_active(seed, sets[4])
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the model's lifters' friction takes half the drive of a jammed circle",
+)
+def test_velocity_follows_f_active(failures) -> None:  # noqa: ANN001
+    ratio_6 = _mean(_by(failures[1], "mean_speed_mps")["6 failed"]) / _mean(
+        _by(failures[1], "mean_speed_mps")["0 failed"]
+    )
+    assert abs(ratio_6 - 0.6) <= 0.1
+
+
+@pytest.mark.xfail(
+    strict=True, reason="the model's loop spreads along the barrier and stays stuck"
+)
+def test_rocking_passes_where_no_rocking_gets_stuck(tmp_path_factory) -> None:  # noqa: ANN001
+    _, outcomes = _quick("corridor", tmp_path_factory)
+    reached = _by(outcomes, "reached")
+    rocking = sum(reached["line, rocking"]) + sum(reached["circle, rocking"])
+    plain = sum(reached["line, no rocking"]) + sum(reached["circle, no rocking"])
+    assert rocking > plain
+
+
+def test_every_shape_forms_within_five_centimetres(tmp_path_factory) -> None:  # noqa: ANN001
+    _, outcomes = _quick("shapes", tmp_path_factory)
+    for shape, errors in _by(outcomes, "final_shape_rms_m").items():
+        assert max(errors) <= 0.05, shape
+
+
+@pytest.mark.xfail(
+    strict=True, reason="the model's soft loop does not close behind the object"
+)
+def test_jammed_pull_force_is_above_unjammed(tmp_path_factory) -> None:  # noqa: ANN001
+    _, outcomes = _quick("grasp", tmp_path_factory)
+    force = _by(outcomes, "max_pull_force_n")
+    assert _mean(force["cube, jammed"]) > _mean(force["cube, unjammed"])
+
+
+def test_jammed_stiffness_is_above_unjammed(tmp_path_factory) -> None:  # noqa: ANN001
+    _, outcomes = _quick("compression", tmp_path_factory)
+    stiffness = _by(outcomes, "average_stiffness_n_per_m")
+    assert _mean(stiffness["jammed"]) > 3.0 * _mean(stiffness["unjammed"])
+
+
+def test_average_stiffness_is_the_mean_slope_over_two_centimetre_intervals() -> None:
+    import numpy as np
+
+    displacement = np.linspace(0.0, 0.1, 51)
+    assert average_stiffness(displacement, 300.0 * displacement) == pytest.approx(300.0)
+    # A quadratic: the mean of the slopes between 2 cm marks is the mean slope, by
+    # telescoping (f(0.1) - f(0)) / 0.1.
+    quadratic = 1000.0 * displacement**2
+    assert average_stiffness(displacement, quadratic) == pytest.approx(100.0)
+    assert np.isnan(average_stiffness(displacement[:1], quadratic[:1]))
+
+
+def test_distributed_runtime_runs_failures_as_real_kills(tmp_path) -> None:  # noqa: ANN001
+    out = tmp_path / "failures"
+    result = subprocess.run(
+        [*BCSR, "experiment", "failures", "--quick", "--trials", "1",
+         "--runtime", "distributed", "--out", str(out), "--json"],
+        capture_output=True, text=True, timeout=600, check=True,
+    )  # fmt: skip
+    findings = json.loads(result.stdout)[0]
+    assert "distributed: mean velocity cm/s" in findings["columns"]
+    outcomes = [
+        json.loads(line) for line in (out / "outcomes.jsonl").read_text().splitlines()
+    ]
+    remote = [o for o in outcomes if o["trial"]["runtime"] == "distributed"]
+    assert len(remote) == 2 and all(o["error"] is None for o in remote)
+    six = next(o for o in remote if o["trial"]["condition"] == "6 failed")
+    assert six["summary"]["killed"] == sorted(six["trial"]["options"]["failed"])
+    # Lockstep through processes reproduces the in-process run.
+    local = {
+        o["trial"]["condition"]: o["summary"]["mean_speed_mps"]
+        for o in outcomes
+        if o["trial"]["runtime"] == "local"
+    }
+    for o in remote:
+        assert o["summary"]["mean_speed_mps"] == pytest.approx(
+            local[o["trial"]["condition"]], rel=0.05, abs=1e-4
+        )
+
+
+def test_cli_refuses_bad_input(tmp_path) -> None:  # noqa: ANN001
+    def run(*arguments: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([*BCSR, *arguments], capture_output=True, text=True,
+                              timeout=60)  # fmt: skip
+
+    unknown = run("experiment", "juggling")
+    assert unknown.returncode == 2 and "invalid choice" in unknown.stderr
+    assert run("experiment", "tracking", "--trials", "0").returncode == 2
+    local_only = run("experiment", "shapes", "--runtime", "distributed", "--out",
+                     str(tmp_path / "s"))  # fmt: skip
+    assert local_only.returncode == 2 and "runs in local" in local_only.stderr
+    missing = run("results", "--from", str(tmp_path / "nothing"), "--out",
+                  str(tmp_path / "page.md"))  # fmt: skip
+    assert missing.returncode == 2 and "no results" in missing.stderr
+
+
+def test_results_page_collects_every_claim(tracking, tmp_path) -> None:  # noqa: ANN001
+    from launch.experiments.results_page import write_results_page
+
+    source = tmp_path / "experiments"
+    (source / "tracking").mkdir(parents=True)
+    for name in ("results.json", "tracking.png"):
+        (source / "tracking" / name).write_bytes(
+            (tracking[0]["out"] / name).read_bytes()
+        )
+    page = write_results_page(source, tmp_path / "docs" / "results.md")
+    text = page.read_text()
+    assert "claims reproduced" in text and "Target tracking (Fig 10)" in text
+    assert (tmp_path / "docs" / "results" / "tracking.png").exists()
+    assert "Not run: " + ", ".join(n for n in EXPERIMENTS if n != "tracking") in text

@@ -228,14 +228,7 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
         sketch.scatter(*positions[~failed].T, c="#4c72b0", s=30)
         sketch.scatter(*positions[failed].T, c="k", marker="x", s=50)
         sketch.text(positions[:, 0].mean(), -0.5, f"{k} failed", ha="center")
-    sketch.annotate(
-        "",
-        (len(counts) * 0.9 - 0.2, 0.55),
-        (-0.2, 0.55),
-        arrowprops={"arrowstyle": "->"},
-    )
-    sketch.text(-0.2, 0.6, "to target", fontsize=8)
     sketch.set_aspect("equal")
     sketch.axis("off")
-    sketch.set_title(f"Failed subunits (×), seed {seed}")
+    sketch.set_title(f"Failed subunits (×), seed {seed}; the target is to the right")
     return [common.save(figure, out / "failures.png")]

@@ -116,7 +116,7 @@ def command_experiment(
     arguments: argparse.Namespace, parser: argparse.ArgumentParser
 ) -> int:
     """Run one of the paper's experiments (or all) and report its claims."""
-    from launch.experiments import EXPERIMENTS
+    from launch.experiments import EXPERIMENTS, load
     from launch.experiments.report import printed
     from launch.experiments.run import run_experiment
 
@@ -125,6 +125,9 @@ def command_experiment(
     reports = []
     interrupted = False
     for name in names:
+        runtime = arguments.runtime
+        if len(names) > 1 and runtime not in load(name).RUNTIMES:
+            runtime = "local"  # 'all': through processes where the experiment can
         try:
             findings, interrupted = run_experiment(
                 name,
@@ -132,7 +135,7 @@ def command_experiment(
                 arguments.seed,
                 arguments.quick,
                 out / name if len(names) > 1 else out,
-                arguments.runtime,
+                runtime,
                 arguments.workers,
             )
         except ValueError as error:
@@ -249,8 +252,8 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("local", "distributed"),
         default="local",
         help="local: each trial in one process; distributed: tracking and failures "
-        "also through bcsr launch, one process per subunit, failures as SIGKILLs "
-        "(default: %(default)s)",
+        "also through bcsr launch, one process per subunit, failures as SIGKILLs; "
+        "with 'all', the others run locally (default: %(default)s)",
     )
     experiment.add_argument(
         "--workers",

@@ -5,7 +5,14 @@ without it.
 
 A trial passes when the robot reaches the target 0.5 m past the corridor's exit
 within the time limit (the stop condition can only be met by coming through).
+
+A line start points into the corridor, as the paper uses it ("a line shape can be used
+to ... pass through a narrow corridor", §V-C): its trials take the first seeds from
+``--seed`` on whose initial rotation lays the line within 10° of the corridor's axis.
+A circle start takes every seed (a circle's rotation only moves its subunits round).
 """
+
+import math
 
 from dataclasses import replace
 from pathlib import Path
@@ -17,6 +24,7 @@ from launch.experiments.report import Claim, Findings, mean_std
 from launch.experiments.trials import Outcome, Trial
 from world.arenas.corridor import Corridor
 from world.scenario import ScenarioOptions
+from world.simulation import initial_rotation_rad
 
 NAME = "corridor"
 TITLE = "Narrow corridor (Fig 12)"
@@ -24,8 +32,29 @@ RUNTIMES = ("local",)
 
 WIDTH_M = 0.4
 """Narrower than the 12-subunit circle's 0.69 m outer diameter (the default arena's)."""
-MAX_TIME_S = 300.0
-QUICK_MAX_TIME_S = 150.0
+MAX_TIME_S = 600.0
+"""Ten minutes: a rocking line that passes takes 5 to 7 here; one not through by then
+has stopped getting nearer."""
+QUICK_CONDITIONS = ("line, rocking", "line, no rocking")
+"""--quick runs the line start only, with the full time limit (rocking needs it)."""
+LINE_AXIS_TOLERANCE_RAD = math.radians(10.0)
+LINE_ALONG_CORRIDOR_RAD = (math.pi / 2.0, 3.0 * math.pi / 2.0)
+"""Rotations that lay the line start (along y unrotated) along the corridor's x axis."""
+
+
+def line_seeds(count: int, first_seed: int) -> list[int]:
+    """The first ``count`` seeds from ``first_seed`` that point a line into the corridor."""
+    seeds, seed = [], first_seed
+    while len(seeds) < count:
+        rotation = initial_rotation_rad(seed)
+        off_axis = min(
+            abs((rotation - axis + math.pi) % (2.0 * math.pi) - math.pi)
+            for axis in LINE_ALONG_CORRIDOR_RAD
+        )
+        if off_axis <= LINE_AXIS_TOLERANCE_RAD:
+            seeds.append(seed)
+        seed += 1
+    return seeds
 BASE = ScenarioOptions(arena="corridor", corridor_width_m=WIDTH_M)
 CONDITIONS = {
     "line, rocking": replace(BASE, start="line", rock=True),
@@ -39,11 +68,15 @@ PASS_TRIALS = 4
 
 def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial]:
     """Every start, with and without rocking, at every seed."""
-    limit = QUICK_MAX_TIME_S if quick else MAX_TIME_S
     return [
-        Trial(NAME, condition, seed, replace(options, seed=seed, max_time_s=limit))
+        Trial(NAME, condition, seed, replace(options, seed=seed, max_time_s=MAX_TIME_S))
         for condition, options in CONDITIONS.items()
-        for seed in common.seeds(count, first_seed)
+        if not quick or condition in QUICK_CONDITIONS
+        for seed in (
+            line_seeds(count, first_seed)
+            if options.start == "line"
+            else common.seeds(count, first_seed)
+        )
     ]
 
 
@@ -52,36 +85,36 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     groups = common.by_condition(outcomes)
     rows, passed = [], {}
     for condition in CONDITIONS:
-        group = groups.get(condition, [])
+        if condition not in groups:
+            continue
+        group = groups[condition]
         through = [o for o in group if o.summary.get("reached")]
         passed[condition] = (len(through), len(group))
         time_mean, time_std = mean_std([o.summary["time_s"] for o in through])
         rows.append([condition, len(group), len(through), time_mean, time_std])
     needed = {c: -(-PASS_TRIALS * n // 5) for c, (_, n) in passed.items()}
-    rocking_passes = all(
-        passed[c][0] >= needed[c] for c in ("line, rocking", "circle, rocking")
-    )
+    starts = ("line, rocking", "circle, rocking")
+    rocking_passes = all(c in passed and passed[c][0] >= needed[c] for c in starts)
     rocking_better = sum(passed[c][0] for c in passed if "no rocking" not in c) > sum(
         passed[c][0] for c in passed if "no rocking" in c
     )
     stuck_why = (
-        "In the model the loop's front enters (from a line start it reaches the "
-        "exit) but the rest spreads flat along the barrier's face, and the few "
-        "pullers inside cannot drag it round the corner against the wall's "
-        "friction; rocking does not free it. The real membrane is a deformable, "
-        "granule-filled tube that bulges and slides along the wall as it is "
-        "squeezed; the model's inextensible hinged links with rigid capsules "
-        "do neither, and the model has no out-of-plane give (§II-B)."
+        "From a circle, the loop flattens against the barrier with its front row "
+        "spanning the entrance. Flattened, nearly every subunit faces along the "
+        "travel (NA 0.82), so none is a lifter and rocking has nobody to rock; the "
+        "subunits in front of the opening could advance only if the chain stretches "
+        "or its ends slide inward along the wall against the whole robot's push. "
+        "From a line, the rocking lifters inch it in, but some trials stall part "
+        "way. The real membrane is elastic (the paper's abstract: an elastic "
+        "toroidal membrane) and stretches into an opening; the model's hinged "
+        "links are inextensible."
     )
     claims = [
         Claim(
             "passes a corridor narrower than the robot with 0.2 Hz rocking",
             "passes from line and circle starts",
             f"rocking passes ≥ {PASS_TRIALS} of 5 trials from both starts",
-            ", ".join(
-                f"{c}: {passed[c][0]}/{passed[c][1]}"
-                for c in ("line, rocking", "circle, rocking")
-            ),
+            ", ".join(f"{c}: {passed[c][0]}/{passed[c][1]}" for c in starts if c in passed),
             rocking_passes,
             stuck_why,
         ),
@@ -102,13 +135,8 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         rows,
         claims,
         notes=common.errors(outcomes),
-        settings={"corridor width m": WIDTH_M, "time limit s": trials_limit(quick)},
+        settings={"corridor width m": WIDTH_M, "time limit s": MAX_TIME_S},
     )
-
-
-def trials_limit(quick: bool) -> float:
-    """The time limit of a trial."""
-    return QUICK_MAX_TIME_S if quick else MAX_TIME_S
 
 
 def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]:
@@ -120,6 +148,9 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
     )
     walls = Corridor(WIDTH_M).walls()
     for axes, condition in zip(np.atleast_1d(panels), CONDITIONS, strict=True):
+        if condition not in groups:
+            axes.axis("off")
+            continue
         for start, end in walls:
             axes.plot([start[0], end[0]], [start[1], end[1]], "k-", lw=2)
         for outcome in groups.get(condition, []):

@@ -70,13 +70,13 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         force.get("cylinder, unjammed", nan)[0],
     )
     no_grip = (
-        "The soft front dents into a U around the object, but in the plane its "
-        "arms stay open (the subunits flanking the object face outward and drive "
-        "on past it), so nothing closes behind the object and backing away leaves "
-        "it where it is: the load cell reads no pull, jammed or not. The real "
-        "membrane is 2.7 cm tall and wraps the object in three dimensions, gripping "
-        "it by friction under vacuum; the model's membrane touches it only at "
-        "Coulomb contacts in the plane."
+        "The model's membrane cannot conform to a 5 cm object. It is a chain of "
+        "rigid 18 cm pieces, 10 cm wide, bending at most 90° at each hinge (§IV), "
+        "so its tightest pocket has parallel sides 8 cm apart: the object sits "
+        "loose in it, nothing closes behind it, and backing away leaves it where it "
+        "is (measured: the pocket's sides stay 19–35 cm apart). The real membrane "
+        "is continuous and granule-filled, and wraps the object on its own scale "
+        "before jamming locks that wrap."
     )
     largest = max((t for _, _, t in force.values()), default=0.0)
     claims = [

@@ -90,6 +90,22 @@ def _hinge_gaps_m(simulation) -> float:
     return max(gaps)
 
 
+@pytest.mark.parametrize("start", ["circle", "line"])
+def test_batched_poses_are_the_bodies_poses(start: str) -> None:
+    """The batch read (one C call for every body) agrees with pymunk's own bodies.
+
+    pymunk 7.4 changed the order fields are packed in; a wrong guess shows here.
+    """
+    simulation, _ = build(ScenarioOptions(start=start, seed=3))
+    for _ in range(3):
+        simulation.step(np.ones(simulation.subunit_count, dtype=np.int8), [False] * 12)
+    state = simulation.state()
+    bodies = simulation.robot.subunits
+    np.testing.assert_allclose(state.positions_m, [tuple(b.position) for b in bodies])
+    turned = state.headings_rad - np.array([b.angle for b in bodies])
+    np.testing.assert_allclose(np.cos(turned), 1.0)
+
+
 def test_idle_loop_stays_put() -> None:
     simulation, _ = build(ScenarioOptions(seed=3))
     start = simulation.state().positions_m

@@ -212,6 +212,30 @@ class Robot:
         return positions, np.arctan2(np.sin(angles), np.cos(angles))
 
 
+def _float_offsets(fields: pymunk.batch.BodyFields) -> dict[str, int]:
+    """Where each of ``fields`` starts in a batch record of floats.
+
+    pymunk 7.4 packs the angle before the position and says so through
+    ``get_body_layout``; earlier 7.x packed position, angle, velocity, in that order.
+    """
+    flags = pymunk.batch.BodyFields
+    get_layout = getattr(pymunk.batch, "get_body_layout", None)
+    if get_layout is None:
+        legacy = [("POSITION", 2), ("ANGLE", 1), ("VELOCITY", 2), ("FORCE", 2)]
+        offsets, offset = {}, 0
+        for name, size in legacy:
+            if fields & getattr(flags, name):
+                offsets[name] = offset
+                offset += size
+        return offsets
+    layout = get_layout(fields)
+    return {
+        name: layout[getattr(flags, name)][0]
+        for name in ("POSITION", "ANGLE", "VELOCITY", "FORCE")
+        if fields & getattr(flags, name)
+    }
+
+
 class _BodyTable:
     """Batched reads and writes of the space's bodies (``pymunk.batch``).
 
@@ -242,6 +266,12 @@ class _BodyTable:
         self._force_write = pymunk.batch.Buffer()
         self._force_write.set_float_buf(self._forces.reshape(-1))
         self._driving = False
+        pose = _float_offsets(self._POSE)
+        self._position_columns = slice(pose["POSITION"], pose["POSITION"] + 2)
+        self._pose_angle_column = pose["ANGLE"]
+        drive = _float_offsets(self._HEADING_AND_VELOCITY)
+        self._drive_angle_column = drive["ANGLE"]
+        self._velocity_columns = slice(drive["VELOCITY"], drive["VELOCITY"] + 2)
 
     def _get(self, fields: pymunk.batch.BodyFields, width: int) -> NDArray[np.float64]:
         self._read.clear()
@@ -253,7 +283,10 @@ class _BodyTable:
 
     def subunit_poses(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         table = self._get(self._POSE, 3)[self._subunit_rows]
-        return table[:, :2].copy(), table[:, 2].copy()
+        return (
+            table[:, self._position_columns].copy(),
+            table[:, self._pose_angle_column].copy(),
+        )
 
     def set_drive(self, eta: NDArray[np.int8], p: RobotParameters) -> None:
         """Take each subunit's η (0 for any not driving) until the next call."""
@@ -282,8 +315,9 @@ class _BodyTable:
         )
         table = np.frombuffer(self._read.float_buf(), dtype=np.float64)
         table = table.reshape(self._body_count, 3)[self._subunit_rows]
-        turn_back = np.exp(table[:, 0] * -1j)  # the heading's conjugate
-        local = table[:, 1:3].view(np.complex128)[:, 0] * turn_back
+        turn_back = np.exp(table[:, self._drive_angle_column] * -1j)  # conjugate
+        velocity = table[:, self._velocity_columns].view(np.complex128)[:, 0]
+        local = velocity * turn_back
         # In the subunit's frame, along: F = f_w (η − v_h / v_max), within ±f_w where
         # the wheg slips; across: −(grip / v_max) v_across. Real part along, imaginary
         # part across.

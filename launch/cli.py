@@ -8,9 +8,14 @@ them.
 import argparse
 import importlib
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+MAX_TRIALS = 1000
+"""Most trials per condition ``bcsr experiment`` takes: far past any paper's, short of
+a typo's hours."""
 
 SHORT_NAMES = {
     "distance_m": "distance m",
@@ -117,40 +122,81 @@ def command_experiment(
 ) -> int:
     """Run one of the paper's experiments (or all) and report its claims."""
     from launch.experiments import EXPERIMENTS, load
-    from launch.experiments.report import printed
+    from launch.experiments.report import json_ready, printed, write
     from launch.experiments.run import run_experiment
 
     names = EXPERIMENTS if arguments.name == "all" else (arguments.name,)
     out = Path(arguments.out)
-    reports = []
-    interrupted = False
+    plan = []
     for name in names:
         runtime = arguments.runtime
-        if len(names) > 1 and runtime not in load(name).RUNTIMES:
+        runtimes = load(name).RUNTIMES
+        if runtime not in runtimes:
+            if len(names) == 1:
+                parser.error(
+                    f"experiment {name} runs in {' or '.join(runtimes)}, not {runtime}"
+                )
             runtime = "local"  # 'all': through processes where the experiment can
-        try:
-            findings, interrupted = run_experiment(
-                name,
-                arguments.trials,
-                arguments.seed,
-                arguments.quick,
-                out / name if len(names) > 1 else out,
-                runtime,
-                arguments.workers,
+        folder = out / name if len(names) > 1 else out
+        problem = _unwritable(folder, ("results.md", "results.json", "outcomes.jsonl"))
+        if problem:
+            parser.error(f"--out: {problem}")
+        plan.append((name, runtime, folder))
+    reports = []
+    interrupted = False
+    for name, runtime, folder in plan:
+        if runtime != arguments.runtime and not arguments.json:
+            print(f"{name}: runs locally only (no distributed form)", file=sys.stderr)
+        findings, interrupted = run_experiment(
+            name,
+            arguments.trials,
+            arguments.seed,
+            arguments.quick,
+            folder,
+            runtime,
+            arguments.workers,
+        )
+        if runtime != arguments.runtime:
+            findings.notes.append(
+                f"Run locally although --runtime {arguments.runtime} was asked: this "
+                "experiment has no distributed form."
             )
-        except ValueError as error:
-            parser.error(str(error))
+            write(findings, folder)
         reports.append(findings)
         if not arguments.json:
             print(printed(findings))
-            print(f"report: {(out / name if len(names) > 1 else out) / 'results.md'}")
+            print(f"report: {folder / 'results.md'}")
         if interrupted:
             break
     if arguments.json:
         from dataclasses import asdict
 
-        print(json.dumps([asdict(f) for f in reports], default=str))
-    return 130 if interrupted else 0
+        print(json.dumps([json_ready(asdict(f)) for f in reports], allow_nan=False))
+    failed = sum(f.failed_trials for f in reports)
+    if failed:
+        print(
+            f"bcsr experiment: {failed} trial(s) failed to run; see the reports' notes",
+            file=sys.stderr,
+        )
+    if interrupted:
+        return 130
+    return 1 if failed else 0
+
+
+def _unwritable(folder: Path, files: tuple[str, ...]) -> str | None:
+    """Why ``folder`` cannot take these files, or None if it can (made if missing)."""
+    if folder.exists() and not folder.is_dir():
+        return f"{folder} is a file, not a folder"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        return f"cannot make {folder}: {error.strerror or error}"
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return f"{folder} is not writable"
+    for name in files:
+        if (folder / name).is_dir():
+            return f"{folder / name} is a folder; the report writes a file there"
+    return None
 
 
 def command_results(
@@ -160,9 +206,11 @@ def command_results(
     from launch.experiments.results_page import write_results_page
 
     try:
-        path = write_results_page(Path(arguments.source), Path(arguments.out))
-    except (FileNotFoundError, ValueError) as error:
+        path, dropped = write_results_page(Path(arguments.source), Path(arguments.out))
+    except ValueError as error:
         parser.error(str(error))
+    for line in dropped:
+        print(f"bcsr results: {line}", file=sys.stderr)
     print(f"results page: {path}")
     return 0
 
@@ -206,7 +254,8 @@ def build_parser() -> argparse.ArgumentParser:
         "writes run.gif, run.png and summary.json there.",
     )
     from launch.options import add_scenario_arguments
-    from world.options import positive
+    from world.options import integer_in, positive
+    from world.simulation import SEED_MAX
 
     add_scenario_arguments(sim)
     output = sim.add_argument_group("output")
@@ -233,19 +282,24 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument("name", choices=(*EXPERIMENTS, "all"), help="experiment")
     experiment.add_argument(
         "--trials",
-        type=positive(int),
+        type=integer_in(1, MAX_TRIALS),
         default=5,
         metavar="K",
         help="trials per condition, each from another initial rotation "
         "(default: %(default)s, as the paper)",
     )
     experiment.add_argument(
-        "--seed", type=int, default=0, help="seed of the first trial (default: 0)"
+        "--seed",
+        type=integer_in(0, SEED_MAX),
+        default=0,
+        help="seed of the first trial, 0 to 2³² − 1 (default: 0)",
     )
     experiment.add_argument(
         "--quick",
         action="store_true",
-        help="fewer conditions and shorter runs (for tests and a first look)",
+        help="fewer conditions or shorter runs, as each experiment allows "
+        "(compression is short already and runs as usual); for tests and a first "
+        "look",
     )
     experiment.add_argument(
         "--runtime",

@@ -123,9 +123,16 @@ def test_velocity_follows_f_active(failures) -> None:  # noqa: ANN001
 
 
 def test_rocking_passes_where_no_rocking_gets_stuck(tmp_path_factory) -> None:  # noqa: ANN001
+    from launch.experiments.corridor import ARENA
+
     _, outcomes = _quick("corridor", tmp_path_factory)
-    reached = _by(outcomes, "reached")
-    assert sum(reached["line, rocking"]) > sum(reached["line, no rocking"])
+    through: dict[str, int] = {}
+    for outcome in outcomes:
+        final_x = np.asarray(outcome["summary"]["final_positions_m"])[:, 0]
+        passed = outcome["summary"]["reached"] and final_x.min() > ARENA.exit_x_m
+        condition = outcome["trial"]["condition"]
+        through[condition] = through.get(condition, 0) + int(passed)
+    assert through["line, rocking"] > through["line, no rocking"]
 
 
 def test_line_starts_point_into_the_corridor() -> None:
@@ -217,7 +224,81 @@ def test_cli_refuses_bad_input(tmp_path) -> None:  # noqa: ANN001
     assert local_only.returncode == 2 and "runs in local" in local_only.stderr
     missing = run("results", "--from", str(tmp_path / "nothing"), "--out",
                   str(tmp_path / "page.md"))  # fmt: skip
-    assert missing.returncode == 2 and "no results" in missing.stderr
+    assert missing.returncode == 2 and "no readable results" in missing.stderr
+    for bad in (["--seed", "-1"], ["--trials", "1001"], ["--seed", "x"]):
+        refused = run("experiment", "tracking", *bad)
+        assert refused.returncode == 2 and bad[0] in refused.stderr, bad
+    a_file = tmp_path / "a-file"
+    a_file.write_text("")
+    not_a_folder = run("experiment", "tracking", "--out", str(a_file))
+    assert not_a_folder.returncode == 2 and "is a file" in not_a_folder.stderr
+    page_folder = run("results", "--from", str(tmp_path), "--out", str(tmp_path))
+    assert page_folder.returncode == 2 and "is a folder" in page_folder.stderr
+
+
+def test_results_page_leaves_out_unreadable_results(tracking, tmp_path) -> None:  # noqa: ANN001
+    source = tmp_path / "experiments"
+    (source / "tracking").mkdir(parents=True)
+    (source / "tracking" / "results.json").write_bytes(
+        (tracking[0]["out"] / "results.json").read_bytes()  # its figure is missing
+    )
+    (source / "scaling").mkdir()
+    (source / "scaling" / "results.json").write_text("[1, 2, 3]")
+    page = tmp_path / "results.md"
+    result = subprocess.run(
+        [*BCSR, "results", "--from", str(source), "--out", str(page)],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "left out scaling" in result.stderr and "tracking.png" in result.stderr
+    text = page.read_text()
+    assert "Target tracking (Fig 10)" in text and "left out scaling" in text
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_an_experiment_with_no_finished_trial_reports_no_data(name, tmp_path) -> None:  # noqa: ANN001
+    from launch.experiments import load
+    from launch.experiments.report import printed, write
+
+    experiment = load(name)
+    findings = experiment.analyse([], False, "local")
+    findings.figures = experiment.figures([], findings, tmp_path)
+    write(findings, tmp_path)
+    assert not any(claim.reproduced for claim in findings.claims)
+    assert read(tmp_path / "results.json").claims == findings.claims
+    assert "Not reproduced" not in (tmp_path / "results.md").read_text()
+    assert printed(findings)
+
+
+def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(tmp_path) -> None:  # noqa: ANN001
+    import os
+    import signal
+    from pathlib import Path
+
+    out = tmp_path / "corridor"
+    run = subprocess.Popen(
+        [*BCSR, "experiment", "corridor", "--workers", "2", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,  # a group of its own, as a terminal's foreground job
+    )  # fmt: skip
+    for line in run.stderr:  # wait for the message that a first trial finished
+        if line.strip().startswith("1/"):
+            break
+    workers = [
+        int(pid)
+        for task in Path(f"/proc/{run.pid}/task").iterdir()
+        for pid in (task / "children").read_text().split()
+    ]
+    os.killpg(run.pid, signal.SIGINT)  # Ctrl-C reaches the whole group
+    _, stderr = run.communicate(timeout=120)
+    assert run.returncode == 130, stderr
+    assert len(workers) >= 2
+    for pid in workers:  # gone, not left running queued trials
+        status = Path(f"/proc/{pid}/status")
+        assert not status.exists() or "zombie" in status.read_text()
+    kept = (out / "outcomes.jsonl").read_text().splitlines()
+    assert 1 <= len(kept) < 20
+    assert "Interrupted" in (out / "results.md").read_text()
 
 
 def test_results_page_collects_every_claim(tracking, tmp_path) -> None:  # noqa: ANN001
@@ -229,7 +310,8 @@ def test_results_page_collects_every_claim(tracking, tmp_path) -> None:  # noqa:
         (source / "tracking" / name).write_bytes(
             (tracking[0]["out"] / name).read_bytes()
         )
-    page = write_results_page(source, tmp_path / "docs" / "results.md")
+    page, dropped = write_results_page(source, tmp_path / "docs" / "results.md")
+    assert dropped == []
     text = page.read_text()
     assert "claims reproduced" in text and "Target tracking (Fig 10)" in text
     assert (tmp_path / "docs" / "results" / "tracking.png").exists()

@@ -9,7 +9,7 @@ import math
 
 from agents import paper
 from world.arenas import ARENAS
-from world.simulation import STARTS
+from world.simulation import SEED_MAX, STARTS
 
 
 def point(text: str) -> tuple[float, float]:
@@ -51,6 +51,25 @@ def positive(kind: type):  # noqa: ANN201 - returns an argparse type function
             ) from None
         if not (math.isfinite(value) and value > 0):
             raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+        return value
+
+    return parse
+
+
+def integer_in(low: int, high: int):  # noqa: ANN201 - returns an argparse type
+    """An argparse type for an integer from ``low`` to ``high``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected a whole number, got {text!r}"
+            ) from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(
+                f"must be from {low} to {high}, got {text!r}"
+            )
         return value
 
     return parse
@@ -99,9 +118,9 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
     )
     world.add_argument(
         "--seed",
-        type=int,
+        type=integer_in(0, SEED_MAX),
         default=0,
-        help="seed of the initial rotation (default: %(default)s)",
+        help="seed of the initial rotation, 0 to 2³² − 1 (default: %(default)s)",
     )
     world.add_argument(
         "--max-time",

@@ -12,7 +12,7 @@ from agents.shapes import SHAPE_NAMES
 from agents.tracking import TRACKING_COSTS
 from world.arenas import ARENAS, make_arena
 from world.parameters import RobotParameters, SimulationParameters
-from world.simulation import STARTS, Simulation, initial_rotation_rad
+from world.simulation import SEED_MAX, STARTS, Simulation, initial_rotation_rad
 from world.tasks import ShapeTask, Task, TrackingTask
 
 
@@ -62,6 +62,8 @@ class ScenarioOptions:
         bad_ids = [i for i in self.failed if not 0 <= i < self.subunits]
         if bad_ids:
             problems.append(f"failed ids {bad_ids} are outside 0..{self.subunits - 1}")
+        if self.seed is not None and not 0 <= self.seed <= SEED_MAX:
+            problems.append(f"seed must be from 0 to {SEED_MAX}, got {self.seed}")
         if self.target_m is not None and not all(map(math.isfinite, self.target_m)):
             problems.append(f"target must be finite, got {self.target_m}")
         if not (math.isfinite(self.max_time_s) and self.max_time_s > 0):

@@ -35,6 +35,11 @@ class WorldState:
     readouts: dict[str, float] = field(default_factory=dict)
 
 
+SEED_MAX = 2**32 - 1
+"""Seeds are 0 to 2³² − 1: numpy's generators take no negative seed, and a range
+this wide is more trials than anyone runs."""
+
+
 def initial_rotation_rad(seed: int | None) -> float:
     """The robot's initial rotation for a seed: what varies between the trials.
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from launch.experiments import common
-from launch.experiments.report import Claim, Findings, mean_std
+from launch.experiments.report import NO_DATA, Claim, Findings, mean_std
 from launch.experiments.trials import Outcome, Trial
 from world.scenario import ScenarioOptions
 
@@ -83,13 +83,13 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "jammed ≫ unjammed",
             f"jammed ≥ {JAMMED_OVER_SOFT:.0f}× unjammed",
             f"{ratio:.1f}×",
-            ratio >= JAMMED_OVER_SOFT,
+            stiffness["unjammed"] > 0 and ratio >= JAMMED_OVER_SOFT,
         ),
         Claim(
             "strain-stiffening force–displacement curve",
             "nonlinear, stiffening",
             "jammed: slope over the last third above the first, in most trials",
-            f"{stiffening} of {len(jammed)} trials",
+            f"{stiffening} of {len(jammed)} trials" if jammed else NO_DATA,
             stiffening * 2 > len(jammed),
             "The model's jammed hinges hold until the yield torque and then slip "
             "at it, a plastic law; the real membrane stiffens as it buckles and its "

@@ -3,8 +3,9 @@
 From a line and from a circle, with the lifters' 0.2 Hz rocking and, as an ablation,
 without it.
 
-A trial passes when the robot reaches the target 0.5 m past the corridor's exit
-within the time limit (the stop condition can only be met by coming through).
+A trial passes when, within the time limit, the robot reaches a target placed so far
+past the exit that, when its front gets there (Algorithm 1's stop), its tail has come
+through too, and every subunit is indeed past the exit then.
 
 A line start points into the corridor, as the paper uses it ("a line shape can be used
 to ... pass through a narrow corridor", §V-C): its trials take the first seeds from
@@ -55,7 +56,13 @@ def line_seeds(count: int, first_seed: int) -> list[int]:
             seeds.append(seed)
         seed += 1
     return seeds
-BASE = ScenarioOptions(arena="corridor", corridor_width_m=WIDTH_M)
+
+ARENA = Corridor(WIDTH_M)
+THROUGH_MARGIN_M = 1.5
+"""The target's distance past the exit: a 12-subunit line's 1 m length plus the
+stop condition's 15 cm and room to spare, so arriving means the whole robot is out."""
+TARGET_M = (ARENA.exit_x_m + THROUGH_MARGIN_M, 0.0)
+BASE = ScenarioOptions(arena="corridor", corridor_width_m=WIDTH_M, target_m=TARGET_M)
 CONDITIONS = {
     "line, rocking": replace(BASE, start="line", rock=True),
     "circle, rocking": replace(BASE, start="circle", rock=True),
@@ -80,6 +87,14 @@ def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial
     ]
 
 
+def came_through(outcome: Outcome) -> bool:
+    """Reached the target with every subunit past the corridor's exit."""
+    if outcome.error or not outcome.summary.get("reached"):
+        return False
+    positions = np.asarray(outcome.summary["final_positions_m"])
+    return bool(positions[:, 0].min() > ARENA.exit_x_m)
+
+
 def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     """Pass rate and time of each condition; rocking against none."""
     groups = common.by_condition(outcomes)
@@ -88,15 +103,30 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         if condition not in groups:
             continue
         group = groups[condition]
-        through = [o for o in group if o.summary.get("reached")]
+        through = [o for o in group if came_through(o)]
         passed[condition] = (len(through), len(group))
         time_mean, time_std = mean_std([o.summary["time_s"] for o in through])
-        rows.append([condition, len(group), len(through), time_mean, time_std])
+        progress, _ = mean_std(
+            [
+                o.summary["initial_distance_m"] - o.summary["final_distance_m"]
+                for o in group
+            ]
+        )
+        rows.append([condition, len(group), len(through), time_mean, time_std, progress])
     needed = {c: -(-PASS_TRIALS * n // 5) for c, (_, n) in passed.items()}
     starts = ("line, rocking", "circle, rocking")
     rocking_passes = all(c in passed and passed[c][0] >= needed[c] for c in starts)
-    rocking_better = sum(passed[c][0] for c in passed if "no rocking" not in c) > sum(
-        passed[c][0] for c in passed if "no rocking" in c
+    # Rocking against none start by start, where both ran: never worse, once better.
+    pairs = [
+        (passed[f"{start}, rocking"][0] / passed[f"{start}, rocking"][1],
+         passed[f"{start}, no rocking"][0] / passed[f"{start}, no rocking"][1])
+        for start in ("line", "circle")
+        if f"{start}, rocking" in passed and f"{start}, no rocking" in passed
+    ]  # fmt: skip
+    rocking_better = (
+        bool(pairs)
+        and all(with_ >= without for with_, without in pairs)
+        and any(with_ > without for with_, without in pairs)
     )
     stuck_why = (
         "From a circle, the loop flattens against the barrier with its front row "
@@ -114,28 +144,48 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "passes a corridor narrower than the robot with 0.2 Hz rocking",
             "passes from line and circle starts",
             f"rocking passes ≥ {PASS_TRIALS} of 5 trials from both starts",
-            ", ".join(f"{c}: {passed[c][0]}/{passed[c][1]}" for c in starts if c in passed),
+            ", ".join(
+                f"{c}: {passed[c][0]}/{passed[c][1]}" for c in starts if c in passed
+            ),
             rocking_passes,
             stuck_why,
         ),
         Claim(
             "rocking helps",
             "rocking prevents getting stuck",
-            "more passes with rocking than without",
-            f"{sum(p for c, (p, _) in passed.items() if 'no rocking' not in c)} with, "
-            f"{sum(p for c, (p, _) in passed.items() if 'no rocking' in c)} without",
+            "a higher pass rate with rocking than without, from each start run",
+            "; ".join(
+                f"{start}: {passed[f'{start}, rocking'][0]}/"
+                f"{passed[f'{start}, rocking'][1]} with, "
+                f"{passed[f'{start}, no rocking'][0]}/"
+                f"{passed[f'{start}, no rocking'][1]} without"
+                for start in ("line", "circle")
+                if f"{start}, rocking" in passed and f"{start}, no rocking" in passed
+            )
+            or "no start ran both",
             rocking_better,
-            stuck_why,
+            stuck_why if pairs else "",
         ),
     ]
     return Findings(
         NAME,
         TITLE,
-        ["condition", "trials", "passed", "time s (passed)", "std s"],
+        ["condition", "trials", "passed", "time s (passed)", "std s", "progress m"],
         rows,
         claims,
-        notes=common.errors(outcomes),
-        settings={"corridor width m": WIDTH_M, "time limit s": MAX_TIME_S},
+        notes=[
+            "Without rocking a line does not move at all, in the corridor or before "
+            "it: only its two tips face along the travel (2 × 1.6 N of drive) and its "
+            "ten lifters, vibrating, hold it with their sliding friction (10 × 0.76 N). "
+            "Rocking lifters drive forward and back in phase at 0.2 Hz (§III-A-b), and "
+            "that is what carries the line."
+        ]
+        + common.errors(outcomes),
+        settings={
+            "corridor width m": WIDTH_M,
+            "target m past the exit": THROUGH_MARGIN_M,
+            "time limit s": MAX_TIME_S,
+        },
     )
 
 
@@ -146,7 +196,7 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
     figure, panels = plt.subplots(
         1, len(CONDITIONS), figsize=(4 * len(CONDITIONS), 3.6)
     )
-    walls = Corridor(WIDTH_M).walls()
+    walls = ARENA.walls()
     for axes, condition in zip(np.atleast_1d(panels), CONDITIONS, strict=True):
         if condition not in groups:
             axes.axis("off")
@@ -156,11 +206,10 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
         for outcome in groups.get(condition, []):
             positions = np.array(outcome.summary["final_positions_m"])
             closed = np.vstack([positions, positions[:1]])
-            colour = "#55a868" if outcome.summary.get("reached") else "#c44e52"
+            colour = "#55a868" if came_through(outcome) else "#c44e52"
             axes.plot(*closed.T, "-o", ms=3, color=colour, alpha=0.6)
-        target = Corridor(WIDTH_M).default_target_m
-        axes.plot(*target, "r*", ms=10)
-        axes.set_xlim(-0.6, 2.4)
+        axes.plot(*TARGET_M, "r*", ms=10)
+        axes.set_xlim(-0.6, TARGET_M[0] + 0.3)
         axes.set_ylim(-0.9, 0.9)
         axes.set_aspect("equal")
         axes.set_title(condition, fontsize=10)

@@ -158,6 +158,16 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         ),
     ]
     if 2 in judged and 4 in judged:
+        f_of = {
+            (o.trial.seed, o.condition): o.trial.parameters["f_active"]
+            for o in outcomes
+        }
+        differences = [
+            abs(f_of[seed, "4 failed"] - f_of[seed, "2 failed"])
+            for seed, _ in f_of
+            if (seed, "2 failed") in f_of and (seed, "4 failed") in f_of
+        ]
+        spread = (float(np.mean(differences)), max(differences))
         claims.insert(
             1,
             Claim(
@@ -167,8 +177,10 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
                 f"{judged[2][2]:.3f} and {judged[4][2]:.3f}",
                 abs(judged[4][2] - judged[2][2]) <= EQUAL_F_ACTIVE,
                 "Each trial starts from a random rotation, so no subunit faces "
-                "exactly across the target: the nearest is up to 15° off and adds up "
-                "to 0.035 of f_active. The paper placed its robot by hand.",
+                "exactly across the target: the nearest is up to 15° off, and f_active "
+                f"differs between 2 and 4 failed by {spread[0]:.3f} on average over "
+                f"the trials (at most {spread[1]:.3f}). The paper placed its robot by "
+                "hand.",
             ),
         )
     sets = {}
@@ -216,9 +228,12 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
     bars.set_xticks(x, [f"{k} failed" for k in counts])
     bars.set_ylim(0, 1.15)
     bars.legend()
-    bars.set_title("Velocity follows f_active")
-    first = min((o for o in outcomes if o.error is None), key=lambda o: o.trial.seed)
-    seed = first.trial.seed
+    bars.set_title("Velocity next to f_active")
+    finished = [o for o in outcomes if o.error is None]
+    if not finished:
+        plt.close(figure)
+        return []
+    seed = min(o.trial.seed for o in finished)
     state = build_simulation(replace(BASE, seed=seed)).state()
     sets = failed_sets(seed)
     for offset, k in enumerate(counts):

@@ -22,6 +22,9 @@ OBJECTS = ("cube", "cylinder")
 QUICK_TIME_SCALE = 0.5
 """--quick halves the approach and the pull."""
 JAMMED_OVER_SOFT = 2.0
+GRIP_N = 0.1
+"""The least load-cell force that counts as a pull: far above the solver's residue
+(1e-14 N with nothing held), far below the 0.76 N a single vibrating subunit drags."""
 
 
 def _condition(shape: str, jammed: bool) -> str:
@@ -78,7 +81,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         "is continuous and granule-filled, and wraps the object on its own scale "
         "before jamming locks that wrap."
     )
-    largest = max((t for _, _, t in force.values()), default=0.0)
+    largest = max((t for _, _, t in force.values()), default=float("nan"))
     claims = [
         Claim(
             "jammed pull force well above unjammed",
@@ -86,8 +89,8 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             f"jammed ≥ {JAMMED_OVER_SOFT:.0f}× unjammed, both objects",
             f"cube {cube_j:.2f} vs {cube_s:.2f} N, "
             f"cylinder {cyl_j:.2f} vs {cyl_s:.2f} N",
-            cube_j > 0
-            and cyl_j > 0
+            cube_j > GRIP_N
+            and cyl_j > GRIP_N
             and cube_j >= JAMMED_OVER_SOFT * cube_s
             and cyl_j >= JAMMED_OVER_SOFT * cyl_s,
             no_grip,
@@ -95,17 +98,17 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         Claim(
             "cube at least the cylinder",
             "cube ≥ cylinder",
-            "jammed cube ≥ jammed cylinder, and above zero",
+            f"jammed cube ≥ jammed cylinder, and above {GRIP_N} N",
             f"{cube_j:.2f} vs {cyl_j:.2f} N",
-            cube_j > 0 and cube_j >= cyl_j,
+            cube_j > GRIP_N and cube_j >= cyl_j,
             no_grip,
         ),
         Claim(
             "limited by traction",
             "≈ 17 N at best",
-            f"a pull, never above N × f_w = {limit_n:.1f} N",
+            f"a pull above {GRIP_N} N, never above N × f_w = {limit_n:.1f} N",
             f"largest {largest:.2f} N",
-            0.0 < largest <= limit_n,
+            GRIP_N < largest <= limit_n,
             no_grip,
         ),
     ]
@@ -140,6 +143,7 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
         )
     bars.set_xticks(x, OBJECTS)
     bars.set_ylabel("maximum pull force (N)")
+    bars.set_ylim(bottom=0.0, top=max(bars.get_ylim()[1], 10 * GRIP_N))
     bars.legend()
     groups = common.by_condition(outcomes)
     for condition, group in groups.items():
@@ -150,5 +154,9 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
         )
     curve.set_xlabel("time (s)")
     curve.set_ylabel("load cell (N)")
-    curve.legend(fontsize=8)
+    # At least the grip threshold tall: a flat zero should look flat, not like
+    # solver residue blown up to fill the panel.
+    curve.set_ylim(bottom=0.0, top=max(curve.get_ylim()[1], 10 * GRIP_N))
+    if groups:
+        curve.legend(fontsize=8)
     return [common.save(figure, out / "grasp.png")]

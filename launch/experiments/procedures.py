@@ -9,10 +9,11 @@ experiment's table needs and thinned time series for its plots.
 
 import json
 import math
+import shutil
 import subprocess
 import sys
-import tempfile
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -72,31 +73,51 @@ def launch_flags(options: ScenarioOptions) -> list[str]:
     return flags
 
 
+DISTRIBUTED_GRACE_S = 15.0
+"""After a distributed trial's time limit, how long ``bcsr launch`` has to stop its
+processes on SIGTERM before it is killed."""
+
+
 def distributed(trial: Trial) -> Result:
     """The trial through ``bcsr launch``: one OS process per subunit, lockstep clock.
 
     Subunits the trial fails are started and then SIGKILLed at 0 s, so the world
     learns of each failure as it would of a real one: its liveliness token drops.
+    No ``--out``: the launch would render a GIF the experiment does not use. Its
+    logs are removed when it succeeds and named in the error when it does not.
     """
     options = trial.options
     command = [sys.executable, "-m", "launch", "launch", "--clock", "lockstep"]
     command += launch_flags(options) + ["--json"]
     if options.failed:
         command += ["--kill", ",".join(map(str, options.failed)) + "@0"]
-    with tempfile.TemporaryDirectory(prefix="bcsr-experiment-") as out:
-        completed = subprocess.run(
-            [*command, "--out", out],
-            capture_output=True,
-            text=True,
-            timeout=max(120.0, 3.0 * options.max_time_s),
-            check=False,
+    launcher = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        stdout, stderr = launcher.communicate(
+            timeout=max(120.0, 3.0 * options.max_time_s)
         )
-    lines = [line for line in completed.stdout.splitlines() if line.startswith("{")]
-    if completed.returncode != 0 or not lines:
-        raise RuntimeError(
-            f"bcsr launch exited {completed.returncode}: {completed.stderr[-2000:]}"
-        )
+    except subprocess.TimeoutExpired:
+        # SIGTERM first: the launcher then stops its world and agents itself.
+        launcher.terminate()
+        try:
+            launcher.communicate(timeout=DISTRIBUTED_GRACE_S)
+        except subprocess.TimeoutExpired:
+            launcher.kill()
+            launcher.communicate()
+        raise
+    except BaseException:  # Ctrl-C: the launcher has it too; wait for its cleanup
+        launcher.terminate()
+        launcher.wait()
+        raise
+    lines = [line for line in stdout.splitlines() if line.startswith("{")]
+    if launcher.returncode != 0 or not lines:
+        raise RuntimeError(f"bcsr launch exited {launcher.returncode}: {stderr[-2000:]}")
     summary = json.loads(lines[-1])
+    logs = summary.pop("logs", None)
+    if logs and Path(logs).is_dir() and Path(logs).name.startswith("bcsr-launch-"):
+        shutil.rmtree(logs, ignore_errors=True)
     summary["killed"] = sorted(f["id"] for f in summary.get("failures", ()))
     return summary, {}
 
@@ -257,7 +278,9 @@ def average_stiffness(displacement_m: np.ndarray, force_n: np.ndarray) -> float:
     """Mean slope of force against displacement over 2 cm intervals (§V-A).
 
     The force is read at every 2 cm of displacement (interpolated); the slopes between
-    successive readings are averaged.
+    successive readings are averaged. Over equal intervals that mean is the secant
+    (F(last mark) − F(0)) / displacement, so a curve that loses contact before its end
+    reads low: the compression procedure presses past contact throughout.
     """
     if len(displacement_m) < 2 or displacement_m[-1] < STIFFNESS_INTERVAL_M:
         return math.nan

@@ -12,6 +12,10 @@ from typing import Any
 import numpy as np
 
 
+NO_DATA = "no data"
+"""A claim's measured value when no trial that it needs finished."""
+
+
 @dataclass(frozen=True)
 class Claim:
     """One of the paper's claims, our target for it, and what we measured."""
@@ -23,6 +27,11 @@ class Claim:
     reproduced: bool
     why_not: str = ""
     """Where it is not reproduced: the physical effect the model lacks."""
+
+    @property
+    def has_data(self) -> bool:
+        """Whether anything was measured (a reason for a miss needs a miss)."""
+        return self.measured not in ("", NO_DATA) and "nan" not in self.measured
 
 
 @dataclass
@@ -37,6 +46,8 @@ class Findings:
     figures: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     settings: dict[str, Any] = field(default_factory=dict)
+    failed_trials: int = 0
+    """Trials that raised instead of finishing (their errors are in ``notes``)."""
 
     @property
     def reproduced(self) -> int:
@@ -54,6 +65,8 @@ def mean_std(values: list[float]) -> tuple[float, float]:
 
 def cell(value: Any) -> str:
     """A table cell: numbers to three significant figures."""
+    if value is None:  # NaN, as JSON keeps it
+        return "–"
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, float):
@@ -78,7 +91,13 @@ def claims_table(claims: list[Claim]) -> str:
     return markdown_table(
         ["paper's claim", "paper", "target", "measured", "reproduced"],
         [
-            [c.claim, c.paper, c.target, c.measured, "✓" if c.reproduced else "✗"]
+            [
+                c.claim,
+                c.paper,
+                c.target,
+                c.measured,
+                "✓" if c.reproduced else ("✗" if c.has_data else "–"),
+            ]
             for c in claims
         ],
     )
@@ -97,7 +116,7 @@ def markdown(findings: Findings, figure_prefix: str = "") -> str:
         parts += [f"![{findings.experiment}]({figure_prefix}{figure})", ""]
     parts += [claims_table(findings.claims), ""]
     for claim in findings.claims:
-        if not claim.reproduced and claim.why_not:
+        if not claim.reproduced and claim.why_not and claim.has_data:
             parts += [f"- **Not reproduced: {claim.claim}.** {claim.why_not}"]
     for note in findings.notes:
         parts += [f"- {note}"]
@@ -108,21 +127,38 @@ def write(findings: Findings, out: Path) -> None:
     """``results.md`` and ``results.json`` in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.md").write_text(markdown(findings))
-    data = asdict(findings)
-    (out / "results.json").write_text(json.dumps(data, indent=2, default=_plain) + "\n")
+    data = json_ready(asdict(findings))
+    text = json.dumps(data, indent=2, allow_nan=False)  # NaN is not JSON: null
+    (out / "results.json").write_text(text + "\n")
 
 
-def _plain(value: Any) -> Any:
+def json_ready(value: Any) -> Any:
+    """``value`` with numpy scalars as Python numbers and NaN or ±inf as None."""
+    if isinstance(value, dict):
+        return {key: json_ready(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(item) for item in value]
     if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"cannot write {type(value).__name__} as JSON")
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if value is None or isinstance(value, str | int | float | bool):
+        return value
+    return str(value)
 
 
 def read(path: Path) -> Findings:
-    """Findings back from a ``results.json``."""
-    data = json.loads(path.read_text())
-    data["claims"] = [Claim(**claim) for claim in data["claims"]]
-    return Findings(**data)
+    """Findings back from a ``results.json``; ValueError naming it if it is not one."""
+    try:
+        data = json.loads(path.read_text())
+        data["claims"] = [Claim(**claim) for claim in data["claims"]]
+        findings = Findings(**data)
+    except (OSError, UnicodeDecodeError, ValueError, TypeError, KeyError) as error:
+        problem = f"{type(error).__name__}: {error}"
+        raise ValueError(f"{path} is not an experiment's results.json ({problem})") from None
+    if not isinstance(findings.rows, list) or not isinstance(findings.figures, list):
+        raise ValueError(f"{path} is not an experiment's results.json (bad rows)")
+    return findings
 
 
 def printed(findings: Findings) -> str:
@@ -133,5 +169,7 @@ def printed(findings: Findings) -> str:
     ]
     for c in findings.claims:
         mark = "reproduced    " if c.reproduced else "NOT reproduced"
+        if not c.has_data:
+            mark = "no data       "
         lines.append(f"  {mark}  {c.claim}: {c.measured} (target {c.target})")
     return "\n".join(lines)

@@ -12,30 +12,55 @@ from launch.experiments import EXPERIMENTS, load
 from launch.experiments.report import Findings, markdown, markdown_table, read
 
 
-def write_results_page(source: Path, out: Path) -> Path:
-    """Write the results page ``out`` from ``source``; returns its path."""
+def write_results_page(source: Path, out: Path) -> tuple[Path, list[str]]:
+    """Write the results page ``out`` from ``source``.
+
+    Returns its path and a line for each input it had to leave out (an unreadable
+    ``results.json``, a missing figure), which the page lists too. ValueError if
+    ``out`` cannot be written or nothing under ``source`` can be read.
+    """
+    if out.is_dir():
+        raise ValueError(f"{out} is a folder; --out names the page's file")
     found: list[Findings] = []
-    missing = []
+    missing, dropped = [], []
     for name in EXPERIMENTS:
         path = source / name / "results.json"
-        if path.exists():
-            found.append(read(path))
-        else:
+        if not path.exists():
             missing.append(name)
+            continue
+        try:
+            findings = read(path)
+        except ValueError as error:
+            dropped.append(f"left out {name}: {error}")
+            continue
+        findings.experiment = name  # its folder says which experiment it is
+        found.append(findings)
     if not found:
-        raise FileNotFoundError(
-            f"no results under {source}: run 'bcsr experiment all --out {source}' first"
+        raise ValueError(
+            f"no readable results under {source}: run "
+            f"'bcsr experiment all --out {source}' first"
+            + "".join(f"; {line}" for line in dropped)
         )
     figures = out.parent / "results"
-    figures.mkdir(parents=True, exist_ok=True)
+    try:
+        figures.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"cannot make {figures}: {error.strerror or error}") from None
     for findings in found:
+        kept = []
         for figure in findings.figures:
-            shutil.copyfile(source / findings.experiment / figure, figures / figure)
+            picture = source / findings.experiment / str(figure)
+            if not picture.is_file():
+                dropped.append(f"left out figure {picture}: missing")
+                continue
+            shutil.copyfile(picture, figures / picture.name)
+            kept.append(picture.name)
+        findings.figures = kept
     reproduced = sum(f.reproduced for f in found)
     total = sum(len(f.claims) for f in found)
     summary_rows = [
         [load(f.experiment).TITLE, c.claim, c.paper, c.measured,
-         "✓" if c.reproduced else "✗"]
+         "✓" if c.reproduced else ("✗" if c.has_data else "–")]
         for f in found
         for c in f.claims
     ]  # fmt: skip
@@ -61,8 +86,11 @@ def write_results_page(source: Path, out: Path) -> Path:
     ]
     if missing:
         page += [f"Not run: {', '.join(missing)}.", ""]
+    page += [f"- {line}" for line in dropped] + ([""] if dropped else [])
     for findings in found:
         page += [markdown(findings, figure_prefix="results/"), ""]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(page).rstrip() + "\n")
-    return out
+    try:
+        out.write_text("\n".join(page).rstrip() + "\n")
+    except OSError as error:
+        raise ValueError(f"cannot write {out}: {error.strerror or error}") from None
+    return out, dropped

@@ -8,11 +8,11 @@ it measured.
 
 import json
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from launch.experiments import load
-from launch.experiments.report import Findings, write
+from launch.experiments.report import NO_DATA, Findings, json_ready, write
 from launch.experiments.runner import run_trials
 from launch.experiments.trials import Outcome
 
@@ -44,13 +44,20 @@ def run_experiment(
     with log_path.open("w") as log:
 
         def keep(outcome: Outcome) -> None:
-            log.write(json.dumps(asdict(outcome), default=str) + "\n")
+            record = json_ready(asdict(outcome))
+            log.write(json.dumps(record, allow_nan=False) + "\n")
             log.flush()
 
         outcomes, interrupted = run_trials(
             planned, workers, f"bcsr experiment {name}", keep
         )
     findings = experiment.analyse(outcomes, quick, runtime)
+    findings.failed_trials = sum(o.error is not None for o in outcomes)
+    if all(o.error is not None for o in outcomes):  # nothing measured
+        findings.claims = [
+            replace(claim, measured=NO_DATA, reproduced=False, why_not="")
+            for claim in findings.claims
+        ]
     findings.settings = {
         **findings.settings,
         "trials": trials,

@@ -7,6 +7,7 @@ starts a process per subunit.
 
 import multiprocessing
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -20,6 +21,25 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux
         return max(1, os.cpu_count() or 1)
+
+
+def _ignore_interrupts() -> None:
+    """Pool workers leave Ctrl-C to the parent, which stops them itself.
+
+    Otherwise every worker dies with its own traceback, and those still alive go on
+    taking queued trials whose outcomes nobody collects.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued trials and end the running ones now (after Ctrl-C)."""
+    workers = list((pool._processes or {}).values())  # noqa: SLF001 - no public handle
+    pool.shutdown(wait=False, cancel_futures=True)
+    for worker in workers:
+        worker.terminate()
+    for worker in workers:
+        worker.join()
 
 
 def run_trials(
@@ -36,7 +56,11 @@ def run_trials(
     outcome as it arrives (to save it at once). A trial that raises gives an outcome
     carrying the error; the others still run.
     """
-    workers = workers or default_workers()
+    # A distributed trial already runs a process per subunit: one at a time, after
+    # the in-process trials have had every core.
+    pooled = [i for i, t in enumerate(trials) if t.runtime != "distributed"]
+    alone = [i for i, t in enumerate(trials) if t.runtime == "distributed"]
+    workers = min(workers or default_workers(), max(1, len(pooled)))
     outcomes: list[Outcome | None] = [None] * len(trials)
     bar = None
     if sys.stderr.isatty():
@@ -57,32 +81,35 @@ def run_trials(
             state = "FAILED" if outcome.error else f"{outcome.wall_time_s:.1f} s"
             print(
                 f"  {done}/{len(trials)} {outcome.trial.condition} "
-                f"seed {outcome.trial.seed}: {state}",
+                f"({outcome.trial.runtime}) seed {outcome.trial.seed}: {state}",
                 file=sys.stderr,
                 flush=True,
             )
 
     interrupted = False
-    # A distributed trial already runs a process per subunit: one at a time, after
-    # the in-process trials have had every core.
-    pooled = [i for i, t in enumerate(trials) if t.runtime != "distributed"]
-    alone = [i for i, t in enumerate(trials) if t.runtime == "distributed"]
+    pool = None
     try:
-        if workers == 1 or len(pooled) <= 1:
+        if workers == 1:
             for index in pooled:
                 finished(index, run_trial(trials[index]))
         else:
             # Spawned, not forked: a forked copy of a process holding zenoh or
             # matplotlib threads can deadlock.
             context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(workers, mp_context=context) as pool:
-                futures = {pool.submit(run_trial, trials[i]): i for i in pooled}
-                for future in as_completed(futures):
-                    finished(futures[future], future.result())
+            pool = ProcessPoolExecutor(
+                workers, mp_context=context, initializer=_ignore_interrupts
+            )
+            futures = {pool.submit(run_trial, trials[i]): i for i in pooled}
+            for future in as_completed(futures):
+                finished(futures[future], future.result())
+            pool.shutdown()
+            pool = None
         for index in alone:
             finished(index, run_trial(trials[index]))
     except KeyboardInterrupt:
         interrupted = True
+        if pool is not None:
+            _stop_pool(pool)
     finally:
         if bar is not None:
             bar.close()

@@ -9,7 +9,7 @@ import math
 from pathlib import Path
 
 from launch.experiments import common
-from launch.experiments.report import Claim, Findings, mean_std
+from launch.experiments.report import NO_DATA, Claim, Findings, mean_std
 from launch.experiments.trials import Outcome, Trial
 from world.parameters import RobotParameters
 from world.scenario import ScenarioOptions
@@ -83,7 +83,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         for n in sizes
     ]
     means = [velocity[n][0] for n in sizes]
-    falling = means[-1] < means[0] and all(
+    falling = len(means) > 1 and means[-1] < means[0] and all(
         b <= a * (1.0 + LEVEL_TOLERANCE) for a, b in zip(means, means[1:], strict=False)
     )
     largest = sizes[-1] if sizes else 0
@@ -93,7 +93,9 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "mean velocity falls asymptotically as N grows",
             "asymptotic fall",
             f"never faster with N (±{LEVEL_TOLERANCE:.0%}), slower at the largest",
-            " > ".join(f"{100 * m:.2f}" for m in means) + " cm/s",
+            " > ".join(f"{100 * m:.2f}" for m in means) + " cm/s"
+            if means
+            else NO_DATA,
             falling,
         ),
         Claim(
@@ -143,5 +145,6 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
     axes.set_xticks(sizes, [str(n) for n in sizes])
     axes.set_xlabel("number of subunits N")
     axes.set_ylabel("mean velocity (cm/s)")
+    axes.set_ylim(bottom=0)
     axes.set_title("Tracking with alignment")
     return [common.save(figure, out / "scaling.png")]

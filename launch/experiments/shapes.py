@@ -107,5 +107,6 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
         axes.set_title(f"{shape}: {100 * summary['final_shape_rms_m']:.1f} cm RMS")
         axes.set_xticks([])
         axes.set_yticks([])
-    np.atleast_1d(panels)[0].legend(fontsize=8)
+    if any(groups.values()):
+        np.atleast_1d(panels)[0].legend(fontsize=8)
     return [common.save(figure, out / "shapes.png")]

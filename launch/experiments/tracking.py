@@ -106,8 +106,8 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     aligned_na = [_settled(o) for o in local.get("alignment", [])]
     plain_na = [_settled(o) for o in local.get("none", [])]
     na_error = max((abs(m - desired) for m, _ in aligned_na), default=float("nan"))
-    na_std_aligned = float(np.mean([s for _, s in aligned_na])) if aligned_na else 0.0
-    na_std_plain = float(np.mean([s for _, s in plain_na])) if plain_na else 0.0
+    na_std_aligned = mean_std([s for _, s in aligned_na])[0]
+    na_std_plain = mean_std([s for _, s in plain_na])[0]
     claims = [
         Claim(
             "alignment raises mean velocity",
@@ -149,9 +149,10 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     notes = common.errors(outcomes)
     if runtime == "distributed":
         notes.append(
-            "Claims are judged on the distributed runs (one process per subunit, "
-            "lockstep clock); the in-process columns are the same trials in one "
-            "process."
+            "Velocity claims are judged on the distributed runs (one process per "
+            "subunit, lockstep clock); the in-process columns are the same trials in "
+            "one process. NA claims are judged on the in-process runs: bcsr launch "
+            "reports a run's summary, not its NA over time."
         )
     return Findings(
         NAME,

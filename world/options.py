@@ -39,16 +39,22 @@ def subunit_ids(text: str) -> tuple[int, ...]:
     return ids
 
 
+def _number(kind: type, text: str) -> float:
+    """``kind(text)``, or the argparse error that says a number was expected."""
+    try:
+        return kind(text)
+    except ValueError:
+        whole = " whole" if kind is int else ""
+        raise argparse.ArgumentTypeError(
+            f"expected a{whole} number, got {text!r}"
+        ) from None
+
+
 def positive(kind: type):  # noqa: ANN201 - returns an argparse type function
     """An argparse type for a positive int or float."""
 
     def parse(text: str) -> float:
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"expected a number, got {text!r}"
-            ) from None
+        value = _number(kind, text)
         if not (math.isfinite(value) and value > 0):
             raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
         return value
@@ -60,12 +66,7 @@ def integer_in(low: int, high: int):  # noqa: ANN201 - returns an argparse type
     """An argparse type for an integer from ``low`` to ``high``."""
 
     def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"expected a whole number, got {text!r}"
-            ) from None
+        value = _number(int, text)
         if not low <= value <= high:
             raise argparse.ArgumentTypeError(
                 f"must be from {low} to {high}, got {text!r}"

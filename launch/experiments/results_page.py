@@ -56,6 +56,8 @@ def write_results_page(source: Path, out: Path) -> tuple[Path, list[str]]:
             shutil.copyfile(picture, figures / picture.name)
             kept.append(picture.name)
         findings.figures = kept
+    distributed = any(f.settings.get("runtime") == "distributed" for f in found)
+    runtime_flag = " --runtime distributed" if distributed else ""
     reproduced = sum(f.reproduced for f in found)
     total = sum(len(f.claims) for f in found)
     summary_rows = [
@@ -72,7 +74,8 @@ def write_results_page(source: Path, out: Path) -> tuple[Path, list[str]]:
         "`world/parameters.py`, documented in `docs/physics.md`). Regenerate with:",
         "",
         "```",
-        "bcsr experiment all --out experiments && bcsr results --from experiments",
+        f"bcsr experiment all{runtime_flag} --out experiments && "
+        "bcsr results --from experiments",
         "```",
         "",
         f"**{reproduced} of {total} claims reproduced.** Where one is not, its "

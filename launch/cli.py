@@ -292,7 +292,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed",
         type=integer_in(0, SEED_MAX),
         default=0,
-        help="seed of the first trial, 0 to 2³² − 1 (default: 0)",
+        help="seed of the first trial, 0 to 2⁶² (default: 0)",
     )
     experiment.add_argument(
         "--quick",

@@ -302,6 +302,18 @@ def test_invalid_actions_are_refused():
         env.step({agent: 1 for agent in env.agents[1:]})
     with pytest.raises(ValueError, match="subunit_99"):
         env.step({**actions, "subunit_99": 1})
+    for bad in (True, 1.0, "1", None, -1):
+        with pytest.raises(ValueError, match="subunit_5"):
+            env.step({**actions, "subunit_5": bad})
+    env.step({agent: np.int64(2) for agent in env.agents})  # numpy's ints are fine
+
+
+def test_seeds_span_what_the_bus_carries():
+    env = bcsr_v0.parallel_env()
+    env.reset(seed=2**62)
+    for bad in (-1, 2**62 + 1, 1.5):
+        with pytest.raises(ValueError, match="seed"):
+            env.reset(seed=bad)
 
 
 def test_readme_example_runs_and_prints_its_table():

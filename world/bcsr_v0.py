@@ -105,15 +105,17 @@ from world import observation as local
 from world import rendering
 from world.baseline import LIFT_ACTION, baseline_action, baseline_actions
 from world.scenario import ScenarioOptions, build_task
-from world.simulation import WorldState
+from world.simulation import SEED_MAX, WorldState
 from world.tasks import ShapeTask, Task, TrackingTask
 
 TASKS = ("track", "shape", "corridor")
 JAM_MODES = ("auto", "never", "always")
 RENDER_MODES = ("rgb_array", "human")
 BACKENDS = ("local", "bus")
-MAX_SEED = 2**62
+MAX_SEED = SEED_MAX
 """Largest seed: what the wire protocol's reset carries."""
+_INTEGER_TYPES = (int, np.integer)
+_BOOL_TYPES = frozenset((bool, np.bool_))
 
 DEFAULTS: dict[str, Any] = {
     "n_subunits": 12,
@@ -389,21 +391,7 @@ class BcsrEnv(ParallelEnv):
         """Apply every live agent's action for one tick and advance the physics."""
         if not self.agents:
             return {}, {}, {}, {}, {}
-        eta = np.zeros(len(self.possible_agents), dtype=np.int8)
-        for agent in self.agents:
-            try:
-                action = actions[agent]
-            except KeyError:
-                raise ValueError(f"no action for {agent}") from None
-            if (
-                isinstance(action, bool)
-                or not isinstance(action, int | np.integer)
-                or not 0 <= action <= 2
-            ):
-                raise ValueError(
-                    f"action for {agent} must be 0, 1 or 2 (η + 1), got {action!r}"
-                )
-            eta[self._index[agent]] = int(action) - 1
+        eta = self._eta_of(actions)
         if len(actions) > len(self.agents):  # actions for agents gone are ignored
             unknown = set(actions) - set(self._index)
             if unknown:
@@ -462,6 +450,46 @@ class BcsrEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return result
+
+    def _eta_of(self, actions: dict[str, Any]) -> np.ndarray:
+        """Every subunit's η from the live agents' actions (0 for the failed)."""
+        if len(self.agents) == len(self.possible_agents):
+            # The usual step: every agent acts; checked in one go, and one by one
+            # only to say what is wrong.
+            try:
+                values = [actions[agent] for agent in self.agents]
+            except KeyError:
+                values = None
+            # numpy would take a True among ints as 1: a bool is no action.
+            chosen = (
+                np.array(values)
+                if values is not None and _BOOL_TYPES.isdisjoint(map(type, values))
+                else None
+            )
+            if (
+                chosen is not None
+                and chosen.dtype.kind in "iu"
+                and chosen.shape == (len(self.agents),)
+                and 0 <= chosen.min()
+                and chosen.max() <= 2
+            ):
+                return (chosen - 1).astype(np.int8)
+        eta = np.zeros(len(self.possible_agents), dtype=np.int8)
+        for agent in self.agents:
+            try:
+                action = actions[agent]
+            except KeyError:
+                raise ValueError(f"no action for {agent}") from None
+            if (
+                isinstance(action, bool)
+                or not isinstance(action, _INTEGER_TYPES)
+                or not 0 <= action <= 2
+            ):
+                raise ValueError(
+                    f"action for {agent} must be 0, 1 or 2 (η + 1), got {action!r}"
+                )
+            eta[self._index[agent]] = int(action) - 1
+        return eta
 
     def _pumps_on(self) -> bool:
         if self.jam_mode == "always":

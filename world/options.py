@@ -121,7 +121,7 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
         "--seed",
         type=integer_in(0, SEED_MAX),
         default=0,
-        help="seed of the initial rotation, 0 to 2³² − 1 (default: %(default)s)",
+        help="seed of the initial rotation, 0 to 2⁶² (default: %(default)s)",
     )
     world.add_argument(
         "--max-time",

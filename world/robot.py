@@ -269,6 +269,7 @@ class _BodyTable:
         pose = _float_offsets(self._POSE)
         self._position_columns = slice(pose["POSITION"], pose["POSITION"] + 2)
         self._pose_angle_column = pose["ANGLE"]
+        self._drive_memory = None
         drive = _float_offsets(self._HEADING_AND_VELOCITY)
         self._drive_angle_column = drive["ANGLE"]
         self._velocity_columns = slice(drive["VELOCITY"], drive["VELOCITY"] + 2)
@@ -309,15 +310,19 @@ class _BodyTable:
         """
         if not self._driving:
             return
-        self._read.clear()
-        pymunk.batch.get_space_bodies(
-            self._space, self._HEADING_AND_VELOCITY, self._read
-        )
-        table = np.frombuffer(self._read.float_buf(), dtype=np.float64)
-        table = table.reshape(self._body_count, 3)[self._subunit_rows]
-        turn_back = np.exp(table[:, self._drive_angle_column] * -1j)  # conjugate
-        velocity = table[:, self._velocity_columns].view(np.complex128)[:, 0]
-        local = velocity * turn_back
+        read = self._read
+        read.clear()
+        pymunk.batch.get_space_bodies(self._space, self._HEADING_AND_VELOCITY, read)
+        # pymunk refills the same memory while the bodies stay the same, so the
+        # views onto it are made again only when it moved.
+        memory = read._float_arr.arr  # noqa: SLF001 - where the record lives
+        if memory != self._drive_memory:
+            self._drive_views(read)
+            # Rows picked out of the table by a list are a copy: read them every time.
+            contiguous = isinstance(self._subunit_rows, slice)
+            self._drive_memory = memory if contiguous else None
+        turn_back = np.exp(self._heading_view * -1j)  # the heading's conjugate
+        local = self._velocity_view * turn_back
         # In the subunit's frame, along: F = f_w (η − v_h / v_max), within ±f_w where
         # the wheg slips; across: −(grip / v_max) v_across. Real part along, imaginary
         # part across.
@@ -331,6 +336,13 @@ class _BodyTable:
         force *= self._drives
         self._complex_forces[self._subunit_rows] = force
         pymunk.batch.set_space_bodies(self._space, self._FORCE, self._force_write)
+
+    def _drive_views(self, read: pymunk.batch.Buffer) -> None:
+        """Views of headings and velocities (complex) in the last batch read."""
+        table = np.frombuffer(read.float_buf(), dtype=np.float64)
+        table = table.reshape(self._body_count, 3)[self._subunit_rows]
+        self._heading_view = table[:, self._drive_angle_column]
+        self._velocity_view = table[:, self._velocity_columns].view(np.complex128)[:, 0]
 
 
 class SingleSubunit:

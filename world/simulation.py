@@ -35,9 +35,9 @@ class WorldState:
     readouts: dict[str, float] = field(default_factory=dict)
 
 
-SEED_MAX = 2**32 - 1
-"""Seeds are 0 to 2³² − 1: numpy's generators take no negative seed, and a range
-this wide is more trials than anyone runs."""
+SEED_MAX = 2**62
+"""Seeds are 0 to 2⁶²: numpy's generators take no negative seed, and the wire
+protocol's reset carries no larger one."""
 
 
 def initial_rotation_rad(seed: int | None) -> float:

@@ -123,7 +123,7 @@ def command_experiment(
     """Run one of the paper's experiments (or all) and report its claims."""
     from launch.experiments import EXPERIMENTS, load
     from launch.experiments.report import json_ready, printed, write
-    from launch.experiments.run import run_experiment
+    from launch.experiments.run import PlanError, run_experiment
 
     names = EXPERIMENTS if arguments.name == "all" else (arguments.name,)
     out = Path(arguments.out)
@@ -147,15 +147,18 @@ def command_experiment(
     for name, runtime, folder in plan:
         if runtime != arguments.runtime and not arguments.json:
             print(f"{name}: runs locally only (no distributed form)", file=sys.stderr)
-        findings, interrupted = run_experiment(
-            name,
-            arguments.trials,
-            arguments.seed,
-            arguments.quick,
-            folder,
-            runtime,
-            arguments.workers,
-        )
+        try:
+            findings, interrupted = run_experiment(
+                name,
+                arguments.trials,
+                arguments.seed,
+                arguments.quick,
+                folder,
+                runtime,
+                arguments.workers,
+            )
+        except PlanError as error:
+            parser.error(str(error))
         if runtime != arguments.runtime:
             findings.notes.append(
                 f"Run locally although --runtime {arguments.runtime} was asked: this "
@@ -194,8 +197,11 @@ def _unwritable(folder: Path, files: tuple[str, ...]) -> str | None:
     if not os.access(folder, os.W_OK | os.X_OK):
         return f"{folder} is not writable"
     for name in files:
-        if (folder / name).is_dir():
-            return f"{folder / name} is a folder; the report writes a file there"
+        path = folder / name
+        if path.is_dir():
+            return f"{path} is a folder; the report writes a file there"
+        if path.exists() and not os.access(path, os.W_OK):
+            return f"{path} is not writable"
     return None
 
 

@@ -284,10 +284,17 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(tmp_path) -> None: 
     for line in run.stderr:  # wait for the message that a first trial finished
         if line.strip().startswith("1/"):
             break
-    workers = [
-        int(pid)
+    children = [
+        pid
         for task in Path(f"/proc/{run.pid}/task").iterdir()
         for pid in (task / "children").read_text().split()
+    ]
+    # The pool's workers, not multiprocessing's resource tracker (it ends on its own
+    # once its last client has gone).
+    workers = [
+        pid
+        for pid in children
+        if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()
     ]
     os.killpg(run.pid, signal.SIGINT)  # Ctrl-C reaches the whole group
     _, stderr = run.communicate(timeout=120)
@@ -316,3 +323,29 @@ def test_results_page_collects_every_claim(tracking, tmp_path) -> None:  # noqa:
     assert "claims reproduced" in text and "Target tracking (Fig 10)" in text
     assert (tmp_path / "docs" / "results" / "tracking.png").exists()
     assert "Not run: " + ", ".join(n for n in EXPERIMENTS if n != "tracking") in text
+
+
+def test_trials_that_failed_to_run_count_against_a_pass_rate() -> None:
+    from launch.experiments import corridor
+    from launch.experiments.trials import Trial
+
+    exit_x = corridor.ARENA.exit_x_m
+    through = {
+        "reached": True,
+        "time_s": 300.0,
+        "initial_distance_m": 3.0,
+        "final_distance_m": 0.1,
+        "final_positions_m": [[exit_x + 0.5, 0.0]] * 12,
+    }
+    outcomes = []
+    for condition in ("line, rocking", "circle, rocking"):
+        options = corridor.CONDITIONS[condition]
+        for seed in range(5):
+            trial = Trial("corridor", condition, seed, options)
+            if seed == 0:
+                outcomes.append(Outcome(trial, dict(through), {}))
+            else:
+                outcomes.append(Outcome(trial, {}, {}, error="RuntimeError: boom"))
+    findings = corridor.analyse(outcomes, False, "local")
+    passes = findings.claims[0]
+    assert not passes.reproduced and "1/5" in passes.measured

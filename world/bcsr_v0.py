@@ -115,7 +115,10 @@ BACKENDS = ("local", "bus")
 MAX_SEED = SEED_MAX
 """Largest seed: what the wire protocol's reset carries."""
 _INTEGER_TYPES = (int, np.integer)
-_BOOL_TYPES = frozenset((bool, np.bool_))
+_PLAIN_INTEGER_TYPES = frozenset(
+    (int, np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16, np.uint32)
+)
+"""Action types the step checks in one go; anything else is checked one by one."""
 
 DEFAULTS: dict[str, Any] = {
     "n_subunits": 12,
@@ -460,10 +463,12 @@ class BcsrEnv(ParallelEnv):
                 values = [actions[agent] for agent in self.agents]
             except KeyError:
                 values = None
-            # numpy would take a True among ints as 1: a bool is no action.
+            # Only plain integers: numpy would take a True among them as 1, and a
+            # 0-d array as its value.
             chosen = (
                 np.array(values)
-                if values is not None and _BOOL_TYPES.isdisjoint(map(type, values))
+                if values is not None
+                and _PLAIN_INTEGER_TYPES.issuperset(map(type, values))
                 else None
             )
             if (

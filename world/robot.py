@@ -315,7 +315,10 @@ class _BodyTable:
         pymunk.batch.get_space_bodies(self._space, self._HEADING_AND_VELOCITY, read)
         # pymunk refills the same memory while the bodies stay the same, so the
         # views onto it are made again only when it moved.
-        memory = read._float_arr.arr  # noqa: SLF001 - where the record lives
+        records = read._float_arr  # noqa: SLF001 - where the records live
+        if records.num != 3 * self._body_count:
+            raise RuntimeError("bodies were added to the space after the robot")
+        memory = records.arr
         if memory != self._drive_memory:
             self._drive_views(read)
             # Rows picked out of the table by a list are a copy: read them every time.

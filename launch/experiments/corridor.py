@@ -104,7 +104,9 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             continue
         group = groups[condition]
         through = [o for o in group if came_through(o)]
-        passed[condition] = (len(through), len(group))
+        # A trial that failed to run counts as not through.
+        planned = sum(o.condition == condition for o in outcomes)
+        passed[condition] = (len(through), planned)
         time_mean, time_std = mean_std([o.summary["time_s"] for o in through])
         progress, _ = mean_std(
             [
@@ -112,7 +114,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
                 for o in group
             ]
         )
-        rows.append([condition, len(group), len(through), time_mean, time_std, progress])
+        rows.append([condition, planned, len(through), time_mean, time_std, progress])
     needed = {c: -(-PASS_TRIALS * n // 5) for c, (_, n) in passed.items()}
     starts = ("line, rocking", "circle, rocking")
     rocking_passes = all(c in passed and passed[c][0] >= needed[c] for c in starts)

@@ -167,7 +167,12 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             for seed, _ in f_of
             if (seed, "2 failed") in f_of and (seed, "4 failed") in f_of
         ]
-        spread = (float(np.mean(differences)), max(differences))
+        spread = (
+            f"differs between 2 and 4 failed by {np.mean(differences):.3f} on "
+            f"average over the trials (at most {max(differences):.3f})"
+            if differences
+            else "differs between 2 and 4 failed"
+        )
         claims.insert(
             1,
             Claim(
@@ -178,9 +183,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
                 abs(judged[4][2] - judged[2][2]) <= EQUAL_F_ACTIVE,
                 "Each trial starts from a random rotation, so no subunit faces "
                 "exactly across the target: the nearest is up to 15° off, and f_active "
-                f"differs between 2 and 4 failed by {spread[0]:.3f} on average over "
-                f"the trials (at most {spread[1]:.3f}). The paper placed its robot by "
-                "hand.",
+                f"{spread}. The paper placed its robot by hand.",
             ),
         )
     sets = {}

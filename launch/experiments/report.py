@@ -31,7 +31,7 @@ class Claim:
     @property
     def has_data(self) -> bool:
         """Whether anything was measured (a reason for a miss needs a miss)."""
-        return self.measured not in ("", NO_DATA) and "nan" not in self.measured
+        return any(character.isdigit() for character in self.measured)
 
 
 @dataclass
@@ -151,14 +151,61 @@ def read(path: Path) -> Findings:
     """Findings back from a ``results.json``; ValueError naming it if it is not one."""
     try:
         data = json.loads(path.read_text())
-        data["claims"] = [Claim(**claim) for claim in data["claims"]]
-        findings = Findings(**data)
-    except (OSError, UnicodeDecodeError, ValueError, TypeError, KeyError) as error:
+        problem = _shape_problem(data)
+        if problem is None:
+            data["claims"] = [Claim(**claim) for claim in data["claims"]]
+            return Findings(**data)
+    except (OSError, UnicodeDecodeError, ValueError, TypeError) as error:
         problem = f"{type(error).__name__}: {error}"
-        raise ValueError(f"{path} is not an experiment's results.json ({problem})") from None
-    if not isinstance(findings.rows, list) or not isinstance(findings.figures, list):
-        raise ValueError(f"{path} is not an experiment's results.json (bad rows)")
-    return findings
+    raise ValueError(f"{path} is not an experiment's results.json ({problem})")
+
+
+_CLAIM_TYPES = {
+    "claim": str,
+    "paper": str,
+    "target": str,
+    "measured": str,
+    "reproduced": bool,
+    "why_not": str,
+}
+_FINDINGS_TYPES = {
+    "experiment": str,
+    "title": str,
+    "columns": list,
+    "rows": list,
+    "claims": list,
+    "figures": list,
+    "notes": list,
+    "settings": dict,
+    "failed_trials": int,
+}
+
+
+def _shape_problem(data: Any) -> str | None:
+    """What is wrong with ``data`` as written by ``write``, None if nothing."""
+    if not isinstance(data, dict):
+        return f"expected an object, got {type(data).__name__}"
+    for key, kind in _FINDINGS_TYPES.items():
+        if key in data and not isinstance(data[key], kind):
+            return f"{key} must be a {kind.__name__}"
+    missing = {"experiment", "title", "columns", "rows", "claims"} - set(data)
+    unknown = set(data) - set(_FINDINGS_TYPES)
+    if missing or unknown:
+        return f"missing {sorted(missing)}, unknown {sorted(unknown)}"
+    if not all(isinstance(row, list) for row in data["rows"]):
+        return "every row must be a list"
+    if not all(isinstance(text, str) for text in data["columns"] + data.get("notes", [])):
+        return "columns and notes must be text"
+    for figure in data.get("figures", []):
+        if not isinstance(figure, str) or Path(figure).name != figure:
+            return f"a figure must be a file name beside it, got {figure!r}"
+    for claim in data["claims"]:
+        if not isinstance(claim, dict) or set(claim) - set(_CLAIM_TYPES):
+            return "every claim must be an object of a claim's fields"
+        for key, kind in _CLAIM_TYPES.items():
+            if key in claim and not isinstance(claim[key], kind):
+                return f"a claim's {key} must be a {kind.__name__}"
+    return None
 
 
 def printed(findings: Findings) -> str:

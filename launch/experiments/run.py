@@ -17,6 +17,10 @@ from launch.experiments.runner import run_trials
 from launch.experiments.trials import Outcome
 
 
+class PlanError(ValueError):
+    """The experiment cannot be planned as asked; nothing has run."""
+
+
 def run_experiment(
     name: str,
     trials: int,
@@ -33,11 +37,14 @@ def run_experiment(
     """
     experiment = load(name)
     if runtime not in experiment.RUNTIMES:
-        raise ValueError(
+        raise PlanError(
             f"experiment {name} runs in {' or '.join(experiment.RUNTIMES)}, "
             f"not {runtime}"
         )
-    planned = experiment.trials(trials, seed, quick, runtime)
+    try:
+        planned = experiment.trials(trials, seed, quick, runtime)
+    except ValueError as error:  # a seed past the last, say
+        raise PlanError(f"experiment {name}: {error}") from None
     out.mkdir(parents=True, exist_ok=True)
     log_path = out / "outcomes.jsonl"
     started = time.perf_counter()

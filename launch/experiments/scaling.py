@@ -105,7 +105,9 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "v(96) / v(12) ≈ 0.65",
             "v(96) / v(12) in [0.55, 0.75]",
             f"{fall:.2f}",
-            largest == 96 and common.within(fall, 0.55, 0.75),
+            bool(sizes)
+            and (sizes[0], largest) == (12, 96)
+            and common.within(fall, 0.55, 0.75),
             "With --quick the largest loop is N = 48, so the 8× figure is not measured."
             if largest != 96
             else "The larger loop deforms more and turns fewer subunits into pullers "

@@ -10,9 +10,13 @@ import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from launch.experiments.trials import Outcome, Trial, run_trial
+
+
+WAKE_S = 0.5
+"""How often the parent looks up from waiting on trials, to act on Ctrl-C."""
 
 
 def default_workers() -> int:
@@ -100,8 +104,15 @@ def run_trials(
                 workers, mp_context=context, initializer=_ignore_interrupts
             )
             futures = {pool.submit(run_trial, trials[i]): i for i in pooled}
-            for future in as_completed(futures):
-                finished(futures[future], future.result())
+            pending = set(futures)
+            while pending:
+                # Woken twice a second: Ctrl-C can land on one of the pool's helper
+                # threads, and the main thread only acts on it once it runs again.
+                done, pending = wait(
+                    pending, timeout=WAKE_S, return_when=FIRST_COMPLETED
+                )
+                for future in sorted(done, key=futures.get):
+                    finished(futures[future], future.result())
             pool.shutdown()
             pool = None
         for index in alone:

@@ -277,7 +277,9 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(tmp_path) -> None: 
 
     out = tmp_path / "corridor"
     run = subprocess.Popen(
-        [*BCSR, "experiment", "corridor", "--workers", "2", "--out", str(out)],
+        # Eighty trials: far more than finish before the test can press Ctrl-C.
+        [*BCSR, "experiment", "corridor", "--trials", "20", "--workers", "2",
+         "--out", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         start_new_session=True,  # a group of its own, as a terminal's foreground job
     )  # fmt: skip
@@ -296,15 +298,25 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(tmp_path) -> None: 
         for pid in children
         if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()
     ]
+    status_before = [
+        line
+        for line in Path(f"/proc/{run.pid}/status").read_text().splitlines()
+        if line.startswith("Sig")
+    ]
     os.killpg(run.pid, signal.SIGINT)  # Ctrl-C reaches the whole group
-    _, stderr = run.communicate(timeout=120)
-    assert run.returncode == 130, stderr
+    try:
+        _, stderr = run.communicate(timeout=120)
+    finally:
+        if run.poll() is None:
+            os.killpg(run.pid, signal.SIGKILL)
+            run.wait()
+    assert run.returncode == 130, (status_before, stderr[-300:])
     assert len(workers) >= 2
     for pid in workers:  # gone, not left running queued trials
         status = Path(f"/proc/{pid}/status")
         assert not status.exists() or "zombie" in status.read_text()
     kept = (out / "outcomes.jsonl").read_text().splitlines()
-    assert 1 <= len(kept) < 20
+    assert 1 <= len(kept) < 80
     assert "Interrupted" in (out / "results.md").read_text()
 
 

@@ -263,6 +263,7 @@ class _BodyTable:
         self._read = pymunk.batch.Buffer()
         self._forces = np.zeros((self._body_count, 2))
         self._complex_forces = self._forces.view(np.complex128).reshape(-1)
+        self._force_rows = self._complex_forces[self._subunit_rows]  # a view if a slice
         self._force_write = pymunk.batch.Buffer()
         self._force_write.set_float_buf(self._forces.reshape(-1))
         self._driving = False
@@ -294,9 +295,16 @@ class _BodyTable:
         self._driving = bool(eta.any())
         self._stall_n = p.wheg_traction_n
         self._drive_n = p.wheg_traction_n * eta.astype(np.float64)
-        self._drives = (eta != 0).astype(np.float64)
-        self._along_per_mps = -p.wheg_traction_n / p.wheg_speed_mps
-        self._across_per_mps = -1j * p.wheg_lateral_grip_n / p.wheg_speed_mps
+        drives = (eta != 0).astype(np.float64)
+        # The force-speed slopes along and across the heading, as one complex
+        # multiplier of the local velocity z and one of its conjugate:
+        # along·Re z + i·across·Im z = ½(along + across) z + ½(along − across) z̄.
+        along = -p.wheg_traction_n / p.wheg_speed_mps
+        across = -p.wheg_lateral_grip_n / p.wheg_speed_mps
+        self._slope = 0.5 * (along + across) * drives
+        self._mirror_slope = (
+            None if along == across else 0.5 * (along - across) * drives
+        )
 
     def wheg_forces(self) -> None:
         """Set each driving subunit's wheg force (see the module docstring).
@@ -326,18 +334,20 @@ class _BodyTable:
             self._drive_memory = memory if contiguous else None
         turn_back = np.exp(self._heading_view * -1j)  # the heading's conjugate
         local = self._velocity_view * turn_back
-        # In the subunit's frame, along: F = f_w (η − v_h / v_max), within ±f_w where
-        # the wheg slips; across: −(grip / v_max) v_across. Real part along, imaginary
-        # part across.
-        along = local.real * self._along_per_mps
-        along += self._drive_n
+        # In the subunit's frame (real part along, imaginary across):
+        # F = f_w (η − v_h / v_max) − i (grip / v_max) v_across, the along part within
+        # ±f_w where the wheg slips. Slopes and η are zero for a subunit not driving.
+        force = local * self._slope
+        if self._mirror_slope is not None:
+            force += local.conj() * self._mirror_slope
+        force += self._drive_n
+        along = force.real
         np.minimum(along, self._stall_n, out=along)
         np.maximum(along, -self._stall_n, out=along)
-        force = local.imag * self._across_per_mps
-        force += along
-        force /= turn_back
-        force *= self._drives
-        self._complex_forces[self._subunit_rows] = force
+        if isinstance(self._subunit_rows, slice):
+            np.divide(force, turn_back, out=self._force_rows)  # straight into place
+        else:
+            self._complex_forces[self._subunit_rows] = force / turn_back
         pymunk.batch.set_space_bodies(self._space, self._FORCE, self._force_write)
 
     def _drive_views(self, read: pymunk.batch.Buffer) -> None:

@@ -291,7 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=integer_in(1, MAX_TRIALS),
         default=5,
         metavar="K",
-        help="trials per condition, each from another initial rotation "
+        help="trials per condition, 1 to 1000, each from another initial rotation "
         "(default: %(default)s, as the paper)",
     )
     experiment.add_argument(

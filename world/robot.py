@@ -181,7 +181,8 @@ class Robot:
         for i in changed:
             self._floors[i].set_mode(int(modes[i]))
         self._modes = modes
-        self._table.set_drive(eta * (modes == DRIVING), self.parameters)
+        driving = (modes == DRIVING).view(np.int8)  # as int8: no mixed-type call
+        self._table.set_drive(eta * driving, self.parameters)
 
     def drive(self) -> None:
         """Apply every driving wheg's force for the next physics step."""
@@ -294,8 +295,10 @@ class _BodyTable:
         """Take each subunit's η (0 for any not driving) until the next call."""
         self._driving = bool(eta.any())
         self._stall_n = p.wheg_traction_n
-        self._drive_n = p.wheg_traction_n * eta.astype(np.float64)
-        drives = (eta != 0).astype(np.float64)
+        # Complex like the velocities they meet: a mixed-type numpy call casts
+        # through buffers, which at a dozen elements costs more than the arithmetic.
+        self._drive_n = p.wheg_traction_n * eta.astype(np.complex128)
+        drives = (eta != 0).astype(np.complex128)
         # The force-speed slopes along and across the heading, as one complex
         # multiplier of the local velocity z and one of its conjugate:
         # along·Re z + i·across·Im z = ½(along + across) z + ½(along − across) z̄.

@@ -122,7 +122,7 @@ def command_experiment(
 ) -> int:
     """Run one of the paper's experiments (or all) and report its claims."""
     from launch.experiments import EXPERIMENTS, load
-    from launch.experiments.report import json_ready, printed, write
+    from launch.experiments.report import json_ready, printed
     from launch.experiments.run import PlanError, run_experiment
 
     names = EXPERIMENTS if arguments.name == "all" else (arguments.name,)
@@ -156,15 +156,17 @@ def command_experiment(
                 folder,
                 runtime,
                 arguments.workers,
+                notes=(
+                    (
+                        f"Run locally although --runtime {arguments.runtime} was "
+                        "asked: this experiment has no distributed form.",
+                    )
+                    if runtime != arguments.runtime
+                    else ()
+                ),
             )
         except PlanError as error:
             parser.error(str(error))
-        if runtime != arguments.runtime:
-            findings.notes.append(
-                f"Run locally although --runtime {arguments.runtime} was asked: this "
-                "experiment has no distributed form."
-            )
-            write(findings, folder)
         reports.append(findings)
         if not arguments.json:
             print(printed(findings))

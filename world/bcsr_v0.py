@@ -458,27 +458,14 @@ class BcsrEnv(ParallelEnv):
         """Every subunit's η from the live agents' actions (0 for the failed)."""
         if len(self.agents) == len(self.possible_agents):
             # The usual step: every agent acts; checked in one go, and one by one
-            # only to say what is wrong.
-            try:
-                values = [actions[agent] for agent in self.agents]
-            except KeyError:
-                values = None
-            # Only plain integers: numpy would take a True among them as 1, and a
-            # 0-d array as its value.
-            chosen = (
-                np.array(values)
-                if values is not None
-                and _PLAIN_INTEGER_TYPES.issuperset(map(type, values))
-                else None
-            )
-            if (
-                chosen is not None
-                and chosen.dtype.kind in "iu"
-                and chosen.shape == (len(self.agents),)
-                and 0 <= chosen.min()
-                and chosen.max() <= 2
-            ):
-                return (chosen - 1).astype(np.int8)
+            # below only to say what is wrong. Only plain integers: numpy would
+            # take a True among them as 1, and a 0-d array as its value (a missing
+            # action is None here).
+            values = [actions.get(agent) for agent in self.agents]
+            if _PLAIN_INTEGER_TYPES.issuperset(map(type, values)):
+                chosen = np.array(values)  # an object array if an int is huge
+                if chosen.dtype.kind in "iu" and 0 <= chosen.min() <= chosen.max() <= 2:
+                    return (chosen - 1).astype(np.int8)
         eta = np.zeros(len(self.possible_agents), dtype=np.int8)
         for agent in self.agents:
             try:

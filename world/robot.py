@@ -260,6 +260,7 @@ class _BodyTable:
         contiguous = np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows)))
         # A slice is a view, a row list a copy: the hot path prefers the slice.
         self._subunit_rows = slice(rows[0], rows[0] + len(rows)) if contiguous else rows
+        self._rows_contiguous = contiguous
         self._body_count = len(ids)
         self._read = pymunk.batch.Buffer()
         self._forces = np.zeros((self._body_count, 2))
@@ -333,8 +334,7 @@ class _BodyTable:
         if memory != self._drive_memory:
             self._drive_views(read)
             # Rows picked out of the table by a list are a copy: read them every time.
-            contiguous = isinstance(self._subunit_rows, slice)
-            self._drive_memory = memory if contiguous else None
+            self._drive_memory = memory if self._rows_contiguous else None
         turn_back = np.exp(self._heading_view * -1j)  # the heading's conjugate
         local = self._velocity_view * turn_back
         # In the subunit's frame (real part along, imaginary across):
@@ -347,7 +347,7 @@ class _BodyTable:
         along = force.real
         np.minimum(along, self._stall_n, out=along)
         np.maximum(along, -self._stall_n, out=along)
-        if isinstance(self._subunit_rows, slice):
+        if self._rows_contiguous:
             np.divide(force, turn_back, out=self._force_rows)  # straight into place
         else:
             self._complex_forces[self._subunit_rows] = force / turn_back

@@ -119,16 +119,16 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     starts = ("line, rocking", "circle, rocking")
     rocking_passes = all(c in passed and passed[c][0] >= needed[c] for c in starts)
     # Rocking against none start by start, where both ran: never worse, once better.
-    pairs = [
-        (passed[f"{start}, rocking"][0] / passed[f"{start}, rocking"][1],
-         passed[f"{start}, no rocking"][0] / passed[f"{start}, no rocking"][1])
+    compared = {
+        start: (passed[f"{start}, rocking"], passed[f"{start}, no rocking"])
         for start in ("line", "circle")
         if f"{start}, rocking" in passed and f"{start}, no rocking" in passed
-    ]  # fmt: skip
+    }
+    rates = [(w[0] / w[1], wo[0] / wo[1]) for w, wo in compared.values()]
     rocking_better = (
-        bool(pairs)
-        and all(with_ >= without for with_, without in pairs)
-        and any(with_ > without for with_, without in pairs)
+        bool(rates)
+        and all(with_ >= without for with_, without in rates)
+        and any(with_ > without for with_, without in rates)
     )
     stuck_why = (
         "From a circle, the loop flattens against the barrier with its front row "
@@ -157,16 +157,12 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "rocking prevents getting stuck",
             "a higher pass rate with rocking than without, from each start run",
             "; ".join(
-                f"{start}: {passed[f'{start}, rocking'][0]}/"
-                f"{passed[f'{start}, rocking'][1]} with, "
-                f"{passed[f'{start}, no rocking'][0]}/"
-                f"{passed[f'{start}, no rocking'][1]} without"
-                for start in ("line", "circle")
-                if f"{start}, rocking" in passed and f"{start}, no rocking" in passed
+                f"{start}: {w[0]}/{w[1]} with, {wo[0]}/{wo[1]} without"
+                for start, (w, wo) in compared.items()
             )
             or "no start ran both",
             rocking_better,
-            stuck_why if pairs else "",
+            stuck_why if compared else "",
         ),
     ]
     return Findings(

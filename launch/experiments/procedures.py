@@ -84,7 +84,8 @@ def distributed(trial: Trial) -> Result:
     Subunits the trial fails are started and then SIGKILLed at 0 s, so the world
     learns of each failure as it would of a real one: its liveliness token drops.
     No ``--out``: the launch would render a GIF the experiment does not use. Its
-    logs are removed when it succeeds and named in the error when it does not.
+    logs (a ``bcsr-launch-*`` folder in the temporary directory) are removed when it
+    succeeds and kept when it does not.
     """
     options = trial.options
     command = [sys.executable, "-m", "launch", "launch", "--clock", "lockstep"]

@@ -5,7 +5,8 @@ Its table, the paper's claims against what we measured, as Markdown and JSON.
 
 import json
 import math
-from dataclasses import asdict, dataclass, field
+import dataclasses
+from dataclasses import MISSING, asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -188,8 +189,10 @@ def _shape_problem(data: Any) -> str | None:
     for key, kind in _FINDINGS_TYPES.items():
         if key in data and not isinstance(data[key], kind):
             return f"{key} must be a {kind.__name__}"
-    missing = {"experiment", "title", "columns", "rows", "claims"} - set(data)
-    unknown = set(data) - set(_FINDINGS_TYPES)
+    fields = dataclasses.fields(Findings)
+    required = {f.name for f in fields if f.default is f.default_factory is MISSING}
+    missing = required - set(data)
+    unknown = set(data) - {f.name for f in fields}
     if missing or unknown:
         return f"missing {sorted(missing)}, unknown {sorted(unknown)}"
     if not all(isinstance(row, list) for row in data["rows"]):

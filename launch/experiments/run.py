@@ -29,8 +29,9 @@ def run_experiment(
     out: Path,
     runtime: str = "local",
     workers: int | None = None,
+    notes: tuple[str, ...] = (),
 ) -> tuple[Findings, bool]:
-    """Run experiment ``name`` and write its report to ``out``.
+    """Run experiment ``name`` and write its report to ``out``, ``notes`` added.
 
     Returns the findings and whether Ctrl-C cut the run short (the findings then
     cover the trials that finished).
@@ -72,6 +73,7 @@ def run_experiment(
         "quick": quick,
         "wall time s": round(time.perf_counter() - started, 1),
     }
+    findings.notes.extend(notes)
     if interrupted:
         findings.notes.append(
             f"Interrupted: {len(outcomes)} of {len(planned)} trials finished."

@@ -22,15 +22,15 @@ from collections.abc import Sequence
 
 import zenoh
 
-from agents import protocol
-from agents.bus import (
+from bcsr.agents import protocol
+from bcsr.agents.bus import (
     add_process_arguments,
     bus_options,
     configure_logging,
     guarded,
     open_session,
 )
-from agents.policy import Goal, ShapeGoal, TrackingGoal, decide
+from bcsr.agents.policy import Goal, ShapeGoal, TrackingGoal, decide
 
 log = logging.getLogger("bcsr.agent")
 

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from agents import paper, policy
-from agents.alignment import LifterBehaviour, normalised_alignment
+from bcsr.agents import paper, policy
+from bcsr.agents.alignment import LifterBehaviour, normalised_alignment
 
 
 def centre_of_geometry(positions_m: ArrayLike) -> np.ndarray:

@@ -14,7 +14,7 @@ import math
 from collections.abc import Iterable
 from typing import Literal
 
-from agents import paper
+from bcsr.agents import paper
 
 LifterBehaviour = Literal["vibrate", "align", "rock"]
 LIFTER_BEHAVIOURS: tuple[LifterBehaviour, ...] = ("vibrate", "align", "rock")

@@ -11,9 +11,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from agents.alignment import LifterBehaviour, lifter_eta
-from agents.shape_control import shape_eta
-from agents.tracking import TrackingCost, tracking_eta
+from bcsr.agents.alignment import LifterBehaviour, lifter_eta
+from bcsr.agents.shape_control import shape_eta
+from bcsr.agents.tracking import TrackingCost, tracking_eta
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ Plain Python, no numpy: these run in every agent process (see ``agents.tracking`
 import math
 from collections.abc import Sequence
 
-from agents import paper
+from bcsr.agents import paper
 
 STEP_LENGTH_M = paper.WHEG_SPEED_MPS * paper.SHAPE_TIME_STEP_S
 """||V̄_i||_max δt = 4 cm, the paper's upper bound on one step's travel (§III-B)."""

@@ -12,7 +12,7 @@ heading measured from the direction α from the robot's centre of geometry to th
 import math
 from typing import Literal
 
-from agents import paper
+from bcsr.agents import paper
 
 TrackingCost = Literal["linearised", "exact"]
 """Which cost decides the role: the paper's linearisation, eq (5), or eq (4) itself."""

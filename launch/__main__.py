@@ -2,6 +2,6 @@
 
 import sys
 
-from launch.cli import main
+from bcsr.launch.cli import main
 
 sys.exit(main())

@@ -9,9 +9,9 @@ import json
 import time
 from dataclasses import replace
 
-from launch.history import History
-from launch.sim import _control_loop
-from world.scenario import ScenarioOptions, build
+from bcsr.launch.history import History
+from bcsr.launch.sim import _control_loop
+from bcsr.world.scenario import ScenarioOptions, build
 
 PHYSICS_SUBUNIT_COUNTS = (12, 24, 48, 96)
 PHYSICS_GOALS = {12: 300.0, 96: 30.0}

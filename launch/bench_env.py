@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from launch.goals import Goals, report
+from bcsr.launch.goals import Goals, report
 
 GOALS: Goals = {
     "bcsr_steps_per_s_12_over_mpe2": (">=", 10.0),
@@ -50,7 +50,7 @@ def _steps_per_s(make: Callable, agents: int, steps: int, seed: int = 0) -> floa
 
 
 def _bcsr(agents: int) -> Callable:
-    from world import bcsr_v0
+    from bcsr.world import bcsr_v0
 
     return lambda: bcsr_v0.parallel_env(n_subunits=agents, max_cycles=10**9)
 

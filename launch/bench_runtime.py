@@ -13,11 +13,11 @@ import threading
 import time
 from pathlib import Path
 
-from agents import protocol
-from agents.bus import BusOptions, open_session
-from launch.goals import Goals, report
-from launch.launcher import free_loopback_endpoint
-from launch.processes import ProcessGroup, agent_command, python_module
+from bcsr.agents import protocol
+from bcsr.agents.bus import BusOptions, open_session
+from bcsr.launch.goals import Goals, report
+from bcsr.launch.launcher import free_loopback_endpoint
+from bcsr.launch.processes import ProcessGroup, agent_command, python_module
 
 GOALS: Goals = {
     "lockstep_ticks_per_s_12": (">=", 500.0),
@@ -53,7 +53,7 @@ class _Run:
         self.processes.start(
             "world",
             python_module(
-                "world.world_process",
+                "bcsr.world.world_process",
                 *common,
                 "--clock",
                 clock,
@@ -68,7 +68,7 @@ class _Run:
         self.processes.start(
             "coordinator",
             python_module(
-                "launch.coordinator",
+                "bcsr.launch.coordinator",
                 *common,
                 "--align",
                 "--target",

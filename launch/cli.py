@@ -27,17 +27,17 @@ SHORT_NAMES = {
 
 PROCESSES = {
     "agent": (
-        "agents.agent_process",
+        "bcsr.agents.agent_process",
         "run one subunit's controller as its own process",
     ),
-    "world": ("world.world_process", "run the simulated robot as the world process"),
+    "world": ("bcsr.world.world_process", "run the simulated robot as the world process"),
     "coordinator": (
-        "launch.coordinator",
+        "bcsr.launch.coordinator",
         "publish goals from the world's state frames",
     ),
-    "launch": ("launch.launcher", "start the world, the coordinator and N agents"),
-    "render": ("launch.replay", "draw a recorded run as a GIF"),
-    "plot": ("launch.replay", "plot a recorded run"),
+    "launch": ("bcsr.launch.launcher", "start the world, the coordinator and N agents"),
+    "render": ("bcsr.launch.replay", "draw a recorded run as a GIF"),
+    "plot": ("bcsr.launch.replay", "plot a recorded run"),
 }
 """Subcommands that are programs of their own, imported only when run: an agent
 process must not pay for pymunk or numpy."""
@@ -45,10 +45,10 @@ process must not pay for pymunk or numpy."""
 
 def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Run the paper's controller on the model in this process."""
-    from launch.options import scenario_from_arguments
-    from launch.pictures import write_gif, write_plot
-    from launch.progress import Progress
-    from launch.sim import run
+    from bcsr.launch.options import scenario_from_arguments
+    from bcsr.launch.pictures import write_gif, write_plot
+    from bcsr.launch.progress import Progress
+    from bcsr.launch.sim import run
 
     try:
         options = scenario_from_arguments(arguments)
@@ -121,9 +121,9 @@ def command_experiment(
     arguments: argparse.Namespace, parser: argparse.ArgumentParser
 ) -> int:
     """Run one of the paper's experiments (or all) and report its claims."""
-    from launch.experiments import EXPERIMENTS, load
-    from launch.experiments.report import json_ready, printed
-    from launch.experiments.run import PlanError, run_experiment
+    from bcsr.launch.experiments import EXPERIMENTS, load
+    from bcsr.launch.experiments.report import json_ready, printed
+    from bcsr.launch.experiments.run import PlanError, run_experiment
 
     names = EXPERIMENTS if arguments.name == "all" else (arguments.name,)
     out = Path(arguments.out)
@@ -211,7 +211,7 @@ def command_results(
     arguments: argparse.Namespace, parser: argparse.ArgumentParser
 ) -> int:
     """Write the results page from experiments' outputs."""
-    from launch.experiments.results_page import write_results_page
+    from bcsr.launch.experiments.results_page import write_results_page
 
     try:
         path, dropped = write_results_page(Path(arguments.source), Path(arguments.out))
@@ -228,19 +228,29 @@ def command_bench(
 ) -> int:
     """Run a benchmark."""
     if arguments.what == "physics":
-        from launch.bench import bench_physics
+        from bcsr.launch.bench import bench_physics
 
         return bench_physics(arguments.seconds, arguments.json)
     if arguments.what == "runtime":
-        from launch.bench_runtime import bench_runtime
+        from bcsr.launch.bench_runtime import bench_runtime
 
         return bench_runtime(arguments.json)
     if arguments.what == "env":
-        from launch.bench_env import bench_env
+        from bcsr.launch.bench_env import bench_env
 
         return bench_env(arguments.json)
     parser.error(f"unknown benchmark {arguments.what!r}")
     return 2
+
+
+def _installed_version() -> str:
+    """bcsr's version as installed (``pyproject.toml``)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("bcsr")
+    except PackageNotFoundError:  # run from a checkout that was never installed
+        return "unknown (not installed)"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -248,6 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="bcsr",
         description="Run, simulate and study boundary-constrained modular soft robots.",
+    )
+    parser.add_argument(
+        "--version", action="version", version=f"%(prog)s {_installed_version()}"
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (_, summary) in PROCESSES.items():
@@ -261,9 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
         "Prints a summary (or one JSON object with --json); with --out, "
         "writes run.gif, run.png and summary.json there.",
     )
-    from launch.options import add_scenario_arguments
-    from world.options import integer_in, positive
-    from world.simulation import SEED_MAX
+    from bcsr.launch.options import add_scenario_arguments
+    from bcsr.world.options import integer_in, positive
+    from bcsr.world.simulation import SEED_MAX
 
     add_scenario_arguments(sim)
     output = sim.add_argument_group("output")
@@ -277,7 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.set_defaults(handler=command_sim, parser=sim)
 
-    from launch.experiments import EXPERIMENTS
+    from bcsr.launch.experiments import EXPERIMENTS
 
     experiment = commands.add_parser(
         "experiment",

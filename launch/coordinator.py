@@ -16,8 +16,8 @@ from collections.abc import Sequence
 
 import zenoh
 
-from agents import protocol
-from agents.bus import (
+from bcsr.agents import protocol
+from bcsr.agents.bus import (
     Inbox,
     add_process_arguments,
     bus_options,
@@ -25,11 +25,11 @@ from agents.bus import (
     guarded,
     open_session,
 )
-from launch.options import add_task_arguments, scenario_from_arguments
-from world.frames import goal_message, world_state
-from world.options import add_world_arguments
-from world.scenario import build_task
-from world.tasks import Task
+from bcsr.launch.options import add_task_arguments, scenario_from_arguments
+from bcsr.world.frames import goal_message, world_state
+from bcsr.world.options import add_world_arguments
+from bcsr.world.scenario import build_task
+from bcsr.world.tasks import Task
 
 log = logging.getLogger("bcsr.coordinator")
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from world.rendering import Scenery, hinge_positions_m
+from bcsr.world.rendering import Scenery, hinge_positions_m
 
 
 @dataclass
@@ -73,7 +73,7 @@ class History:
 
         Tracking's role, or η = 0 for shapes.
         """
-        from agents.tracking import tracking_eta
+        from bcsr.agents.tracking import tracking_eta
 
         alpha = self.target_direction_rad[tick]
         if alpha is None:

@@ -21,11 +21,11 @@ from pathlib import Path
 
 import zenoh
 
-from agents import protocol
-from agents.bus import BusOptions, Inbox, open_session
-from launch.options import add_scenario_arguments, scenario_from_arguments
-from launch.processes import ProcessGroup, agent_command, python_module
-from launch.progress import Progress
+from bcsr.agents import protocol
+from bcsr.agents.bus import BusOptions, Inbox, open_session
+from bcsr.launch.options import add_scenario_arguments, scenario_from_arguments
+from bcsr.launch.processes import ProcessGroup, agent_command, python_module
+from bcsr.launch.progress import Progress
 
 WORLD_START_ATTEMPTS = 3
 
@@ -220,7 +220,7 @@ class Launch:
         """
         for attempt in range(WORLD_START_ATTEMPTS):
             world = python_module(
-                "world.world_process",
+                "bcsr.world.world_process",
                 *self._common(),
                 "--clock",
                 self.arguments.clock,
@@ -254,7 +254,7 @@ class Launch:
         self.processes.start(
             "coordinator",
             python_module(
-                "launch.coordinator",
+                "bcsr.launch.coordinator",
                 *self._common(),
                 *self._task_flags(),
                 "--robot",
@@ -430,7 +430,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         if record and Path(record).exists():
-            from launch.replay import write_pictures
+            from bcsr.launch.replay import write_pictures
 
             summary.update(write_pictures(Path(record), out))
     if arguments.json:

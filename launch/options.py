@@ -5,11 +5,11 @@ Shared by ``bcsr sim``, ``bcsr coordinator`` and ``bcsr launch``.
 
 import argparse
 
-from agents import paper
-from agents.shapes import SHAPE_NAMES
-from agents.tracking import TRACKING_COSTS
-from world.options import add_world_arguments, point, positive
-from world.scenario import ScenarioOptions
+from bcsr.agents import paper
+from bcsr.agents.shapes import SHAPE_NAMES
+from bcsr.agents.tracking import TRACKING_COSTS
+from bcsr.world.options import add_world_arguments, point, positive
+from bcsr.world.scenario import ScenarioOptions
 
 
 def add_task_arguments(parser: argparse.ArgumentParser) -> None:

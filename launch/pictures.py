@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from launch.history import History
-from world import rendering
+from bcsr.launch.history import History
+from bcsr.world import rendering
 
 MAX_FRAMES = 240
 """A GIF of more frames plays too long to watch and grows past a few megabytes."""

@@ -68,7 +68,7 @@ def agent_command(subunit_id: int, robot: str, endpoint: str, *flags: str) -> li
     loads nothing but the agent's own modules.
     """
     return python_module(
-        "agents.agent_process",
+        "bcsr.agents.agent_process",
         "--id",
         str(subunit_id),
         "--robot",

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.alignment import normalised_alignment
-from agents.policy import target_direction_rad
-from agents.shapes import shape_rms_error_m
-from launch.history import History
-from world.recording import read_records
+from bcsr.agents.alignment import normalised_alignment
+from bcsr.agents.policy import target_direction_rad
+from bcsr.agents.shapes import shape_rms_error_m
+from bcsr.launch.history import History
+from bcsr.world.recording import read_records
 
 
 def history_from_recording(path: Path) -> History:
@@ -72,7 +72,7 @@ def history_from_recording(path: Path) -> History:
 
 def write_pictures(record: Path, out: Path) -> dict[str, str]:
     """run.gif and run.png of a recording into ``out``."""
-    from launch.pictures import write_gif, write_plot
+    from bcsr.launch.pictures import write_gif, write_plot
 
     history = history_from_recording(record)
     return {
@@ -102,7 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="the GIF to write" if command == "render" else "the PNG to write",
     )
     arguments = parser.parse_args(argv)
-    from launch.pictures import write_gif, write_plot
+    from bcsr.launch.pictures import write_gif, write_plot
 
     try:
         history = history_from_recording(Path(arguments.file))

@@ -11,13 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.algorithm1 import centre_of_geometry
-from agents.policy import TrackingGoal, decide_all, target_direction_rad
-from launch.history import History
-from world.rendering import scenery_of
-from world.scenario import ScenarioOptions, build
-from world.simulation import Simulation
-from world.tasks import ShapeTask, Task, TrackingTask
+from bcsr.agents.algorithm1 import centre_of_geometry
+from bcsr.agents.policy import TrackingGoal, decide_all, target_direction_rad
+from bcsr.launch.history import History
+from bcsr.world.rendering import scenery_of
+from bcsr.world.scenario import ScenarioOptions, build
+from bcsr.world.simulation import Simulation
+from bcsr.world.tasks import ShapeTask, Task, TrackingTask
 
 
 @dataclass

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import zenoh
 
-from agents import protocol
-from agents.bus import BusOptions, open_session
-from launch.launcher import free_loopback_endpoint
-from launch.processes import ProcessGroup, agent_command, python_module
+from bcsr.agents import protocol
+from bcsr.agents.bus import BusOptions, open_session
+from bcsr.launch.launcher import free_loopback_endpoint
+from bcsr.launch.processes import ProcessGroup, agent_command, python_module
 
 PATIENCE_S = 60.0
 """Upper bound on any wait, so a broken runtime fails the test instead of hanging it.
@@ -39,7 +39,7 @@ class Bus:
         self.processes.start(
             name,
             python_module(
-                "world.world_process",
+                "bcsr.world.world_process",
                 "--robot",
                 self.robot,
                 "--listen",
@@ -52,7 +52,7 @@ class Bus:
         self.processes.start(
             "coordinator",
             python_module(
-                "launch.coordinator",
+                "bcsr.launch.coordinator",
                 "--robot",
                 self.robot,
                 "--connect",
@@ -131,7 +131,7 @@ class Collector:
 def run_launch(*flags: str, out: Path) -> dict:
     """``bcsr launch ... --json`` as a user runs it; returns its summary."""
     result = subprocess.run(
-        [sys.executable, "-m", "launch", "launch", *flags, "--json", "--out", str(out)],
+        [sys.executable, "-m", "bcsr.launch", "launch", *flags, "--json", "--out", str(out)],
         capture_output=True,
         text=True,
         timeout=600,

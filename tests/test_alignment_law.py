@@ -41,9 +41,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-import agents
-from agents import paper
-from agents.algorithm1 import (
+import bcsr.agents
+from bcsr.agents import paper
+from bcsr.agents.algorithm1 import (
     ModeDecision,
     TrackingOptions,
     active_driving_fraction,
@@ -53,22 +53,22 @@ from agents.algorithm1 import (
     target_direction_rad,
     target_reached,
 )
-from agents.alignment import (
+from bcsr.agents.alignment import (
     LIFTER_BEHAVIOURS,
     lifter_eta,
     normalised_alignment,
     rocking_eta,
 )
-from agents.policy import (
+from bcsr.agents.policy import (
     ShapeGoal,
     TrackingGoal,
     decide,
     decide_all,
     tracking_decision,
 )
-from agents.policy import target_direction_rad as centre_to_target_rad
-from agents.shape_control import shape_eta
-from agents.tracking import TRACKING_COSTS, tracking_eta
+from bcsr.agents.policy import target_direction_rad as centre_to_target_rad
+from bcsr.agents.shape_control import shape_eta
+from bcsr.agents.tracking import TRACKING_COSTS, tracking_eta
 
 angle = st.floats(-4 * math.pi, 4 * math.pi, allow_nan=False, allow_infinity=False)
 headings_list = st.lists(angle, min_size=1, max_size=48)
@@ -630,12 +630,12 @@ def test_decide_shape_goal_reads_own_row(data, t, seed):
 # --- agents stays free of the physics, and the agent side of numpy -------------------
 
 AGENT_SIDE_MODULES = (
-    "agents.tracking",
-    "agents.alignment",
-    "agents.shape_control",
-    "agents.policy",
-    "agents.protocol",
-    "agents.bus",
+    "bcsr.agents.tracking",
+    "bcsr.agents.alignment",
+    "bcsr.agents.shape_control",
+    "bcsr.agents.policy",
+    "bcsr.agents.protocol",
+    "bcsr.agents.bus",
 )
 """What each agent process imports: none of it may pull in numpy (14 MB a process)."""
 
@@ -647,16 +647,16 @@ def run_python(code):
 
 
 def test_agents_import_neither_pymunk_nor_pettingzoo_nor_numpy_agent_side():
-    modules = sorted(f"agents.{m.name}" for m in pkgutil.iter_modules(agents.__path__))
+    modules = sorted(f"bcsr.agents.{m.name}" for m in pkgutil.iter_modules(agents.__path__))
     assert {
-        "agents.tracking",
-        "agents.shape_control",
-        "agents.shapes",
-        "agents.alignment",
+        "bcsr.agents.tracking",
+        "bcsr.agents.shape_control",
+        "bcsr.agents.shapes",
+        "bcsr.agents.alignment",
         "agents.algorithm1",
-        "agents.policy",
-        "agents.protocol",
-        "agents.bus",
+        "bcsr.agents.policy",
+        "bcsr.agents.protocol",
+        "bcsr.agents.bus",
     } <= set(modules)
     code = (
         "import importlib, sys\n"

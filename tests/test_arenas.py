@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from launch.sim import run
-from world.arenas import ARENAS, make_arena
-from world.arenas.load_cell import LOAD_CELL_STIFFNESS_N_PER_M
-from world.parameters import RobotParameters
-from world.scenario import ScenarioOptions, build
-from world.simulation import Simulation
+from bcsr.launch.sim import run
+from bcsr.world.arenas import ARENAS, make_arena
+from bcsr.world.arenas.load_cell import LOAD_CELL_STIFFNESS_N_PER_M
+from bcsr.world.parameters import RobotParameters
+from bcsr.world.scenario import ScenarioOptions, build
+from bcsr.world.simulation import Simulation
 
 
 @pytest.mark.parametrize("name", sorted(ARENAS))

@@ -7,7 +7,7 @@ import sys
 import pytest
 from PIL import Image
 
-BCSR = [sys.executable, "-m", "launch"]
+BCSR = [sys.executable, "-m", "bcsr.launch"]
 
 
 def bcsr(*arguments: str, check: bool = True) -> subprocess.CompletedProcess[str]:

@@ -11,10 +11,10 @@ from pettingzoo.test import (
     parallel_seed_test,
 )
 
-from launch.sim import run
-from world import bcsr_v0
-from world.observation import FIELDS, INDEX
-from world.scenario import ScenarioOptions
+from bcsr.launch.sim import run
+from bcsr.world import bcsr_v0
+from bcsr.world.observation import FIELDS, INDEX
+from bcsr.world.scenario import ScenarioOptions
 
 CONFIGURATIONS = {
     "track": {},

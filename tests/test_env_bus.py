@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
-from agents import protocol
+from bcsr.agents import protocol
 from tests.runtime_helpers import PATIENCE_S, Bus, Collector
-from world import bcsr_v0
+from bcsr.world import bcsr_v0
 
 
 @pytest.fixture

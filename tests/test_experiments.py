@@ -13,13 +13,13 @@ import sys
 import numpy as np
 import pytest
 
-from launch.experiments import EXPERIMENTS
-from launch.experiments.procedures import average_stiffness
-from launch.experiments.report import read
-from launch.experiments.run import run_experiment
-from launch.experiments.trials import Outcome
+from bcsr.launch.experiments import EXPERIMENTS
+from bcsr.launch.experiments.procedures import average_stiffness
+from bcsr.launch.experiments.report import read
+from bcsr.launch.experiments.run import run_experiment
+from bcsr.launch.experiments.trials import Outcome
 
-BCSR = [sys.executable, "-m", "launch"]
+BCSR = [sys.executable, "-m", "bcsr.launch"]
 QUICK_TRIALS = 2
 
 
@@ -99,7 +99,7 @@ def test_velocity_falls_with_failures(failures) -> None:  # noqa: ANN001
 def test_failed_sets_are_printed_and_follow_the_paper(failures) -> None:  # noqa: ANN001
     notes = failures[0]["findings"].notes
     assert any(note.startswith("failed sets, seed 0") for note in notes)
-    from launch.experiments.failures import f_active, failed_sets
+    from bcsr.launch.experiments.failures import f_active, failed_sets
 
     for seed in range(3):
         sets = failed_sets(seed)
@@ -123,7 +123,7 @@ def test_velocity_follows_f_active(failures) -> None:  # noqa: ANN001
 
 
 def test_rocking_passes_where_no_rocking_gets_stuck(tmp_path_factory) -> None:  # noqa: ANN001
-    from launch.experiments.corridor import ARENA
+    from bcsr.launch.experiments.corridor import ARENA
 
     _, outcomes = _quick("corridor", tmp_path_factory)
     through: dict[str, int] = {}
@@ -138,8 +138,8 @@ def test_rocking_passes_where_no_rocking_gets_stuck(tmp_path_factory) -> None:  
 def test_line_starts_point_into_the_corridor() -> None:
     import math
 
-    from launch.experiments.corridor import line_seeds
-    from world.scenario import ScenarioOptions, build_simulation
+    from bcsr.launch.experiments.corridor import line_seeds
+    from bcsr.world.scenario import ScenarioOptions, build_simulation
 
     for seed in line_seeds(3, 0):
         options = ScenarioOptions(arena="corridor", start="line", seed=seed)
@@ -257,8 +257,8 @@ def test_results_page_leaves_out_unreadable_results(tracking, tmp_path) -> None:
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_an_experiment_with_no_finished_trial_reports_no_data(name, tmp_path) -> None:  # noqa: ANN001
-    from launch.experiments import load
-    from launch.experiments.report import printed, write
+    from bcsr.launch.experiments import load
+    from bcsr.launch.experiments.report import printed, write
 
     experiment = load(name)
     findings = experiment.analyse([], False, "local")
@@ -321,7 +321,7 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(tmp_path) -> None: 
 
 
 def test_results_page_collects_every_claim(tracking, tmp_path) -> None:  # noqa: ANN001
-    from launch.experiments.results_page import write_results_page
+    from bcsr.launch.experiments.results_page import write_results_page
 
     source = tmp_path / "experiments"
     (source / "tracking").mkdir(parents=True)
@@ -338,8 +338,8 @@ def test_results_page_collects_every_claim(tracking, tmp_path) -> None:  # noqa:
 
 
 def test_trials_that_failed_to_run_count_against_a_pass_rate() -> None:
-    from launch.experiments import corridor
-    from launch.experiments.trials import Trial
+    from bcsr.launch.experiments import corridor
+    from bcsr.launch.experiments.trials import Trial
 
     exit_x = corridor.ARENA.exit_x_m
     through = {

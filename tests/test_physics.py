@@ -9,12 +9,12 @@ import numpy as np
 import pymunk
 import pytest
 
-from agents import paper
-from launch.sim import run
-from world.arenas.base import Arena
-from world.parameters import RobotParameters, SimulationParameters
-from world.robot import SingleSubunit
-from world.scenario import ScenarioOptions, build
+from bcsr.agents import paper
+from bcsr.launch.sim import run
+from bcsr.world.arenas.base import Arena
+from bcsr.world.parameters import RobotParameters, SimulationParameters
+from bcsr.world.robot import SingleSubunit
+from bcsr.world.scenario import ScenarioOptions, build
 
 STEP_S = SimulationParameters().physics_step_s
 
@@ -159,7 +159,7 @@ def test_same_seed_same_trajectory_other_seed_other_trajectory() -> None:
 
 def test_hinges_stay_closed_and_within_bending_limits() -> None:
     simulation, task = build(ScenarioOptions(seed=2, align=True))
-    from agents.policy import decide_all
+    from bcsr.agents.policy import decide_all
 
     state = simulation.state()
     limit = RobotParameters().hinge_bend_limit_rad

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agents import protocol
+from bcsr.agents import protocol
 
 finite = st.floats(-100.0, 100.0, allow_nan=False)
 

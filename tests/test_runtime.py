@@ -9,12 +9,12 @@ import msgpack
 import numpy as np
 import pytest
 
-from agents import protocol
-from launch.processes import python_module
-from launch.sim import run
+from bcsr.agents import protocol
+from bcsr.launch.processes import python_module
+from bcsr.launch.sim import run
 from tests.runtime_helpers import PATIENCE_S, Bus, Collector, run_launch
-from world.recording import read_records
-from world.scenario import ScenarioOptions
+from bcsr.world.recording import read_records
+from bcsr.world.scenario import ScenarioOptions
 
 
 @pytest.fixture
@@ -79,7 +79,7 @@ def test_recording_survives_a_crash_up_to_its_last_complete_frame(tmp_path) -> N
     for command in ("render", "plot"):
         output = tmp_path / f"cut.{'gif' if command == 'render' else 'png'}"
         subprocess.run(
-            [sys.executable, "-m", "launch", command, str(cut), "-o", str(output)],
+            [sys.executable, "-m", "bcsr.launch", command, str(cut), "-o", str(output)],
             check=True,
             capture_output=True,
             timeout=120,
@@ -97,7 +97,7 @@ def test_agents_stop_safely_when_the_world_dies(bus) -> None:  # noqa: ANN001
     bus.processes.start(
         "world",
         python_module(
-            "world.world_process",
+            "bcsr.world.world_process",
             "--robot",
             bus.robot,
             "--connect",
@@ -134,7 +134,7 @@ def test_a_second_agent_with_the_same_id_is_refused(bus) -> None:  # noqa: ANN00
         [
             sys.executable,
             "-m",
-            "agents.agent_process",
+            "bcsr.agents.agent_process",
             "--id",
             "3",
             "--robot",
@@ -227,7 +227,7 @@ def test_processes_take_a_zenoh_config_file(bus, tmp_path) -> None:  # noqa: ANN
     bus.processes.start(
         "world",
         python_module(
-            "world.world_process",
+            "bcsr.world.world_process",
             "--robot",
             bus.robot,
             "--config",
@@ -241,7 +241,7 @@ def test_processes_take_a_zenoh_config_file(bus, tmp_path) -> None:  # noqa: ANN
     bus.processes.start(
         "agent-1",
         python_module(
-            "agents.agent_process",
+            "bcsr.agents.agent_process",
             "--id",
             "1",
             "--robot",
@@ -261,7 +261,7 @@ def test_a_bad_zenoh_config_is_a_clear_error(tmp_path) -> None:  # noqa: ANN001
         [
             sys.executable,
             "-m",
-            "agents.agent_process",
+            "bcsr.agents.agent_process",
             "--id",
             "0",
             "--config",
@@ -284,7 +284,7 @@ def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> Non
             [
                 sys.executable,
                 "-m",
-                "launch",
+                "bcsr.launch",
                 "launch",
                 "--subunits",
                 "6",

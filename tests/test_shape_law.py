@@ -40,15 +40,15 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from agents import paper
-from agents.policy import ShapeGoal, decide, decide_all
-from agents.shape_control import (
+from bcsr.agents import paper
+from bcsr.agents.policy import ShapeGoal, decide, decide_all
+from bcsr.agents.shape_control import (
     STEP_LENGTH_M,
     heading_projection_m,
     shape_cost,
     shape_eta,
 )
-from agents.shapes import (
+from bcsr.agents.shapes import (
     SHAPE_NAMES,
     assign,
     fit_shape,

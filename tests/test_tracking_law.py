@@ -26,10 +26,10 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from agents import paper
-from agents.alignment import LIFTER_BEHAVIOURS, lifter_eta
-from agents.policy import TrackingGoal, decide, decide_all, target_direction_rad
-from agents.tracking import (
+from bcsr.agents import paper
+from bcsr.agents.alignment import LIFTER_BEHAVIOURS, lifter_eta
+from bcsr.agents.policy import TrackingGoal, decide, decide_all, target_direction_rad
+from bcsr.agents.tracking import (
     TRACKING_COSTS,
     is_puller,
     puller_direction,

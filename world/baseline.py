@@ -8,9 +8,9 @@ for shapes. Before the coordinator's first goal it lifts, as an agent does.
 
 from numpy.typing import NDArray
 
-from agents.policy import ShapeGoal, TrackingGoal, decide
-from agents.tracking import TrackingCost
-from world.observation import INDEX, lifters_of
+from bcsr.agents.policy import ShapeGoal, TrackingGoal, decide
+from bcsr.agents.tracking import TrackingCost
+from bcsr.world.observation import INDEX, lifters_of
 
 LIFT_ACTION = 1
 """The action of η = 0 (actions are η + 1: 0 drives backward, 2 forward)."""

@@ -1,7 +1,7 @@
 """The boundary-constrained modular soft robot as a PettingZoo parallel env.
 
 ```python
-from world import bcsr_v0
+from bcsr.world import bcsr_v0
 
 env = bcsr_v0.parallel_env(n_subunits=12, task="track", align=True)
 observations, infos = env.reset(seed=0)
@@ -97,16 +97,16 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import conversions
 
-from agents import algorithm1
-from agents.policy import Goal
-from agents.shapes import SHAPE_NAMES
-from agents.tracking import tracking_eta
-from world import observation as local
-from world import rendering
-from world.baseline import LIFT_ACTION, baseline_action, baseline_actions
-from world.scenario import ScenarioOptions, build_task
-from world.simulation import SEED_MAX, WorldState
-from world.tasks import ShapeTask, Task, TrackingTask
+from bcsr.agents import algorithm1
+from bcsr.agents.policy import Goal
+from bcsr.agents.shapes import SHAPE_NAMES
+from bcsr.agents.tracking import tracking_eta
+from bcsr.world import observation as local
+from bcsr.world import rendering
+from bcsr.world.baseline import LIFT_ACTION, baseline_action, baseline_actions
+from bcsr.world.scenario import ScenarioOptions, build_task
+from bcsr.world.simulation import SEED_MAX, WorldState
+from bcsr.world.tasks import ShapeTask, Task, TrackingTask
 
 TASKS = ("track", "shape", "corridor")
 JAM_MODES = ("auto", "never", "always")
@@ -314,11 +314,11 @@ class BcsrEnv(ParallelEnv):
             -np.inf, np.inf, shape=(8 * subunits + 4,), dtype=np.float64
         )
         if self.options["backend"] == "bus":
-            from world.bus_backend import BusBackend
+            from bcsr.world.bus_backend import BusBackend
 
             self._backend = BusBackend(self._scenario, self.options)
         else:
-            from world.local_backend import LocalBackend
+            from bcsr.world.local_backend import LocalBackend
 
             self._backend = LocalBackend(self._scenario)
         self.period_s = self._scenario.simulation.control_period_s

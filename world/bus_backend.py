@@ -19,15 +19,15 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from agents import protocol
-from agents.bus import BusOptions, Inbox, guarded, open_session
-from agents.policy import Goal
-from world.arenas import make_arena
-from world.frames import goal_message, world_state
-from world.parameters import RobotParameters
-from world.rendering import Scenery, Wall
-from world.scenario import ScenarioOptions
-from world.simulation import WorldState
+from bcsr.agents import protocol
+from bcsr.agents.bus import BusOptions, Inbox, guarded, open_session
+from bcsr.agents.policy import Goal
+from bcsr.world.arenas import make_arena
+from bcsr.world.frames import goal_message, world_state
+from bcsr.world.parameters import RobotParameters
+from bcsr.world.rendering import Scenery, Wall
+from bcsr.world.scenario import ScenarioOptions
+from bcsr.world.simulation import WorldState
 
 
 class BusBackend:

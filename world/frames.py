@@ -6,9 +6,9 @@ tasks read simulation states, and both publish the tasks' goals on the bus.
 
 import numpy as np
 
-from agents import protocol
-from agents.policy import Goal, TrackingGoal
-from world.simulation import WorldState
+from bcsr.agents import protocol
+from bcsr.agents.policy import Goal, TrackingGoal
+from bcsr.world.simulation import WorldState
 
 
 def world_state(frame: protocol.StateFrame) -> WorldState:

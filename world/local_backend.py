@@ -2,11 +2,11 @@
 
 import numpy as np
 
-from agents.policy import Goal
-from world.parameters import RobotParameters
-from world.rendering import Scenery, Wall, scenery_of
-from world.scenario import ScenarioOptions, build_simulation
-from world.simulation import Simulation, WorldState
+from bcsr.agents.policy import Goal
+from bcsr.world.parameters import RobotParameters
+from bcsr.world.rendering import Scenery, Wall, scenery_of
+from bcsr.world.scenario import ScenarioOptions, build_simulation
+from bcsr.world.simulation import Simulation, WorldState
 
 
 class LocalBackend:

@@ -14,8 +14,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.alignment import LIFTER_BEHAVIOURS
-from agents.policy import Goal, TrackingGoal, target_direction_rad
+from bcsr.agents.alignment import LIFTER_BEHAVIOURS
+from bcsr.agents.policy import Goal, TrackingGoal, target_direction_rad
 
 FIELDS = (
     "relative_heading_rad",

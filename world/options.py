@@ -7,9 +7,9 @@ everywhere.
 import argparse
 import math
 
-from agents import paper
-from world.arenas import ARENAS
-from world.simulation import SEED_MAX, STARTS
+from bcsr.agents import paper
+from bcsr.world.arenas import ARENAS
+from bcsr.world.simulation import SEED_MAX, STARTS
 
 
 def point(text: str) -> tuple[float, float]:

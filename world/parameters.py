@@ -8,7 +8,7 @@ tuned for one result.
 import math
 from dataclasses import dataclass, fields, replace
 
-from agents import paper
+from bcsr.agents import paper
 
 STANDARD_GRAVITY_MPS2 = 9.81
 

@@ -7,13 +7,13 @@ same options mean the same run everywhere.
 import math
 from dataclasses import dataclass, field
 
-from agents import algorithm1, paper
-from agents.shapes import SHAPE_NAMES
-from agents.tracking import TRACKING_COSTS
-from world.arenas import ARENAS, make_arena
-from world.parameters import RobotParameters, SimulationParameters
-from world.simulation import SEED_MAX, STARTS, Simulation, initial_rotation_rad
-from world.tasks import ShapeTask, Task, TrackingTask
+from bcsr.agents import algorithm1, paper
+from bcsr.agents.shapes import SHAPE_NAMES
+from bcsr.agents.tracking import TRACKING_COSTS
+from bcsr.world.arenas import ARENAS, make_arena
+from bcsr.world.parameters import RobotParameters, SimulationParameters
+from bcsr.world.simulation import SEED_MAX, STARTS, Simulation, initial_rotation_rad
+from bcsr.world.tasks import ShapeTask, Task, TrackingTask
 
 
 @dataclass(frozen=True)

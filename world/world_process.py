@@ -31,9 +31,9 @@ from collections.abc import Sequence
 import numpy as np
 import zenoh
 
-from agents import protocol
-from agents.algorithm1 import centre_of_geometry
-from agents.bus import (
+from bcsr.agents import protocol
+from bcsr.agents.algorithm1 import centre_of_geometry
+from bcsr.agents.bus import (
     Inbox,
     add_process_arguments,
     bus_options,
@@ -41,10 +41,10 @@ from agents.bus import (
     guarded,
     open_session,
 )
-from world.options import add_world_arguments
-from world.recording import Recorder
-from world.scenario import ScenarioOptions, build_simulation
-from world.simulation import Simulation
+from bcsr.world.options import add_world_arguments
+from bcsr.world.recording import Recorder
+from bcsr.world.scenario import ScenarioOptions, build_simulation
+from bcsr.world.simulation import Simulation
 
 log = logging.getLogger("bcsr.world")
 

@@ -3,8 +3,8 @@
 from collections.abc import Iterable
 from pathlib import Path
 
-from launch.experiments.report import mean_std
-from launch.experiments.trials import Outcome
+from bcsr.launch.experiments.report import mean_std
+from bcsr.launch.experiments.trials import Outcome
 
 
 def seeds(trials: int, first_seed: int) -> range:

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from launch.experiments import common
-from launch.experiments.report import NO_DATA, Claim, Findings, mean_std
-from launch.experiments.trials import Outcome, Trial
-from world.scenario import ScenarioOptions
+from bcsr.launch.experiments import common
+from bcsr.launch.experiments.report import NO_DATA, Claim, Findings, mean_std
+from bcsr.launch.experiments.trials import Outcome, Trial
+from bcsr.world.scenario import ScenarioOptions
 
 NAME = "compression"
 TITLE = "Compression of a C shape (Fig 7)"

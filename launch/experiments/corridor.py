@@ -20,12 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-from launch.experiments import common
-from launch.experiments.report import Claim, Findings, mean_std
-from launch.experiments.trials import Outcome, Trial
-from world.arenas.corridor import Corridor
-from world.scenario import ScenarioOptions
-from world.simulation import initial_rotation_rad
+from bcsr.launch.experiments import common
+from bcsr.launch.experiments.report import Claim, Findings, mean_std
+from bcsr.launch.experiments.trials import Outcome, Trial
+from bcsr.world.arenas.corridor import Corridor
+from bcsr.world.scenario import ScenarioOptions
+from bcsr.world.simulation import initial_rotation_rad
 
 NAME = "corridor"
 TITLE = "Narrow corridor (Fig 12)"

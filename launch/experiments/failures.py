@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from agents import algorithm1
-from launch.experiments import common
-from launch.experiments.report import Claim, Findings, mean_std
-from launch.experiments.trials import Outcome, Trial
-from world.scenario import ScenarioOptions, build_simulation, build_task
+from bcsr.agents import algorithm1
+from bcsr.launch.experiments import common
+from bcsr.launch.experiments.report import Claim, Findings, mean_std
+from bcsr.launch.experiments.trials import Outcome, Trial
+from bcsr.world.scenario import ScenarioOptions, build_simulation, build_task
 
 NAME = "failures"
 TITLE = "Subunit failures (Fig 13)"

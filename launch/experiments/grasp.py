@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from agents import paper
-from launch.experiments import common
-from launch.experiments.report import Claim, Findings, mean_std
-from launch.experiments.trials import Outcome, Trial
-from world.scenario import ScenarioOptions
+from bcsr.agents import paper
+from bcsr.launch.experiments import common
+from bcsr.launch.experiments.report import Claim, Findings, mean_std
+from bcsr.launch.experiments.trials import Outcome, Trial
+from bcsr.world.scenario import ScenarioOptions
 
 NAME = "grasp"
 TITLE = "Grasp and pull (Fig 8)"

@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from agents.policy import TrackingGoal, decide_all
-from launch.experiments.trials import Trial, thin
-from launch.sim import run
-from world.scenario import ScenarioOptions, build, build_simulation
+from bcsr.agents.policy import TrackingGoal, decide_all
+from bcsr.launch.experiments.trials import Trial, thin
+from bcsr.launch.sim import run
+from bcsr.world.scenario import ScenarioOptions, build, build_simulation
 
 Result = tuple[dict[str, Any], dict[str, list[float]]]
 
@@ -88,7 +88,7 @@ def distributed(trial: Trial) -> Result:
     succeeds and kept when it does not.
     """
     options = trial.options
-    command = [sys.executable, "-m", "launch", "launch", "--clock", "lockstep"]
+    command = [sys.executable, "-m", "bcsr.launch", "launch", "--clock", "lockstep"]
     command += launch_flags(options) + ["--json"]
     if options.failed:
         command += ["--kill", ",".join(map(str, options.failed)) + "@0"]

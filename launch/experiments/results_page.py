@@ -8,8 +8,8 @@ every claim, then each experiment's table, figures, claims and reasons.
 import shutil
 from pathlib import Path
 
-from launch.experiments import EXPERIMENTS, load
-from launch.experiments.report import Findings, markdown, markdown_table, read
+from bcsr.launch.experiments import EXPERIMENTS, load
+from bcsr.launch.experiments.report import Findings, markdown, markdown_table, read
 
 
 def write_results_page(source: Path, out: Path) -> tuple[Path, list[str]]:

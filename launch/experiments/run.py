@@ -11,10 +11,10 @@ import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from launch.experiments import load
-from launch.experiments.report import NO_DATA, Findings, json_ready, write
-from launch.experiments.runner import run_trials
-from launch.experiments.trials import Outcome
+from bcsr.launch.experiments import load
+from bcsr.launch.experiments.report import NO_DATA, Findings, json_ready, write
+from bcsr.launch.experiments.runner import run_trials
+from bcsr.launch.experiments.trials import Outcome
 
 
 class PlanError(ValueError):

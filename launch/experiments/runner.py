@@ -12,7 +12,7 @@ import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-from launch.experiments.trials import Outcome, Trial, run_trial
+from bcsr.launch.experiments.trials import Outcome, Trial, run_trial
 
 
 WAKE_S = 0.5

@@ -8,11 +8,11 @@ paper's simulation.
 import math
 from pathlib import Path
 
-from launch.experiments import common
-from launch.experiments.report import NO_DATA, Claim, Findings, mean_std
-from launch.experiments.trials import Outcome, Trial
-from world.parameters import RobotParameters
-from world.scenario import ScenarioOptions
+from bcsr.launch.experiments import common
+from bcsr.launch.experiments.report import NO_DATA, Claim, Findings, mean_std
+from bcsr.launch.experiments.trials import Outcome, Trial
+from bcsr.world.parameters import RobotParameters
+from bcsr.world.scenario import ScenarioOptions
 
 NAME = "scaling"
 TITLE = "Scaling the number of subunits (Fig 11)"

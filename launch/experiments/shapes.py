@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.shapes import SHAPE_NAMES
-from launch.experiments import common
-from launch.experiments.report import Claim, Findings, mean_std
-from launch.experiments.trials import Outcome, Trial
-from world.scenario import ScenarioOptions
+from bcsr.agents.shapes import SHAPE_NAMES
+from bcsr.launch.experiments import common
+from bcsr.launch.experiments.report import Claim, Findings, mean_std
+from bcsr.launch.experiments.trials import Outcome, Trial
+from bcsr.world.scenario import ScenarioOptions
 
 NAME = "shapes"
 TITLE = "Shape formation (Fig 9)"

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from world.scenario import ScenarioOptions
+from bcsr.world.scenario import ScenarioOptions
 
 SERIES_POINTS = 400
 """Longest series an outcome keeps (evenly thinned): enough for any figure's curve."""
@@ -62,7 +62,7 @@ def run_trial(trial: Trial) -> Outcome:
     import time
     import traceback
 
-    from launch.experiments import procedures
+    from bcsr.launch.experiments import procedures
 
     started = time.perf_counter()
     try:

@@ -8,11 +8,11 @@ default target is, and reads out its instruments (a load cell, a plate's force).
 from collections.abc import Callable
 from typing import Any
 
-from world.arenas.base import Arena
-from world.arenas.compression import CompressionPlates
-from world.arenas.corridor import Corridor
-from world.arenas.load_cell import LoadCell
-from world.arenas.open_floor import OpenFloor
+from bcsr.world.arenas.base import Arena
+from bcsr.world.arenas.compression import CompressionPlates
+from bcsr.world.arenas.corridor import Corridor
+from bcsr.world.arenas.load_cell import LoadCell
+from bcsr.world.arenas.open_floor import OpenFloor
 
 ARENAS: dict[str, Callable[..., Arena]] = {
     "open": OpenFloor,

@@ -2,7 +2,7 @@
 
 import pymunk
 
-from world.robot import SCENERY_FILTER
+from bcsr.world.robot import SCENERY_FILTER
 
 
 class Arena:

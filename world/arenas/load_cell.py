@@ -4,9 +4,9 @@ import math
 
 import pymunk
 
-from world.arenas.base import Arena
-from world.parameters import STANDARD_GRAVITY_MPS2
-from world.robot import SCENERY_FILTER
+from bcsr.world.arenas.base import Arena
+from bcsr.world.parameters import STANDARD_GRAVITY_MPS2
+from bcsr.world.robot import SCENERY_FILTER
 
 OBJECT_MASS_KG = 0.5
 """Both test objects weigh 0.5 kg (§V-B)."""

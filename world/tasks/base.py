@@ -2,8 +2,8 @@
 
 from dataclasses import dataclass, field
 
-from agents.policy import Goal
-from world.simulation import WorldState
+from bcsr.agents.policy import Goal
+from bcsr.world.simulation import WorldState
 
 
 @dataclass(frozen=True)

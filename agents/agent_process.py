@@ -1,7 +1,7 @@
 """``bcsr agent --id I``: one subunit's own process.
 
 It hears the world's state frames and the coordinator's goal, decides its η with the
-control laws (``agents.policy``), switches its own pump, and publishes its command. It
+control laws (``bcsr.agents.policy``), switches its own pump, and publishes its command. It
 holds a liveliness token, so the world notices at once when it dies. It imports neither
 pymunk, pettingzoo nor numpy: it could run on the subunit's own microcontroller board.
 

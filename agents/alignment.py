@@ -7,7 +7,7 @@ A lifter (η = 0 from tracking) has three behaviours in the paper:
 - rock forward and backward at 0.2 Hz in a corridor so the loop does not wedge
   (§III-A-b, Fig 3e).
 
-Plain Python, no numpy: these run in every agent process (see ``agents.tracking``).
+Plain Python, no numpy: these run in every agent process (see ``bcsr.agents.tracking``).
 """
 
 import math

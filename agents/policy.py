@@ -4,7 +4,7 @@ The pure core of the agent process and of the in-process simulator alike: the si
 calls ``decide`` once per subunit, the agent process once for itself. Inputs are what
 one subunit can know: its own pose, the world clock and the coordinator's broadcast
 goal.
-Plain Python, no numpy (see ``agents.tracking``).
+Plain Python, no numpy (see ``bcsr.agents.tracking``).
 """
 
 import math

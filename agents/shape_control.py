@@ -4,7 +4,7 @@ Eqs (8)-(11). With d_i the displacement from subunit i to its desired position a
 c_i = |d_i| cos(∠d_i − θ_i) its projection on the heading, the minimiser of eq (10) over
 η_i ∈ {−1, 0, 1} is η_i = sign(c_i) when |c_i| > ||V||_max·δt / 2 = 2 cm, else 0.
 
-Plain Python, no numpy: these run in every agent process (see ``agents.tracking``).
+Plain Python, no numpy: these run in every agent process (see ``bcsr.agents.tracking``).
 """
 
 import math

@@ -3,7 +3,7 @@
 Both envs are stepped with random actions drawn beforehand (so the figure is the env's
 cost, not the sampler's) for N = 12 and N = 96 agents, best of five alternated runs
 each (as ``timeit`` reports: the run least disturbed by the rest of the machine):
-ours (``world.bcsr_v0``, in-process backend) and PettingZoo's MPE2 ``simple_spread_v3``
+ours (``bcsr.world.bcsr_v0``, in-process backend) and PettingZoo's MPE2 ``simple_spread_v3``
 with as many agents, if ``mpe2`` is installed (``pip install 'bcsr[bench]'``). An
 episode that ends is reset, off the clock.
 """

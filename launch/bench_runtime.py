@@ -53,7 +53,7 @@ class _Run:
         self.processes.start(
             "world",
             python_module(
-                "bcsr.world.world_process",
+                "bcsr.world.runtime.world_process",
                 *common,
                 "--clock",
                 clock,
@@ -68,7 +68,7 @@ class _Run:
         self.processes.start(
             "coordinator",
             python_module(
-                "bcsr.launch.coordinator",
+                "bcsr.world.coordinator.process",
                 *common,
                 "--align",
                 "--target",

@@ -30,9 +30,9 @@ PROCESSES = {
         "bcsr.agents.agent_process",
         "run one subunit's controller as its own process",
     ),
-    "world": ("bcsr.world.world_process", "run the simulated robot as the world process"),
+    "world": ("bcsr.world.runtime.world_process", "run the simulated robot as the world process"),
     "coordinator": (
-        "bcsr.launch.coordinator",
+        "bcsr.world.coordinator.process",
         "publish goals from the world's state frames",
     ),
     "launch": ("bcsr.launch.launcher", "start the world, the coordinator and N agents"),
@@ -45,7 +45,7 @@ process must not pay for pymunk or numpy."""
 
 def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Run the paper's controller on the model in this process."""
-    from bcsr.launch.options import scenario_from_arguments
+    from bcsr.launch.task_arguments import scenario_from_arguments
     from bcsr.launch.pictures import write_gif, write_plot
     from bcsr.launch.progress import Progress
     from bcsr.launch.sim import run
@@ -274,9 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
         "Prints a summary (or one JSON object with --json); with --out, "
         "writes run.gif, run.png and summary.json there.",
     )
-    from bcsr.launch.options import add_scenario_arguments
-    from bcsr.world.options import integer_in, positive
-    from bcsr.world.simulation import SEED_MAX
+    from bcsr.launch.task_arguments import add_scenario_arguments
+    from bcsr.world.scenario_arguments import integer_in, positive
+    from bcsr.world.physics.simulation import SEED_MAX
 
     add_scenario_arguments(sim)
     output = sim.add_argument_group("output")
@@ -298,7 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run one of the paper's experiments (or 'all'): its trials in "
         "parallel worker processes, then a Markdown table, PNG figures and each of "
         "the paper's claims next to the measured value, marked reproduced or not. "
-        "Every experiment uses the same parameters (world/parameters.py).",
+        "Every experiment uses the same parameters (world/physics/parameters.py).",
     )
     experiment.add_argument("name", choices=(*EXPERIMENTS, "all"), help="experiment")
     experiment.add_argument(

@@ -23,7 +23,7 @@ import zenoh
 
 from bcsr.agents import protocol
 from bcsr.agents.bus import BusOptions, Inbox, open_session
-from bcsr.launch.options import add_scenario_arguments, scenario_from_arguments
+from bcsr.launch.task_arguments import add_scenario_arguments, scenario_from_arguments
 from bcsr.launch.processes import ProcessGroup, agent_command, python_module
 from bcsr.launch.progress import Progress
 
@@ -220,7 +220,7 @@ class Launch:
         """
         for attempt in range(WORLD_START_ATTEMPTS):
             world = python_module(
-                "bcsr.world.world_process",
+                "bcsr.world.runtime.world_process",
                 *self._common(),
                 "--clock",
                 self.arguments.clock,
@@ -254,7 +254,7 @@ class Launch:
         self.processes.start(
             "coordinator",
             python_module(
-                "bcsr.launch.coordinator",
+                "bcsr.world.coordinator.process",
                 *self._common(),
                 *self._task_flags(),
                 "--robot",

@@ -1,6 +1,6 @@
 """``bcsr render FILE -o OUT.gif`` and ``bcsr plot FILE -o OUT.png``.
 
-Pictures of a recorded run (``world.recording``), drawn as ``bcsr sim`` draws its own
+Pictures of a recorded run (``bcsr.world.runtime.recording``), drawn as ``bcsr sim`` draws its own
 runs.
 """
 
@@ -14,9 +14,9 @@ import numpy as np
 
 from bcsr.agents.alignment import normalised_alignment
 from bcsr.agents.policy import target_direction_rad
-from bcsr.agents.shapes import shape_rms_error_m
+from bcsr.world.coordinator.shapes import shape_rms_error_m
 from bcsr.launch.history import History
-from bcsr.world.recording import read_records
+from bcsr.world.runtime.recording import read_records
 
 
 def history_from_recording(path: Path) -> History:

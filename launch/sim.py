@@ -2,7 +2,7 @@
 
 Each control tick: the coordinator's rule (the task) turns the tracked state into a
 broadcast goal; every live subunit decides its η from its own pose and that goal with
-``agents.policy`` (the same function the agent process runs); the world applies them.
+``bcsr.agents.policy`` (the same function the agent process runs); the world applies them.
 """
 
 import math
@@ -11,13 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bcsr.agents.algorithm1 import centre_of_geometry
+from bcsr.world.coordinator.algorithm1 import centre_of_geometry
 from bcsr.agents.policy import TrackingGoal, decide_all, target_direction_rad
 from bcsr.launch.history import History
 from bcsr.world.rendering import scenery_of
 from bcsr.world.scenario import ScenarioOptions, build
-from bcsr.world.simulation import Simulation
-from bcsr.world.tasks import ShapeTask, Task, TrackingTask
+from bcsr.world.physics.simulation import Simulation
+from bcsr.world.coordinator.tasks import ShapeTask, Task, TrackingTask
 
 
 @dataclass

@@ -39,7 +39,7 @@ class Bus:
         self.processes.start(
             name,
             python_module(
-                "bcsr.world.world_process",
+                "bcsr.world.runtime.world_process",
                 "--robot",
                 self.robot,
                 "--listen",
@@ -52,7 +52,7 @@ class Bus:
         self.processes.start(
             "coordinator",
             python_module(
-                "bcsr.launch.coordinator",
+                "bcsr.world.coordinator.process",
                 "--robot",
                 self.robot,
                 "--connect",

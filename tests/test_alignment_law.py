@@ -2,13 +2,13 @@
 
 What is checked:
 
-- ``agents.alignment``: ``normalised_alignment`` is mean |cos x| (eq 7), 1 when all
+- ``bcsr.agents.alignment``: ``normalised_alignment`` is mean |cos x| (eq 7), 1 when all
   subunits face ±t̂, 0 when all are side-on, takes any iterable (list, tuple,
   generator) and raises on no subunits;
   ``rocking_eta`` has period 5 s (0.2 Hz) and is +1 in the first half of each period,
   −1 in the second; ``lifter_eta`` gives 0 for "vibrate", +1 for "align" and the
   rocking η for "rock"; all three return plain ``int``.
-- ``agents.algorithm1``: ``algorithm1_mode`` follows Algorithm 1, lines 8-16 — below
+- ``bcsr.world.coordinator.algorithm1``: ``algorithm1_mode`` follows Algorithm 1, lines 8-16 — below
   NA_desired with alignment on, lifters "align" and no jamming; at or above NA_desired
   with jamming on, jam and lifters "vibrate"; jamming stays latched once on even if NA
   drops; the rock option gives "rock". ``target_reached`` is line 7 (within 15 cm:
@@ -18,7 +18,7 @@ What is checked:
   the mean position to the target.
 - ``agents.policy.target_direction_rad(centre, target)`` is α, pointing from the
   given centre of geometry to the target (all four quadrants, and at random).
-- ``agents.policy.tracking_decision``: pullers keep their tracking η of the heading
+- ``bcsr.agents.policy.tracking_decision``: pullers keep their tracking η of the heading
   relative to α (computed from the goal's target and the centre); lifters take the
   lifter behaviour (align → +1, rock → rocking_eta(t), vibrate → 0); ``decide``
   dispatches on the goal, a shape goal's subunit reading its own row, and under a
@@ -43,7 +43,7 @@ from hypothesis import strategies as st
 
 import bcsr.agents
 from bcsr.agents import paper
-from bcsr.agents.algorithm1 import (
+from bcsr.world.coordinator.algorithm1 import (
     ModeDecision,
     TrackingOptions,
     active_driving_fraction,
@@ -629,15 +629,18 @@ def test_decide_shape_goal_reads_own_row(data, t, seed):
 
 # --- agents stays free of the physics, and the agent side of numpy -------------------
 
-AGENT_SIDE_MODULES = (
-    "bcsr.agents.tracking",
+AGENT_MODULES = (
+    "bcsr.agents.agent_process",
     "bcsr.agents.alignment",
-    "bcsr.agents.shape_control",
+    "bcsr.agents.bus",
+    "bcsr.agents.paper",
     "bcsr.agents.policy",
     "bcsr.agents.protocol",
-    "bcsr.agents.bus",
+    "bcsr.agents.shape_control",
+    "bcsr.agents.tracking",
 )
-"""What each agent process imports: none of it may pull in numpy (14 MB a process)."""
+"""What a subunit runs, and all that ``agents/`` holds: none of it may pull in numpy
+(14 MB a process), pymunk or pettingzoo."""
 
 
 def run_python(code):
@@ -646,45 +649,26 @@ def run_python(code):
     )
 
 
-def test_agents_import_neither_pymunk_nor_pettingzoo_nor_numpy_agent_side():
-    modules = sorted(f"bcsr.agents.{m.name}" for m in pkgutil.iter_modules(agents.__path__))
-    assert {
-        "bcsr.agents.tracking",
-        "bcsr.agents.shape_control",
-        "bcsr.agents.shapes",
-        "bcsr.agents.alignment",
-        "agents.algorithm1",
-        "bcsr.agents.policy",
-        "bcsr.agents.protocol",
-        "bcsr.agents.bus",
-    } <= set(modules)
+def test_agents_import_neither_pymunk_nor_pettingzoo_nor_numpy():
+    modules = sorted(
+        f"bcsr.agents.{m.name}" for m in pkgutil.iter_modules(bcsr.agents.__path__)
+    )
+    assert modules == sorted(AGENT_MODULES)
     code = (
         "import importlib, sys\n"
         "assert 'numpy' not in sys.modules, 'numpy preloaded'\n"
-        # First just the agent-side modules: numpy must not come with them.
-        f"for name in {list(AGENT_SIDE_MODULES)!r}:\n"
-        "    importlib.import_module(name)\n"
-        "numeric = sorted(m for m in sys.modules if m.split('.')[0] == 'numpy')\n"
-        "assert 'numpy' not in sys.modules, numeric\n"
-        "assert not numeric, numeric\n"
-        # Then every agents module: still neither pymunk nor pettingzoo.
-        f"for name in {modules!r}:\n"
+        f"for name in {list(AGENT_MODULES)!r}:\n"
         "    importlib.import_module(name)\n"
         "heavy = sorted(m for m in sys.modules\n"
-        "               if m.split('.')[0] in ('pymunk', 'pettingzoo'))\n"
-        "print(len(sys.modules))\n"
-        "assert 'pymunk' not in sys.modules, heavy\n"
-        "assert 'pettingzoo' not in sys.modules, heavy\n"
+        "               if m.split('.')[0] in ('numpy', 'pymunk', 'pettingzoo'))\n"
         "assert not heavy, heavy\n"
     )
     result = run_python(code)
     assert result.returncode == 0, result.stderr
-    # The checks can fail: the same subprocess does see pymunk when it is imported,
-    # and numpy once a coordinator-side module (agents.shapes) is imported.
-    probe = run_python("import sys, pymunk; assert 'pymunk' in sys.modules")
-    assert probe.returncode == 0, probe.stderr
+    # The check can fail: the same subprocess does see numpy once a coordinator-side
+    # module (bcsr.world.coordinator.shapes) is imported.
     probe = run_python(
-        "import sys, agents.policy; assert 'numpy' not in sys.modules\n"
-        "import agents.shapes; assert 'numpy' in sys.modules"
+        "import sys, bcsr.agents.policy; assert 'numpy' not in sys.modules\n"
+        "import bcsr.world.coordinator.shapes; assert 'numpy' in sys.modules"
     )
     assert probe.returncode == 0, probe.stderr

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from bcsr.launch.sim import run
-from bcsr.world.arenas import ARENAS, make_arena
-from bcsr.world.arenas.load_cell import LOAD_CELL_STIFFNESS_N_PER_M
-from bcsr.world.parameters import RobotParameters
+from bcsr.world.physics.arenas import ARENAS, make_arena
+from bcsr.world.physics.arenas.load_cell import LOAD_CELL_STIFFNESS_N_PER_M
+from bcsr.world.physics.parameters import RobotParameters
 from bcsr.world.scenario import ScenarioOptions, build
-from bcsr.world.simulation import Simulation
+from bcsr.world.physics.simulation import Simulation
 
 
 @pytest.mark.parametrize("name", sorted(ARENAS))

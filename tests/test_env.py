@@ -13,7 +13,7 @@ from pettingzoo.test import (
 
 from bcsr.launch.sim import run
 from bcsr.world import bcsr_v0
-from bcsr.world.observation import FIELDS, INDEX
+from bcsr.world.env.observation import FIELDS, INDEX
 from bcsr.world.scenario import ScenarioOptions
 
 CONFIGURATIONS = {

@@ -11,9 +11,9 @@ import pytest
 
 from bcsr.agents import paper
 from bcsr.launch.sim import run
-from bcsr.world.arenas.base import Arena
-from bcsr.world.parameters import RobotParameters, SimulationParameters
-from bcsr.world.robot import SingleSubunit
+from bcsr.world.physics.arenas.base import Arena
+from bcsr.world.physics.parameters import RobotParameters, SimulationParameters
+from bcsr.world.physics.robot import SingleSubunit
 from bcsr.world.scenario import ScenarioOptions, build
 
 STEP_S = SimulationParameters().physics_step_s

@@ -13,7 +13,7 @@ from bcsr.agents import protocol
 from bcsr.launch.processes import python_module
 from bcsr.launch.sim import run
 from tests.runtime_helpers import PATIENCE_S, Bus, Collector, run_launch
-from bcsr.world.recording import read_records
+from bcsr.world.runtime.recording import read_records
 from bcsr.world.scenario import ScenarioOptions
 
 
@@ -97,7 +97,7 @@ def test_agents_stop_safely_when_the_world_dies(bus) -> None:  # noqa: ANN001
     bus.processes.start(
         "world",
         python_module(
-            "bcsr.world.world_process",
+            "bcsr.world.runtime.world_process",
             "--robot",
             bus.robot,
             "--connect",
@@ -227,7 +227,7 @@ def test_processes_take_a_zenoh_config_file(bus, tmp_path) -> None:  # noqa: ANN
     bus.processes.start(
         "world",
         python_module(
-            "bcsr.world.world_process",
+            "bcsr.world.runtime.world_process",
             "--robot",
             bus.robot,
             "--config",

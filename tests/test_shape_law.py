@@ -1,6 +1,6 @@
 """Shape formation, eqs (8)-(11), and the desired shapes of Fig 9.
 
-What is checked, for ``agents.shape_control``:
+What is checked, for ``bcsr.agents.shape_control``:
 
 - ``shape_cost`` is eq (8)/(9) written out: ||X_d − (X + η·4 cm·(cos θ, sin θ))||², and
   its expansion eq (10).
@@ -10,11 +10,11 @@ What is checked, for ``agents.shape_control``:
   whatever the error across the heading.
 - The API is scalar plain Python: ``shape_eta`` returns an ``int``, ``shape_cost`` and
   ``heading_projection_m`` a ``float``, for plain (x, y) tuples.
-- ``agents.policy.decide_all`` under a shape goal equals one ``decide`` call per
+- ``bcsr.agents.policy.decide_all`` under a shape goal equals one ``decide`` call per
   subunit, each reading its own row of the desired positions (0 for the subunits not
   live), and that is ``shape_eta`` against the subunit's row.
 
-And for ``agents.shapes``, for every shape in ``SHAPE_NAMES`` and
+And for ``bcsr.world.coordinator.shapes``, for every shape in ``SHAPE_NAMES`` and
 N ∈ {6, 12, 24, 48, 96}:
 
 - ``outline`` has the requested perimeter (0.5 %), is counter-clockwise (positive signed
@@ -48,7 +48,7 @@ from bcsr.agents.shape_control import (
     shape_cost,
     shape_eta,
 )
-from bcsr.agents.shapes import (
+from bcsr.world.coordinator.shapes import (
     SHAPE_NAMES,
     assign,
     fit_shape,

@@ -1,4 +1,4 @@
-"""Target tracking, eqs (3)-(6): the closed-form roles of ``agents.tracking``.
+"""Target tracking, eqs (3)-(6): the closed-form roles of ``bcsr.agents.tracking``.
 
 What is checked:
 
@@ -13,7 +13,7 @@ What is checked:
 - The API is scalar plain Python: ``tracking_eta`` returns an ``int``, ``is_puller`` a
   ``bool`` and the costs a ``float`` (no numpy types; that the agent-side modules
   import without numpy is checked in ``test_alignment_law``).
-- ``agents.policy.decide_all`` under a tracking goal equals one ``decide`` call per
+- ``bcsr.agents.policy.decide_all`` under a tracking goal equals one ``decide`` call per
   subunit (0 for the subunits not live), and a live subunit's η is its tracking η, or
   its lifter behaviour's η if it is a lifter, for random headings, targets, centres of
   geometry (α = ``target_direction_rad(centre, target)``), costs, lifter behaviours

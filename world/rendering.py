@@ -1,7 +1,7 @@
 """One picture of the robot: membrane, subunits coloured by role, target, scenery.
 
 Drawn with Pillow directly, fast enough for a GIF of hundreds of frames and for the
-PettingZoo env's ``render()``. ``launch.pictures`` makes GIFs of recorded runs from the
+PettingZoo env's ``render()``. ``bcsr.launch.pictures`` makes GIFs of recorded runs from the
 same drawing. Pillow is imported on first use only, so headless physics never needs it.
 """
 

@@ -7,13 +7,14 @@ same options mean the same run everywhere.
 import math
 from dataclasses import dataclass, field
 
-from bcsr.agents import algorithm1, paper
-from bcsr.agents.shapes import SHAPE_NAMES
+from bcsr.agents import paper
+from bcsr.world.coordinator import algorithm1
+from bcsr.world.coordinator.shapes import SHAPE_NAMES
 from bcsr.agents.tracking import TRACKING_COSTS
-from bcsr.world.arenas import ARENAS, make_arena
-from bcsr.world.parameters import RobotParameters, SimulationParameters
-from bcsr.world.simulation import SEED_MAX, STARTS, Simulation, initial_rotation_rad
-from bcsr.world.tasks import ShapeTask, Task, TrackingTask
+from bcsr.world.physics.arenas import ARENAS, make_arena
+from bcsr.world.physics.parameters import RobotParameters, SimulationParameters
+from bcsr.world.physics.simulation import SEED_MAX, STARTS, Simulation, initial_rotation_rad
+from bcsr.world.coordinator.tasks import ShapeTask, Task, TrackingTask
 
 
 @dataclass(frozen=True)

@@ -23,9 +23,9 @@ import numpy as np
 from bcsr.launch.experiments import common
 from bcsr.launch.experiments.report import Claim, Findings, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
-from bcsr.world.arenas.corridor import Corridor
+from bcsr.world.physics.arenas.corridor import Corridor
 from bcsr.world.scenario import ScenarioOptions
-from bcsr.world.simulation import initial_rotation_rad
+from bcsr.world.physics.simulation import initial_rotation_rad
 
 NAME = "corridor"
 TITLE = "Narrow corridor (Fig 12)"

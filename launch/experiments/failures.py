@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bcsr.agents import algorithm1
+from bcsr.world.coordinator import algorithm1
 from bcsr.launch.experiments import common
 from bcsr.launch.experiments.report import Claim, Findings, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial

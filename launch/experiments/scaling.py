@@ -11,7 +11,7 @@ from pathlib import Path
 from bcsr.launch.experiments import common
 from bcsr.launch.experiments.report import NO_DATA, Claim, Findings, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
-from bcsr.world.parameters import RobotParameters
+from bcsr.world.physics.parameters import RobotParameters
 from bcsr.world.scenario import ScenarioOptions
 
 NAME = "scaling"

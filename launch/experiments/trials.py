@@ -20,7 +20,7 @@ SERIES_POINTS = 400
 class Trial:
     """One run: an experiment's condition, its seed, and how to run it.
 
-    ``procedure`` names a function of ``launch.experiments.procedures`` taking
+    ``procedure`` names a function of ``bcsr.launch.experiments.procedures`` taking
     ``options`` and ``parameters``; the default runs the scenario as ``bcsr sim`` does.
     """
 

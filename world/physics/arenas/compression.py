@@ -2,8 +2,8 @@
 
 import pymunk
 
-from bcsr.world.arenas.base import Arena
-from bcsr.world.robot import SCENERY_FILTER
+from bcsr.world.physics.arenas.base import Arena
+from bcsr.world.physics.robot import SCENERY_FILTER
 
 PLATE_LENGTH_M = 1.2
 PLATE_THICKNESS_M = 0.02

@@ -2,7 +2,7 @@
 
 import pymunk
 
-from bcsr.world.arenas.base import Arena, add_wall
+from bcsr.world.physics.arenas.base import Arena, add_wall
 
 WALL_THICKNESS_M = 0.02
 BARRIER_HALF_SPAN_M = 2.0

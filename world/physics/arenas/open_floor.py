@@ -1,6 +1,6 @@
 """The open floor of the tracking, scaling and failure tests (Figs 10, 11, 13)."""
 
-from bcsr.world.arenas.base import Arena
+from bcsr.world.physics.arenas.base import Arena
 
 
 class OpenFloor(Arena):

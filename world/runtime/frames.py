@@ -8,7 +8,7 @@ import numpy as np
 
 from bcsr.agents import protocol
 from bcsr.agents.policy import Goal, TrackingGoal
-from bcsr.world.simulation import WorldState
+from bcsr.world.physics.simulation import WorldState
 
 
 def world_state(frame: protocol.StateFrame) -> WorldState:

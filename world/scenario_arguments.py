@@ -8,8 +8,8 @@ import argparse
 import math
 
 from bcsr.agents import paper
-from bcsr.world.arenas import ARENAS
-from bcsr.world.simulation import SEED_MAX, STARTS
+from bcsr.world.physics.arenas import ARENAS
+from bcsr.world.physics.simulation import SEED_MAX, STARTS
 
 
 def point(text: str) -> tuple[float, float]:

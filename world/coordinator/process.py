@@ -1,6 +1,6 @@
 """``bcsr coordinator``: publishes goals only, never a single subunit's η.
 
-For each state frame it runs the task's coordinator rule (``world.tasks``): Algorithm
+For each state frame it runs the task's coordinator rule (``bcsr.world.coordinator.tasks``): Algorithm
 1's mode switch from NA, jamming, the target direction α, or a shape's desired
 positions; detects the stop condition; and at the end publishes the outcome.
 """
@@ -25,11 +25,11 @@ from bcsr.agents.bus import (
     guarded,
     open_session,
 )
-from bcsr.launch.options import add_task_arguments, scenario_from_arguments
-from bcsr.world.frames import goal_message, world_state
-from bcsr.world.options import add_world_arguments
+from bcsr.launch.task_arguments import add_task_arguments, scenario_from_arguments
+from bcsr.world.runtime.frames import goal_message, world_state
+from bcsr.world.scenario_arguments import add_world_arguments
 from bcsr.world.scenario import build_task
-from bcsr.world.tasks import Task
+from bcsr.world.coordinator.tasks import Task
 
 log = logging.getLogger("bcsr.coordinator")
 

@@ -3,7 +3,7 @@
 from dataclasses import dataclass, field
 
 from bcsr.agents.policy import Goal
-from bcsr.world.simulation import WorldState
+from bcsr.world.physics.simulation import WorldState
 
 
 @dataclass(frozen=True)

@@ -104,7 +104,7 @@ def _own_frame(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """World-frame vectors (dx, dy) as (forward, left) in each subunit's frame.
 
-    Forward is computed as ``agents.shape_control.heading_projection_m`` computes c_i,
+    Forward is computed as ``bcsr.agents.shape_control.heading_projection_m`` computes c_i,
     term for term, so a policy reading it decides exactly as the shape law would.
     """
     return dx * cos + dy * sin, dy * cos - dx * sin

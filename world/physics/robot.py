@@ -36,8 +36,8 @@ import pymunk
 import pymunk.batch
 from numpy.typing import NDArray
 
-from bcsr.world.layout import LoopLayout
-from bcsr.world.parameters import RobotParameters
+from bcsr.world.physics.layout import LoopLayout
+from bcsr.world.physics.parameters import RobotParameters
 
 SUBUNIT_CATEGORY = 0b001
 MEMBRANE_CATEGORY = 0b010

@@ -2,7 +2,7 @@
 
 import pymunk
 
-from bcsr.world.robot import SCENERY_FILTER
+from bcsr.world.physics.robot import SCENERY_FILTER
 
 
 class Arena:

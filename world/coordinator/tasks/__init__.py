@@ -7,8 +7,8 @@ A task sees only the tracked state (poses, failed set, jam level), as the coordi
 process does, and returns a goal for the subunits. It never sets a subunit's η.
 """
 
-from bcsr.world.tasks.base import Task, TaskStatus
-from bcsr.world.tasks.shape import ShapeTask
-from bcsr.world.tasks.tracking import TrackingTask
+from bcsr.world.coordinator.tasks.base import Task, TaskStatus
+from bcsr.world.coordinator.tasks.shape import ShapeTask
+from bcsr.world.coordinator.tasks.tracking import TrackingTask
 
 __all__ = ["ShapeTask", "Task", "TaskStatus", "TrackingTask"]

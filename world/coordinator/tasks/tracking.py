@@ -2,11 +2,11 @@
 
 import math
 
-from bcsr.agents import algorithm1
+from bcsr.world.coordinator import algorithm1
 from bcsr.agents.policy import TrackingGoal, target_direction_rad
 from bcsr.agents.tracking import TrackingCost
-from bcsr.world.simulation import WorldState
-from bcsr.world.tasks.base import Task, TaskStatus
+from bcsr.world.physics.simulation import WorldState
+from bcsr.world.coordinator.tasks.base import Task, TaskStatus
 
 
 class TrackingTask(Task):

@@ -3,10 +3,10 @@
 import numpy as np
 
 from bcsr.agents.policy import Goal
-from bcsr.world.parameters import RobotParameters
+from bcsr.world.physics.parameters import RobotParameters
 from bcsr.world.rendering import Scenery, Wall, scenery_of
 from bcsr.world.scenario import ScenarioOptions, build_simulation
-from bcsr.world.simulation import Simulation, WorldState
+from bcsr.world.physics.simulation import Simulation, WorldState
 
 
 class LocalBackend:

@@ -1,6 +1,6 @@
 """Arenas: what surrounds the robot, one small module each, loaded by name.
 
-The physics core (``world.simulation``) never knows which experiment runs; an arena adds
+The physics core (``bcsr.world.physics.simulation``) never knows which experiment runs; an arena adds
 its static and moving scenery to the space, says where the robot starts and where the
 default target is, and reads out its instruments (a load cell, a plate's force).
 """
@@ -8,11 +8,11 @@ default target is, and reads out its instruments (a load cell, a plate's force).
 from collections.abc import Callable
 from typing import Any
 
-from bcsr.world.arenas.base import Arena
-from bcsr.world.arenas.compression import CompressionPlates
-from bcsr.world.arenas.corridor import Corridor
-from bcsr.world.arenas.load_cell import LoadCell
-from bcsr.world.arenas.open_floor import OpenFloor
+from bcsr.world.physics.arenas.base import Arena
+from bcsr.world.physics.arenas.compression import CompressionPlates
+from bcsr.world.physics.arenas.corridor import Corridor
+from bcsr.world.physics.arenas.load_cell import LoadCell
+from bcsr.world.physics.arenas.open_floor import OpenFloor
 
 ARENAS: dict[str, Callable[..., Arena]] = {
     "open": OpenFloor,

@@ -13,11 +13,11 @@ import numpy as np
 import pymunk
 from numpy.typing import ArrayLike, NDArray
 
-from bcsr.world import layout as loop_layout
-from bcsr.world.arenas import Arena, make_arena
-from bcsr.world.jamming import next_jam_level
-from bcsr.world.parameters import RobotParameters, SimulationParameters
-from bcsr.world.robot import Robot
+from bcsr.world.physics import layout as loop_layout
+from bcsr.world.physics.arenas import Arena, make_arena
+from bcsr.world.physics.jamming import next_jam_level
+from bcsr.world.physics.parameters import RobotParameters, SimulationParameters
+from bcsr.world.physics.robot import Robot
 
 STARTS = ("circle", "line")
 """Initial configurations of the loop."""

@@ -13,7 +13,7 @@ the pymunk model. Two clocks:
 
 A subunit whose agent's liveliness token drops, or whose agent never joined, is failed:
 no drive, no vibration, pump off. When its agent comes back, it rejoins. A hardware
-bridge replaces this process by speaking the same protocol (``agents.protocol``).
+bridge replaces this process by speaking the same protocol (``bcsr.agents.protocol``).
 """
 
 import argparse
@@ -32,7 +32,7 @@ import numpy as np
 import zenoh
 
 from bcsr.agents import protocol
-from bcsr.agents.algorithm1 import centre_of_geometry
+from bcsr.world.coordinator.algorithm1 import centre_of_geometry
 from bcsr.agents.bus import (
     Inbox,
     add_process_arguments,
@@ -41,10 +41,10 @@ from bcsr.agents.bus import (
     guarded,
     open_session,
 )
-from bcsr.world.options import add_world_arguments
-from bcsr.world.recording import Recorder
+from bcsr.world.scenario_arguments import add_world_arguments
+from bcsr.world.runtime.recording import Recorder
 from bcsr.world.scenario import ScenarioOptions, build_simulation
-from bcsr.world.simulation import Simulation
+from bcsr.world.physics.simulation import Simulation
 
 log = logging.getLogger("bcsr.world")
 

@@ -19,7 +19,7 @@ SHAPE_NAMES: tuple[ShapeName, ...] = ("circle", "line", "c", "triangle")
 LINE_ROW_SEPARATION_M = 0.18
 """Distance between the two back-to-back rows of the line shape: one subunit spacing,
 which is how far apart the rows sit when each end of the flattened loop turns through
-two hinges at their 90° limit (``world.layout.line_turning``)."""
+two hinges at their 90° limit (``bcsr.world.physics.layout.line_turning``)."""
 
 C_SHAPE_OPENING_RAD = math.radians(180.0)
 """Angle of the C-shape's mouth. The loop folds in half: one half of the circle keeps

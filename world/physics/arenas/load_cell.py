@@ -4,9 +4,9 @@ import math
 
 import pymunk
 
-from bcsr.world.arenas.base import Arena
-from bcsr.world.parameters import STANDARD_GRAVITY_MPS2
-from bcsr.world.robot import SCENERY_FILTER
+from bcsr.world.physics.arenas.base import Arena
+from bcsr.world.physics.parameters import STANDARD_GRAVITY_MPS2
+from bcsr.world.physics.robot import SCENERY_FILTER
 
 OBJECT_MASS_KG = 0.5
 """Both test objects weigh 0.5 kg (§V-B)."""

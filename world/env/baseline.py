@@ -1,7 +1,7 @@
 """The paper's controller as a policy: one subunit's observation in, its action out.
 
-It reads only the subunit's own observation (``world.observation``) and decides with
-``agents.policy.decide``, the same function every agent process runs: eqs (5)-(6) for a
+It reads only the subunit's own observation (``bcsr.world.env.observation``) and decides with
+``bcsr.agents.policy.decide``, the same function every agent process runs: eqs (5)-(6) for a
 tracking role, Algorithm 1's broadcast lifter behaviour (alignment, rocking), eq (11)
 for shapes. Before the coordinator's first goal it lifts, as an agent does.
 """
@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from bcsr.agents.policy import ShapeGoal, TrackingGoal, decide
 from bcsr.agents.tracking import TrackingCost
-from bcsr.world.observation import INDEX, lifters_of
+from bcsr.world.env.observation import INDEX, lifters_of
 
 LIFT_ACTION = 1
 """The action of η = 0 (actions are η + 1: 0 drives backward, 2 forward)."""

@@ -6,9 +6,9 @@ Shared by ``bcsr sim``, ``bcsr coordinator`` and ``bcsr launch``.
 import argparse
 
 from bcsr.agents import paper
-from bcsr.agents.shapes import SHAPE_NAMES
+from bcsr.world.coordinator.shapes import SHAPE_NAMES
 from bcsr.agents.tracking import TRACKING_COSTS
-from bcsr.world.options import add_world_arguments, point, positive
+from bcsr.world.scenario_arguments import add_world_arguments, point, positive
 from bcsr.world.scenario import ScenarioOptions
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from bcsr.world.parameters import RobotParameters
+from bcsr.world.physics.parameters import RobotParameters
 
 
 @dataclass(frozen=True)

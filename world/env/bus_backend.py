@@ -1,7 +1,7 @@
 """The PettingZoo env's bus backend: a running ``bcsr world --clock lockstep --serve``.
 
 The env speaks for every agent and for the coordinator, over the same protocol
-(``agents.protocol``) as the agent and coordinator processes: it holds each live
+(``bcsr.agents.protocol``) as the agent and coordinator processes: it holds each live
 subunit's liveliness token and the coordinator's, publishes each live subunit's command
 and the coordinator's goal for every state frame, and starts each episode with a reset.
 A subunit the env fails loses its token, as a killed agent does, and the world fails it.
@@ -22,12 +22,12 @@ import zenoh
 from bcsr.agents import protocol
 from bcsr.agents.bus import BusOptions, Inbox, guarded, open_session
 from bcsr.agents.policy import Goal
-from bcsr.world.arenas import make_arena
-from bcsr.world.frames import goal_message, world_state
-from bcsr.world.parameters import RobotParameters
+from bcsr.world.physics.arenas import make_arena
+from bcsr.world.runtime.frames import goal_message, world_state
+from bcsr.world.physics.parameters import RobotParameters
 from bcsr.world.rendering import Scenery, Wall
 from bcsr.world.scenario import ScenarioOptions
-from bcsr.world.simulation import WorldState
+from bcsr.world.physics.simulation import WorldState
 
 
 class BusBackend:

@@ -1,6 +1,6 @@
 """Every physical parameter of the model, in one documented configuration object.
 
-Values the paper gives come from ``agents.paper``. Every other value is named here with
+Values the paper gives come from ``bcsr.agents.paper``. Every other value is named here with
 the reason it has that value, and the same value serves every experiment: nothing is
 tuned for one result.
 """

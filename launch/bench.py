@@ -9,8 +9,7 @@ import json
 import time
 from dataclasses import replace
 
-from bcsr.launch.history import History
-from bcsr.launch.sim import _control_loop
+from bcsr.world.runtime.local import control_loop
 from bcsr.world.scenario import ScenarioOptions, build
 
 PHYSICS_SUBUNIT_COUNTS = (12, 24, 48, 96)
@@ -35,23 +34,20 @@ def measure_physics(
         max_time_s=simulated_s,
     )
     simulation, task = build(options)
-    history = History(
-        simulation.subunit_count, simulation.robot_parameters.subunit_spacing_m
-    )
     physics_s = 0.0
     step = simulation.step
 
-    def timed_step(eta, pumps):  # noqa: ANN001, ANN202 - same signature as step
+    def timed_step(eta, pumps, stopped=None):  # noqa: ANN001, ANN202 - as step
         nonlocal physics_s
         started = time.perf_counter()
-        state = step(eta, pumps)
+        state = step(eta, pumps, stopped)
         physics_s += time.perf_counter() - started
         return state
 
     simulation.step = timed_step  # type: ignore[method-assign]
     ticks = round(simulated_s / options.simulation.control_period_s)
     start = time.perf_counter()
-    _control_loop(simulation, task, history, ticks, None)
+    control_loop(simulation, task.update, ticks)
     wall_s = time.perf_counter() - start
     return {
         "subunits": subunits,

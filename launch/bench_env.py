@@ -12,7 +12,6 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-
 from bcsr.launch.goals import Goals, report
 
 GOALS: Goals = {
@@ -52,7 +51,7 @@ def _steps_per_s(make: Callable, agents: int, steps: int, seed: int = 0) -> floa
 def _bcsr(agents: int) -> Callable:
     from bcsr.world import bcsr_v0
 
-    return lambda: bcsr_v0.parallel_env(n_subunits=agents, max_cycles=10**9)
+    return lambda: bcsr_v0.parallel_env(subunits=agents, max_cycles=10**9)
 
 
 def _mpe2(agents: int) -> Callable | None:

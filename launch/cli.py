@@ -45,10 +45,10 @@ process must not pay for pymunk or numpy."""
 
 def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Run the paper's controller on the model in this process."""
-    from bcsr.launch.task_arguments import scenario_from_arguments
     from bcsr.launch.pictures import write_gif, write_plot
     from bcsr.launch.progress import Progress
     from bcsr.launch.sim import run
+    from bcsr.world.scenario_arguments import scenario_from_arguments
 
     try:
         options = scenario_from_arguments(arguments)
@@ -274,9 +274,12 @@ def build_parser() -> argparse.ArgumentParser:
         "Prints a summary (or one JSON object with --json); with --out, "
         "writes run.gif, run.png and summary.json there.",
     )
-    from bcsr.launch.task_arguments import add_scenario_arguments
-    from bcsr.world.scenario_arguments import integer_in, positive
     from bcsr.world.physics.simulation import SEED_MAX
+    from bcsr.world.scenario_arguments import (
+        add_scenario_arguments,
+        integer_in,
+        positive,
+    )
 
     add_scenario_arguments(sim)
     output = sim.add_argument_group("output")

@@ -8,9 +8,8 @@ makes the same History; anything derived (hinges, roles) is computed when drawin
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
-
 from bcsr.world.rendering import Scenery, hinge_positions_m
+from numpy.typing import NDArray
 
 
 @dataclass

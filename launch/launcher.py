@@ -20,12 +20,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
-
 from bcsr.agents import protocol
 from bcsr.agents.bus import BusOptions, Inbox, open_session
-from bcsr.launch.task_arguments import add_scenario_arguments, scenario_from_arguments
 from bcsr.launch.processes import ProcessGroup, agent_command, python_module
 from bcsr.launch.progress import Progress
+from bcsr.world.scenario_arguments import (
+    TASK_FIELDS,
+    WORLD_FIELDS,
+    add_scenario_arguments,
+    robot_params_argv,
+    scenario_argv,
+    scenario_from_arguments,
+)
 
 WORLD_START_ATTEMPTS = 3
 
@@ -171,41 +177,13 @@ class Launch:
         self.time_s = 0.0
         self.outcome: dict | None = None
 
-    def _common(self) -> list[str]:
-        a = self.arguments
-        flags = [
-            "--subunits",
-            str(a.subunits),
-            "--arena",
-            a.arena,
-            "--corridor-width",
-            str(a.corridor_width),
-            "--start",
-            a.start,
-            "--seed",
-            str(a.seed),
-            "--max-time",
-            str(a.max_time),
-        ]
-        if a.start_jammed:
-            flags.append("--start-jammed")
-        if a.fail:
-            flags += ["--fail", ",".join(map(str, a.fail))]
-        return flags
-
-    def _task_flags(self) -> list[str]:
-        a = self.arguments
-        flags = ["--na-desired", str(a.na_desired), "--cost", a.cost]
-        if a.target is not None:
-            flags += ["--target", f"{a.target[0]},{a.target[1]}"]
-        for flag in ("align", "jam"):
-            if getattr(a, flag):
-                flags.append(f"--{flag}")
-        if a.rock is not None:
-            flags.append("--rock" if a.rock else "--no-rock")
-        if a.shape:
-            flags += ["--shape", a.shape]
-        return flags
+    def _scenario_argv(self, fields: tuple[str, ...]) -> list[str]:
+        """The scenario's flags for a child: ``fields`` of it, and its robot."""
+        folder = self.processes.log_directory or Path(tempfile.gettempdir())
+        folder.mkdir(parents=True, exist_ok=True)
+        return scenario_argv(self.options, fields) + robot_params_argv(
+            self.options, folder
+        )
 
     def agent_argv(self, subunit: int) -> list[str]:
         """The argv of the agent process of ``subunit``."""
@@ -221,7 +199,7 @@ class Launch:
         for attempt in range(WORLD_START_ATTEMPTS):
             world = python_module(
                 "bcsr.world.runtime.world_process",
-                *self._common(),
+                *self._scenario_argv(WORLD_FIELDS),
                 "--clock",
                 self.arguments.clock,
                 "--robot",
@@ -255,8 +233,7 @@ class Launch:
             "coordinator",
             python_module(
                 "bcsr.world.coordinator.process",
-                *self._common(),
-                *self._task_flags(),
+                *self._scenario_argv(WORLD_FIELDS + TASK_FIELDS),
                 "--robot",
                 self.keys.robot,
                 "--connect",

@@ -8,7 +8,6 @@ needs them.
 from pathlib import Path
 
 import numpy as np
-
 from bcsr.launch.history import History
 from bcsr.world import rendering
 

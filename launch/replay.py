@@ -11,11 +11,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-
 from bcsr.agents.alignment import normalised_alignment
 from bcsr.agents.policy import target_direction_rad
-from bcsr.world.coordinator.shapes import shape_rms_error_m
 from bcsr.launch.history import History
+from bcsr.world.coordinator.shapes import shape_rms_error_m
 from bcsr.world.runtime.recording import read_records
 
 

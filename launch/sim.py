@@ -1,8 +1,9 @@
 """``bcsr sim``: the paper's controller on the model, all in one process.
 
-Each control tick: the coordinator's rule (the task) turns the tracked state into a
-broadcast goal; every live subunit decides its η from its own pose and that goal with
-``bcsr.agents.policy`` (the same function the agent process runs); the world applies them.
+Each control tick (``bcsr.world.runtime.local``): the coordinator's rule (the task)
+turns the tracked state into a broadcast goal; every live subunit decides its η from its
+own pose and that goal with ``bcsr.agents.policy`` (the same function the agent process
+runs); the world applies them.
 """
 
 import math
@@ -10,14 +11,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-
-from bcsr.world.coordinator.algorithm1 import centre_of_geometry
-from bcsr.agents.policy import TrackingGoal, decide_all, target_direction_rad
+from bcsr.agents.policy import TrackingGoal, target_direction_rad
 from bcsr.launch.history import History
-from bcsr.world.rendering import scenery_of
-from bcsr.world.scenario import ScenarioOptions, build
+from bcsr.world.coordinator.tasks import ShapeTask, TrackingTask
 from bcsr.world.physics.simulation import Simulation
-from bcsr.world.coordinator.tasks import ShapeTask, Task, TrackingTask
+from bcsr.world.rendering import scenery_of
+from bcsr.world.runtime.local import TickObserver, centre_m, control_loop
+from bcsr.world.scenario import ScenarioOptions, build
 
 
 @dataclass
@@ -28,43 +28,17 @@ class RunResult:
     history: History
 
 
-def _control_loop(
+def _recorder(
     simulation: Simulation,
-    task: Task,
     history: History,
-    max_ticks: int,
     progress: Callable[[float, dict[str, float]], None] | None,
-) -> None:
-    """Coordinate, decide and step until the task is done or time runs out.
+) -> TickObserver:
+    """What ``bcsr sim`` keeps of each tick: the history, and the progress shown."""
+    scenery = bool(simulation.arena.bodies_to_draw())
 
-    As in the distributed runtime, the coordinator's goal computed from tick k's state
-    reaches the subunits with tick k + 1's frame (at tick 0 there is none yet, and
-    every subunit lifts), while each subunit reads the robot's centre, for α, from the
-    current frame.
-    """
-    n = simulation.subunit_count
-    state = simulation.state()
-    goal = None
-    while True:
-        status = task.update(state)
-        live = ~state.failed
-        centre = centre_of_geometry(state.positions_m).tolist()
-        if goal is None:
-            eta = np.zeros(n, dtype=np.int8)
-        else:
-            eta = np.array(
-                decide_all(
-                    state.positions_m.tolist(),
-                    state.headings_rad.tolist(),
-                    live.tolist(),
-                    state.time_s,
-                    goal,
-                    centre,
-                ),
-                dtype=np.int8,
-            )
+    def observe(state, status, eta, goal) -> None:  # noqa: ANN001 - a TickObserver
         alpha = (
-            target_direction_rad(centre, goal.target_m)
+            target_direction_rad(centre_m(state), goal.target_m)
             if isinstance(goal, TrackingGoal)
             else None
         )
@@ -77,15 +51,12 @@ def _control_loop(
             state.jam_level,
             alpha,
             {**status.metrics, **state.readouts},
-            scenery_of(simulation.arena) if simulation.arena.bodies_to_draw() else None,
+            scenery_of(simulation.arena) if scenery else None,
         )
         if progress is not None:
             progress(state.time_s, status.metrics)
-        if status.done or simulation.ticks >= max_ticks:
-            return
-        pumps = np.full(n, goal is not None and goal.jam) & live
-        state = simulation.step(eta, pumps)
-        goal = status.goal
+
+    return observe
 
 
 def run(
@@ -113,7 +84,9 @@ def run(
     )
     interrupted = False
     try:
-        _control_loop(simulation, task, history, max_ticks, progress)
+        control_loop(
+            simulation, task.update, max_ticks, _recorder(simulation, history, progress)
+        )
     except KeyboardInterrupt:
         interrupted = True
     state = simulation.state()

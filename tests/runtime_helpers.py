@@ -14,7 +14,6 @@ import uuid
 from pathlib import Path
 
 import zenoh
-
 from bcsr.agents import protocol
 from bcsr.agents.bus import BusOptions, open_session
 from bcsr.launch.launcher import free_loopback_endpoint

@@ -36,23 +36,10 @@ import random
 import subprocess
 import sys
 
+import bcsr.agents
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
-
-import bcsr.agents
 from bcsr.agents import paper
-from bcsr.world.coordinator.algorithm1 import (
-    ModeDecision,
-    TrackingOptions,
-    active_driving_fraction,
-    algorithm1_mode,
-    centre_of_geometry,
-    normalised_alignment_of,
-    target_direction_rad,
-    target_reached,
-)
 from bcsr.agents.alignment import (
     LIFTER_BEHAVIOURS,
     lifter_eta,
@@ -69,6 +56,18 @@ from bcsr.agents.policy import (
 from bcsr.agents.policy import target_direction_rad as centre_to_target_rad
 from bcsr.agents.shape_control import shape_eta
 from bcsr.agents.tracking import TRACKING_COSTS, tracking_eta
+from bcsr.world.coordinator.algorithm1 import (
+    ModeDecision,
+    TrackingOptions,
+    active_driving_fraction,
+    algorithm1_mode,
+    centre_of_geometry,
+    normalised_alignment_of,
+    target_direction_rad,
+    target_reached,
+)
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 angle = st.floats(-4 * math.pi, 4 * math.pi, allow_nan=False, allow_infinity=False)
 headings_list = st.lists(angle, min_size=1, max_size=48)
@@ -255,7 +254,7 @@ def test_algorithm1_below_desired_with_align(xs, alpha, margin):
     desired = na + margin
     assume(desired <= 1.0)
     for jam_option in (False, True):
-        options = TrackingOptions(align=True, jam=jam_option, alignment_desired=desired)
+        options = TrackingOptions(align=True, jam=jam_option, na_desired=desired)
         mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
         assert isinstance(mode, ModeDecision)
         assert mode.normalised_alignment == pytest.approx(na, abs=1e-12)
@@ -269,7 +268,7 @@ def test_algorithm1_at_or_above_desired_with_jam(xs, alpha, margin, align):
     # NA_desired at or just below the loop's NA (drawn from it, not filtered for it).
     desired = na - margin
     assume(desired > 0.0)
-    options = TrackingOptions(align=align, jam=True, alignment_desired=desired)
+    options = TrackingOptions(align=align, jam=True, na_desired=desired)
     mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
     assert mode.jam is True
     assert mode.lifters == "vibrate"
@@ -278,7 +277,7 @@ def test_algorithm1_at_or_above_desired_with_jam(xs, alpha, margin, align):
 @given(xs=headings_list, alpha=angle)
 def test_algorithm1_exactly_at_desired_counts_as_aligned(xs, alpha):
     na = normalised_alignment_of(np.array(xs), alpha)
-    options = TrackingOptions(align=True, jam=True, alignment_desired=na)
+    options = TrackingOptions(align=True, jam=True, na_desired=na)
     mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
     assert mode.jam is True
     assert mode.lifters == "vibrate"
@@ -289,7 +288,7 @@ def test_algorithm1_above_desired_without_jam(xs, alpha, margin, align):
     na = normalised_alignment_of(np.array(xs), alpha)
     desired = na - margin  # at or below the loop's NA, drawn rather than filtered
     assume(desired > 0.0)
-    options = TrackingOptions(align=align, jam=False, alignment_desired=desired)
+    options = TrackingOptions(align=align, jam=False, na_desired=desired)
     mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
     assert mode.jam is False
     assert mode.lifters == "vibrate"
@@ -300,14 +299,14 @@ def test_algorithm1_below_desired_without_align_vibrates(xs, alpha, margin):
     na = normalised_alignment_of(np.array(xs), alpha)
     desired = na + margin  # above the loop's NA, drawn rather than filtered
     assume(desired <= 1.0)
-    options = TrackingOptions(align=False, jam=True, alignment_desired=desired)
+    options = TrackingOptions(align=False, jam=True, na_desired=desired)
     mode = algorithm1_mode(xs, alpha, options, jammed_already=False)
     assert mode.lifters == "vibrate"
     assert mode.jam is False
 
 
 def test_algorithm1_jam_latches():
-    options = TrackingOptions(align=True, jam=True, alignment_desired=0.8)
+    options = TrackingOptions(align=True, jam=True, na_desired=0.8)
     aligned = headings_with_alignment(12, 1.0)
     side_on = headings_with_alignment(12, 0.25)
     assert normalised_alignment_of(aligned, 0.0) >= 0.8
@@ -330,7 +329,7 @@ def test_algorithm1_jam_latches():
         TrackingOptions,
         align=st.booleans(),
         jam=st.booleans(),
-        alignment_desired=st.floats(0.05, 0.95),
+        na_desired=st.floats(0.05, 0.95),
     ),
 )
 def test_algorithm1_jam_latched_for_any_na(xs, alpha, options):
@@ -347,13 +346,13 @@ def test_algorithm1_jam_latched_for_any_na(xs, alpha, options):
 )
 def test_algorithm1_rock_option(xs, alpha, align, jam, jammed, desired):
     options = TrackingOptions(
-        align=align, jam=jam, rock=True, alignment_desired=desired
+        align=align, jam=jam, rock=True, na_desired=desired
     )
     assert algorithm1_mode(xs, alpha, options, jammed_already=jammed).lifters == "rock"
 
 
 def test_algorithm1_default_desired_is_simulation_value():
-    assert TrackingOptions().alignment_desired == 0.8
+    assert TrackingOptions().na_desired == 0.8
     assert paper.NORMALISED_ALIGNMENT_DESIRED_EXPERIMENT == 0.75
 
 

@@ -2,13 +2,12 @@
 
 import numpy as np
 import pytest
-
 from bcsr.launch.sim import run
 from bcsr.world.physics.arenas import ARENAS, make_arena
 from bcsr.world.physics.arenas.load_cell import LOAD_CELL_STIFFNESS_N_PER_M
 from bcsr.world.physics.parameters import RobotParameters
-from bcsr.world.scenario import ScenarioOptions, build
 from bcsr.world.physics.simulation import Simulation
+from bcsr.world.scenario import ScenarioOptions, build
 
 
 @pytest.mark.parametrize("name", sorted(ARENAS))

@@ -4,6 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from bcsr.launch.sim import run
+from bcsr.world import bcsr_v0
+from bcsr.world.env.observation import FIELDS, INDEX
+from bcsr.world.scenario import ScenarioOptions
 from pettingzoo.test import (
     api_test,
     max_cycles_test,
@@ -11,18 +15,13 @@ from pettingzoo.test import (
     parallel_seed_test,
 )
 
-from bcsr.launch.sim import run
-from bcsr.world import bcsr_v0
-from bcsr.world.env.observation import FIELDS, INDEX
-from bcsr.world.scenario import ScenarioOptions
-
 CONFIGURATIONS = {
     "track": {},
     "track-align-jam": {"align": True, "jam": "auto"},
-    "track-jam-always": {"jam": "always", "n_subunits": 16},
-    "shape-line": {"task": "shape", "shape": "line"},
-    "shape-triangle": {"task": "shape", "shape": "triangle", "n_subunits": 14},
-    "corridor-line": {"task": "corridor", "start": "line"},
+    "track-jam-always": {"jam": "always", "subunits": 16},
+    "shape-line": {"shape": "line"},
+    "shape-triangle": {"shape": "triangle", "subunits": 14},
+    "corridor-line": {"arena": "corridor", "start": "line"},
     "failures": {"failures": {0: [3], 20: [0, 5], 40: 9}},
 }
 
@@ -51,7 +50,7 @@ def test_aec_api():
 
 
 def test_metadata_and_spaces():
-    env = bcsr_v0.parallel_env(n_subunits=8)
+    env = bcsr_v0.parallel_env(subunits=8)
     assert env.metadata["name"] == "bcsr_v0"
     assert env.possible_agents == [f"subunit_{i}" for i in range(8)]
     assert env.action_space("subunit_3").n == 3
@@ -75,7 +74,7 @@ def _turn(vectors, headings):
 
 
 def test_observation_is_what_the_subunit_sees():
-    env = bcsr_v0.parallel_env(align=True, target=(1.0, 0.5))
+    env = bcsr_v0.parallel_env(align=True, target_m=(1.0, 0.5))
     env.reset(seed=4)
     rng = np.random.default_rng(0)
     for _ in range(15):
@@ -135,7 +134,7 @@ def test_first_observation_has_no_goal_and_no_velocity():
 
 
 def test_shape_observation_offsets_to_the_desired_positions():
-    env = bcsr_v0.parallel_env(task="shape", shape="c")
+    env = bcsr_v0.parallel_env(shape="c")
     observations, _ = env.reset(seed=2)
     state = env.state()[: 8 * 12].reshape(12, 8)
     offsets = _turn(state[:, 6:8] - state[:, :2], state[:, 2])
@@ -152,10 +151,10 @@ def test_shape_observation_offsets_to_the_desired_positions():
     ("env_options", "sim_options"),
     [
         ({"align": True}, {"align": True}),
-        ({"align": True, "jam": "auto"}, {"align": True, "jam": True}),
-        ({"task": "shape", "shape": "triangle"}, {"shape": "triangle"}),
+        ({"align": True, "jam": "auto"}, {"align": True, "jam": "auto"}),
+        ({"shape": "triangle"}, {"shape": "triangle"}),
         (
-            {"task": "corridor", "start": "line", "max_cycles": 300},
+            {"arena": "corridor", "start": "line", "max_cycles": 300},
             {"arena": "corridor", "start": "line", "max_time_s": 30.0},
         ),
         ({"failures": {0: [1, 6]}}, {"failed": (1, 6)}),
@@ -269,17 +268,22 @@ def test_rgb_array_render():
     ("options", "named"),
     [
         ({"n_subunit": 12, "colour": "red"}, "colour, n_subunit"),
-        ({"task": "swim"}, "task"),
+        ({"task": "shape"}, "task"),
+        ({"arena": "swim"}, "arena"),
         ({"jam": "sometimes"}, "jam"),
         ({"render_mode": "ascii"}, "render_mode"),
-        ({"n_subunits": 3}, "subunits"),
-        ({"n_subunits": 12.5}, "n_subunits"),
-        ({"task": "shape"}, "shape"),
-        ({"task": "shape", "shape": "star"}, "shape"),
-        ({"shape": "line"}, "shape"),
+        ({"subunits": 3}, "subunits"),
+        ({"subunits": 12.5}, "subunits"),
+        ({"shape": "star"}, "shape"),
+        ({"start_jammed": 1}, "start_jammed"),
+        ({"corridor_width_m": "wide"}, "corridor_width_m"),
+        ({"na_desired": 2.0}, "na_desired"),
+        ({"robot_params": {"wheg_speed_mps": -1.0}}, "wheg_speed_mps"),
+        ({"robot_params": {"wheg_speed": 0.05}}, "wheg_speed"),
+        ({"robot_params": {"subunit_count": 8}}, "subunit_count"),
         ({"max_cycles": 0}, "max_cycles"),
-        ({"target": "far"}, "target"),
-        ({"target": (1.0, math.nan)}, "target"),
+        ({"target_m": "far"}, "target_m"),
+        ({"target_m": (1.0, math.nan)}, "target"),
         ({"failures": {3: [12]}}, "failures"),
         ({"failures": {-1: [2]}}, "failures"),
         ({"failures": {3: [2], 5: [2]}}, "failures"),

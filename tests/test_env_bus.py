@@ -3,11 +3,11 @@
 import msgpack
 import numpy as np
 import pytest
+from bcsr.agents import protocol
+from bcsr.world import bcsr_v0
 from pettingzoo.test import parallel_api_test
 
-from bcsr.agents import protocol
 from tests.runtime_helpers import PATIENCE_S, Bus, Collector
-from bcsr.world import bcsr_v0
 
 
 @pytest.fixture
@@ -62,7 +62,7 @@ def test_the_bus_gives_the_in_process_run_exactly(served):
 
 def test_the_corridor_over_the_bus_is_the_in_process_corridor(served):
     # The world was started for the open floor: the reset brings the arena.
-    options = {"task": "corridor", "start": "line", "max_cycles": 80}
+    options = {"arena": "corridor", "start": "line", "max_cycles": 80}
     bus_states, _ = _trajectory(bus_env(served, **options), seed=4)
     local_states, _ = _trajectory(bcsr_v0.parallel_env(**options), seed=4)
     assert bus_states.shape == local_states.shape
@@ -120,7 +120,7 @@ def test_the_world_counts_bad_resets_and_serves_on(served):
 
 
 def test_an_env_of_another_size_is_refused(served):
-    env = bus_env(served, n_subunits=14)
+    env = bus_env(served, subunits=14)
     with pytest.raises(ValueError, match="14 subunits; this world has 12"):
         env.reset(seed=0)
     env.close()

@@ -12,7 +12,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from bcsr.launch.experiments import EXPERIMENTS
 from bcsr.launch.experiments.procedures import average_stiffness
 from bcsr.launch.experiments.report import read

@@ -4,9 +4,10 @@ import json
 import os
 import subprocess
 import sys
-import tomllib
 from importlib.metadata import version
 from pathlib import Path
+
+import tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 FOLDERS = {"agents": "bcsr.agents", "world": "bcsr.world", "launch": "bcsr.launch"}

@@ -8,13 +8,13 @@ import sys
 import msgpack
 import numpy as np
 import pytest
-
 from bcsr.agents import protocol
 from bcsr.launch.processes import python_module
 from bcsr.launch.sim import run
-from tests.runtime_helpers import PATIENCE_S, Bus, Collector, run_launch
 from bcsr.world.runtime.recording import read_records
 from bcsr.world.scenario import ScenarioOptions
+
+from tests.runtime_helpers import PATIENCE_S, Bus, Collector, run_launch
 
 
 @pytest.fixture
@@ -51,7 +51,7 @@ def test_lockstep_run_reproduces_bcsr_sim_at_every_tick(tmp_path) -> None:  # no
         "--align", "--jam", "--seed", "3", "--clock", "lockstep", out=tmp_path
     )
     frames = [r for r in read_records(tmp_path / "run.msgpack") if r["kind"] == "frame"]
-    history = run(ScenarioOptions(align=True, jam=True, seed=3)).history
+    history = run(ScenarioOptions(align=True, jam="auto", seed=3)).history
     assert len(frames) == len(history)
     for tick, frame in enumerate(frames):
         positions = np.column_stack([frame["x"], frame["y"]])

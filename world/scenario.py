@@ -1,20 +1,48 @@
 """A scenario: robot, arena, start and task from one set of checked options.
 
-``bcsr sim``, the world process and the PettingZoo env all build their runs here, so the
-same options mean the same run everywhere.
+``ScenarioOptions`` is the one vocabulary of a run. ``bcsr sim``, ``bcsr world``,
+``bcsr coordinator`` and ``bcsr launch`` take its fields as flags
+(``bcsr.world.scenario_arguments``), the PettingZoo env as keywords of the same names,
+and a reset on the bus as keys of the same names. The same options mean the same run
+everywhere.
 """
 
+import dataclasses
+import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
+import tomllib
 from bcsr.agents import paper
+from bcsr.agents.tracking import TRACKING_COSTS
 from bcsr.world.coordinator import algorithm1
 from bcsr.world.coordinator.shapes import SHAPE_NAMES
-from bcsr.agents.tracking import TRACKING_COSTS
-from bcsr.world.physics.arenas import ARENAS, make_arena
-from bcsr.world.physics.parameters import RobotParameters, SimulationParameters
-from bcsr.world.physics.simulation import SEED_MAX, STARTS, Simulation, initial_rotation_rad
 from bcsr.world.coordinator.tasks import ShapeTask, Task, TrackingTask
+from bcsr.world.physics.arenas import ARENAS, Arena, make_arena, scenario_options_of
+from bcsr.world.physics.arenas.corridor import DEFAULT_WIDTH_M
+from bcsr.world.physics.parameters import (
+    RobotParameters,
+    SimulationParameters,
+    check_stable,
+)
+from bcsr.world.physics.simulation import (
+    SEED_MAX,
+    STARTS,
+    Simulation,
+    initial_rotation_rad,
+)
+
+JAM_MODES = ("never", "auto", "always")
+"""``never``; ``auto``: Algorithm 1's rule (jam once NA ≥ NA_desired, then stay
+jammed); ``always``: the coordinator holds every pump on from its first goal."""
+
+TUNABLE_ROBOT_PARAMETERS = tuple(
+    f.name for f in dataclasses.fields(RobotParameters) if f.name != "subunit_count"
+)
+"""The robot parameters a scenario may set (the count is ``subunits``)."""
 
 
 @dataclass(frozen=True)
@@ -23,21 +51,26 @@ class ScenarioOptions:
 
     subunits: int = paper.SUBUNIT_COUNT_PROTOTYPE
     target_m: tuple[float, float] | None = None
-    """None: the arena's default target (1.5 m ahead on the open floor)."""
+    """None: the arena's default target (1.5 m ahead on the open floor); for shapes,
+    the shape's centre (None: where the robot starts)."""
     align: bool = False
-    jam: bool = False
+    jam: str = "never"
+    """One of ``JAM_MODES``."""
+    start_jammed: bool = False
+    """Start fully jammed, and stay jammed (the failure test's jammed circle)."""
     rock: bool | None = None
     """Lifters rock at 0.2 Hz; None: on in a corridor, off elsewhere."""
     arena: str = "open"
-    corridor_width_m: float = 0.4
+    corridor_width_m: float = DEFAULT_WIDTH_M
     shape: str | None = None
     failed: tuple[int, ...] = ()
     seed: int | None = 0
     start: str = "circle"
-    start_jammed: bool = False
     cost: str = "linearised"
-    alignment_desired: float = paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION
+    na_desired: float = paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION
     max_time_s: float = 300.0
+    robot_params: Mapping[str, float] = field(default_factory=dict)
+    """Robot parameters that differ from ``RobotParameters``' defaults, by name."""
     simulation: SimulationParameters = field(default_factory=SimulationParameters)
 
     def __post_init__(self) -> None:
@@ -47,6 +80,10 @@ class ScenarioOptions:
         if self.arena not in ARENAS:
             problems.append(
                 f"arena must be one of {', '.join(ARENAS)}, got {self.arena!r}"
+            )
+        if self.jam not in JAM_MODES:
+            problems.append(
+                f"jam must be one of {', '.join(JAM_MODES)}, got {self.jam!r}"
             )
         if self.shape is not None and self.shape not in SHAPE_NAMES:
             problems.append(
@@ -73,10 +110,29 @@ class ScenarioOptions:
             problems.append(
                 f"corridor width must be positive, got {self.corridor_width_m}"
             )
-        if not 0.0 < self.alignment_desired <= 1.0:
-            problems.append("alignment_desired must be within (0, 1]")
+        if not 0.0 < self.na_desired <= 1.0:
+            problems.append(
+                f"NA_desired (na_desired) must be within (0, 1], got {self.na_desired}"
+            )
+        unknown = sorted(set(self.robot_params) - set(TUNABLE_ROBOT_PARAMETERS))
+        if unknown:
+            problems.append(
+                f"unknown robot parameter{'s' if len(unknown) > 1 else ''} "
+                f"{', '.join(unknown)}; known: {', '.join(TUNABLE_ROBOT_PARAMETERS)}"
+                + (" (the count is subunits)" if "subunit_count" in unknown else "")
+            )
+        elif self.subunits >= 6:
+            try:
+                check_stable(self.robot, self.simulation)
+            except ValueError as error:
+                problems.append(f"robot parameters: {error}")
         if problems:
             raise ValueError("; ".join(problems))
+
+    @property
+    def robot(self) -> RobotParameters:
+        """The robot's parameters: the defaults, with ``robot_params`` applied."""
+        return RobotParameters(subunit_count=self.subunits, **self.robot_params)
 
     @property
     def rocking(self) -> bool:
@@ -84,16 +140,52 @@ class ScenarioOptions:
         return self.arena == "corridor" if self.rock is None else self.rock
 
 
+def read_robot_params(path: str | Path) -> dict[str, float]:
+    """Robot parameters from a JSON or TOML file of ``name = value`` pairs.
+
+    Raises ValueError naming the file and what is wrong with it; the names and values
+    themselves are checked by ``ScenarioOptions``.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise ValueError(f"cannot read {path}: {error.strerror or error}") from None
+    try:
+        if path.suffix.lower() == ".toml":
+            data: Any = tomllib.loads(text)
+        else:
+            data = json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as error:
+        kind = "TOML" if path.suffix.lower() == ".toml" else "JSON"
+        raise ValueError(f"{path} is not valid {kind}: {error}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} must hold a table of parameter = value")
+    not_numbers = [
+        name
+        for name, value in data.items()
+        if isinstance(value, bool) or not isinstance(value, int | float)
+    ]
+    if not_numbers:
+        raise ValueError(f"{path}: {', '.join(not_numbers)} must be numbers")
+    return {name: float(value) for name, value in data.items()}
+
+
+def build_arena(options: ScenarioOptions) -> Arena:
+    """The scenario's arena, given the options it owns (``Arena.SCENARIO_OPTIONS``)."""
+    arena_options = {
+        keyword: getattr(options, name)
+        for name, keyword in scenario_options_of(options.arena).items()
+    }
+    return make_arena(options.arena, **arena_options)
+
+
 def build_simulation(options: ScenarioOptions) -> Simulation:
     """The simulation for ``options`` at its initial state (what the world owns)."""
-    robot = RobotParameters(subunit_count=options.subunits)
-    arena_options = (
-        {"width_m": options.corridor_width_m} if options.arena == "corridor" else {}
-    )
     return Simulation(
-        robot,
+        options.robot,
         options.simulation,
-        make_arena(options.arena, **arena_options),
+        build_arena(options),
         start=options.start,
         rotation_rad=initial_rotation_rad(options.seed),
         failed=options.failed,
@@ -104,21 +196,17 @@ def build_simulation(options: ScenarioOptions) -> Simulation:
 def build_task(options: ScenarioOptions) -> Task:
     """The task for ``options`` (what the coordinator runs); call ``start`` on it."""
     if options.shape is not None:
-        spacing = RobotParameters(subunit_count=options.subunits).subunit_spacing_m
-        return ShapeTask(options.shape, spacing, options.target_m)
+        return ShapeTask(options.shape, options.robot.subunit_spacing_m, options.target_m)
     tracking = algorithm1.TrackingOptions(
         align=options.align,
-        jam=options.jam,
+        jam=options.jam == "auto",
         rock=options.rocking,
-        alignment_desired=options.alignment_desired,
+        na_desired=options.na_desired,
     )
-    arena_options = (
-        {"width_m": options.corridor_width_m} if options.arena == "corridor" else {}
+    target = options.target_m or build_arena(options).default_target_m
+    return TrackingTask(
+        target, tracking, options.cost, hold_jammed=options.jam == "always"
     )
-    target = (
-        options.target_m or make_arena(options.arena, **arena_options).default_target_m
-    )
-    return TrackingTask(target, tracking, options.cost)
 
 
 def build(options: ScenarioOptions) -> tuple[Simulation, Task]:

@@ -1,15 +1,42 @@
-"""Command-line options of the world itself (robot, arena, start).
+"""``ScenarioOptions`` on the command line: its flags, read back, and written out again.
 
-Shared by ``bcsr world``, ``bcsr sim`` and ``bcsr launch`` so they mean the same
-everywhere.
+Every command that runs a scenario (``bcsr sim``, ``bcsr world``, ``bcsr coordinator``,
+``bcsr launch``) takes these flags, so they mean the same everywhere. Each flag is
+its field's name with its unit suffix dropped (``corridor_width_m`` is
+``--corridor-width``, ``max_time_s`` is ``--max-time``); ``failed`` is ``--fail``.
+``scenario_argv`` is the one place options turn back into argv, for the processes
+``bcsr launch`` starts.
 """
 
 import argparse
+import json
 import math
+from pathlib import Path
 
 from bcsr.agents import paper
+from bcsr.agents.tracking import TRACKING_COSTS
+from bcsr.world.coordinator.shapes import SHAPE_NAMES
 from bcsr.world.physics.arenas import ARENAS
 from bcsr.world.physics.simulation import SEED_MAX, STARTS
+from bcsr.world.scenario import JAM_MODES, ScenarioOptions, read_robot_params
+
+DEFAULTS = ScenarioOptions()
+
+WORLD_FIELDS = (
+    "subunits",
+    "arena",
+    "corridor_width_m",
+    "start",
+    "start_jammed",
+    "failed",
+    "seed",
+    "max_time_s",
+    "robot_params",
+)
+"""What the world itself needs to know: the robot and its surroundings."""
+
+TASK_FIELDS = ("target_m", "align", "jam", "rock", "na_desired", "cost", "shape")
+"""What the robot is asked to do (the coordinator's part)."""
 
 
 def point(text: str) -> tuple[float, float]:
@@ -76,57 +103,196 @@ def integer_in(low: int, high: int):  # noqa: ANN201 - returns an argparse type
     return parse
 
 
+def robot_params_file(text: str) -> dict[str, float]:
+    """Parse ``--robot-params FILE`` (JSON or TOML) into parameter values."""
+    try:
+        return read_robot_params(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def add_world_arguments(parser: argparse.ArgumentParser) -> None:
-    """The robot and its surroundings."""
+    """The robot and its surroundings (``WORLD_FIELDS``)."""
     world = parser.add_argument_group("world")
     world.add_argument(
         "--subunits",
         type=positive(int),
-        default=paper.SUBUNIT_COUNT_PROTOTYPE,
+        default=DEFAULTS.subunits,
         metavar="N",
         help="number of subunits, at least 6 (default: %(default)s)",
     )
     world.add_argument(
         "--arena",
         choices=tuple(ARENAS),
-        default="open",
+        default=DEFAULTS.arena,
         help="surroundings (default: %(default)s)",
     )
     world.add_argument(
         "--corridor-width",
+        dest="corridor_width_m",
         type=positive(float),
-        default=0.4,
+        default=DEFAULTS.corridor_width_m,
         metavar="M",
         help="corridor width in metres (default: %(default)s)",
     )
     world.add_argument(
         "--start",
         choices=STARTS,
-        default="circle",
+        default=DEFAULTS.start,
         help="initial configuration (default: %(default)s)",
     )
     world.add_argument(
         "--start-jammed",
         action="store_true",
-        help="start fully jammed (the failure test's jammed circle)",
+        help="start fully jammed and stay jammed (the failure test's jammed circle)",
     )
     world.add_argument(
         "--fail",
+        dest="failed",
         type=subunit_ids,
-        default=(),
+        default=DEFAULTS.failed,
         metavar="ID,...",
         help="subunits failed from the start",
     )
     world.add_argument(
         "--seed",
         type=integer_in(0, SEED_MAX),
-        default=0,
+        default=DEFAULTS.seed,
         help="seed of the initial rotation, 0 to 2⁶² (default: %(default)s)",
     )
     world.add_argument(
         "--max-time",
+        dest="max_time_s",
         type=positive(float),
-        default=300.0,
+        default=DEFAULTS.max_time_s,
         metavar="S",
         help="simulated seconds before giving up (default: %(default)s)",
     )
+    world.add_argument(
+        "--robot-params",
+        dest="robot_params",
+        type=robot_params_file,
+        default={},
+        metavar="FILE",
+        help="robot parameters (JSON or TOML, name = value) that differ from "
+        "the defaults of world/physics/parameters.py, e.g. wheg_traction_n = 1.4",
+    )
+
+
+def add_task_arguments(parser: argparse.ArgumentParser) -> None:
+    """What the robot is asked to do (``TASK_FIELDS``)."""
+    task = parser.add_argument_group("task")
+    task.add_argument(
+        "--target",
+        dest="target_m",
+        type=point,
+        metavar="X,Y",
+        help="target position in metres (default: the arena's, 1.5 m beyond the "
+        "starting circle on the open floor); for --shape, the shape's centre",
+    )
+    task.add_argument(
+        "--align",
+        action="store_true",
+        help="lifters drive forward while NA < NA_desired (Algorithm 1)",
+    )
+    task.add_argument(
+        "--jam",
+        nargs="?",
+        const="auto",
+        choices=JAM_MODES,
+        default=DEFAULTS.jam,
+        metavar="MODE",
+        help="auto (the flag alone): jam once NA ≥ NA_desired, as Algorithm 1; "
+        "always: every pump on from the first goal; never (default)",
+    )
+    task.add_argument(
+        "--rock",
+        action=argparse.BooleanOptionalAction,
+        default=DEFAULTS.rock,
+        help="lifters rock at 0.2 Hz (default: on in a corridor only)",
+    )
+    task.add_argument(
+        "--na-desired",
+        dest="na_desired",
+        type=float,
+        default=DEFAULTS.na_desired,
+        metavar="NA",
+        help="NA_desired of Algorithm 1, within (0, 1] (default: %(default)s, "
+        "the paper's simulation; its experiments used "
+        f"{paper.NORMALISED_ALIGNMENT_DESIRED_EXPERIMENT})",
+    )
+    task.add_argument(
+        "--cost",
+        choices=TRACKING_COSTS,
+        default=DEFAULTS.cost,
+        help="role rule: eq (5) linearised (default) or eq (4) exact",
+    )
+    task.add_argument(
+        "--shape", choices=SHAPE_NAMES, help="form a shape instead of tracking a target"
+    )
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """World and task options together."""
+    add_world_arguments(parser)
+    add_task_arguments(parser)
+
+
+def scenario_from_arguments(arguments: argparse.Namespace) -> ScenarioOptions:
+    """The checked ScenarioOptions of parsed flags; ValueError says what is wrong.
+
+    A parser with only the world's flags leaves the task's options at their
+    defaults.
+    """
+    given = vars(arguments)
+    return ScenarioOptions(
+        **{name: given[name] for name in WORLD_FIELDS + TASK_FIELDS if name in given}
+    )
+
+
+def scenario_argv(options: ScenarioOptions, fields: tuple[str, ...]) -> list[str]:
+    """Flags that give these ``fields`` of ``options`` to another bcsr process.
+
+    Only what differs from the defaults is written. Robot parameters travel as a
+    JSON file's worth of text would not fit a flag: ``--robot-params`` is the caller's
+    to pass on (``bcsr launch`` passes its own file).
+    """
+    flags: list[str] = []
+    for name in fields:
+        value = getattr(options, name)
+        if name == "robot_params" or value == getattr(DEFAULTS, name):
+            continue
+        flag = _FLAGS.get(name, "--" + name.replace("_", "-"))
+        if name == "rock":
+            flags.append("--rock" if value else "--no-rock")
+        elif isinstance(value, bool):
+            flags.append(flag)
+        # FLAG=VALUE, so a negative coordinate is not taken for a flag.
+        elif name == "target_m":
+            flags.append(f"{flag}={value[0]!r},{value[1]!r}")
+        elif name == "failed":
+            flags.append(f"{flag}={','.join(map(str, value))}")
+        else:
+            flags.append(f"{flag}={value!r}" if isinstance(value, float) else f"{flag}={value}")
+    return flags
+
+
+def robot_params_argv(options: ScenarioOptions, folder: Path) -> list[str]:
+    """``--robot-params FILE`` for ``options``' robot parameters (none if default).
+
+    The file is written into ``folder`` for the processes to read.
+    """
+    if not options.robot_params:
+        return []
+    path = Path(folder) / "robot_params.json"
+    path.write_text(json.dumps(dict(options.robot_params), indent=2) + "\n")
+    return ["--robot-params", str(path)]
+
+
+_FLAGS = {
+    "corridor_width_m": "--corridor-width",
+    "failed": "--fail",
+    "max_time_s": "--max-time",
+    "target_m": "--target",
+}
+"""The flags that are not their field's name (``add_world_arguments`` agrees)."""

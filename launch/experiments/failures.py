@@ -26,7 +26,7 @@ RUNTIMES = ("local", "distributed")
 
 FAILED_COUNTS = (0, 2, 4, 6)
 QUICK_FAILED_COUNTS = (0, 6)
-BASE = ScenarioOptions(start_jammed=True, jam=True)
+BASE = ScenarioOptions(start_jammed=True, jam="auto")
 QUICK_MAX_TIME_S = 60.0
 """--quick stops a run after a minute: the unfailed robot arrives in under 45 s."""
 F_ACTIVE_TOLERANCE = 0.1

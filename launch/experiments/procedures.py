@@ -12,15 +12,24 @@ import math
 import shutil
 import subprocess
 import sys
+import tempfile
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bcsr.agents.policy import TrackingGoal, decide_all
+from bcsr.agents.policy import TrackingGoal
+from bcsr.world.runtime.local import control_loop, holding
 from bcsr.launch.experiments.trials import Trial, thin
 from bcsr.launch.sim import run
+from bcsr.world.scenario_arguments import (
+    TASK_FIELDS,
+    WORLD_FIELDS,
+    robot_params_argv,
+    scenario_argv,
+)
 from bcsr.world.scenario import ScenarioOptions, build, build_simulation
 
 Result = tuple[dict[str, Any], dict[str, list[float]]]
@@ -45,34 +54,6 @@ def scenario(trial: Trial) -> Result:
     return summary, series
 
 
-def launch_flags(options: ScenarioOptions) -> list[str]:
-    """``bcsr launch`` flags for the same scenario (failed subunits excluded)."""
-    flags = [
-        "--subunits", str(options.subunits),
-        "--arena", options.arena,
-        "--corridor-width", str(options.corridor_width_m),
-        "--start", options.start,
-        "--seed", str(options.seed),
-        "--max-time", str(options.max_time_s),
-        "--na-desired", str(options.alignment_desired),
-        "--cost", options.cost,
-    ]  # fmt: skip
-    if options.target_m is not None:
-        flags += ["--target", f"{options.target_m[0]},{options.target_m[1]}"]
-    for flag, value in (
-        ("--align", options.align),
-        ("--jam", options.jam),
-        ("--start-jammed", options.start_jammed),
-    ):
-        if value:
-            flags.append(flag)
-    if options.rock is not None:
-        flags.append("--rock" if options.rock else "--no-rock")
-    if options.shape is not None:
-        flags += ["--shape", options.shape]
-    return flags
-
-
 DISTRIBUTED_GRACE_S = 15.0
 """After a distributed trial's time limit, how long ``bcsr launch`` has to stop its
 processes on SIGTERM before it is killed."""
@@ -89,7 +70,12 @@ def distributed(trial: Trial) -> Result:
     """
     options = trial.options
     command = [sys.executable, "-m", "bcsr.launch", "launch", "--clock", "lockstep"]
-    command += launch_flags(options) + ["--json"]
+    # The failed subunits are started and killed rather than failed from the start.
+    fields = tuple(f for f in WORLD_FIELDS + TASK_FIELDS if f != "failed")
+    command += scenario_argv(options, fields) + ["--json"]
+    if options.robot_params:
+        folder = Path(tempfile.mkdtemp(prefix="bcsr-trial-"))
+        command += robot_params_argv(options, folder)
     if options.failed:
         command += ["--kill", ",".join(map(str, options.failed)) + "@0"]
     launcher = subprocess.Popen(
@@ -136,24 +122,19 @@ PULL_TARGET_M = (-5.0, 0.0)
 """Far behind the start, straight away from the load cell: the pull direction."""
 
 
-def _drive(simulation, goal, jam: bool, seconds: float, on_tick: Callable) -> None:  # noqa: ANN001
-    """Each subunit runs its local tracking decision toward ``goal`` for ``seconds``."""
-    n = simulation.subunit_count
+def _drive(simulation, goal, seconds: float, on_tick: Callable) -> None:  # noqa: ANN001
+    """Each subunit runs its local tracking decision toward ``goal`` for ``seconds``.
+
+    The pumps run as ``goal.jam`` says. ``on_tick`` sees each state the ticks reach.
+    """
     ticks = round(seconds / simulation.parameters.control_period_s)
-    pumps = np.full(n, jam)
-    for _ in range(ticks):
-        state = simulation.state()
-        centre = (state.positions_m.sum(axis=0) / n).tolist()
-        eta = decide_all(
-            state.positions_m.tolist(),
-            state.headings_rad.tolist(),
-            (~state.failed).tolist(),
-            state.time_s,
-            goal,
-            centre,
-        )
-        state = simulation.step(np.array(eta, dtype=np.int8), pumps & ~state.failed)
-        on_tick(state)
+    control_loop(
+        simulation,
+        holding(goal),
+        ticks,
+        lambda state, status, eta, goal: on_tick(state),
+        goal=goal,
+    )
 
 
 def grasp(trial: Trial) -> Result:
@@ -172,17 +153,19 @@ def grasp(trial: Trial) -> Result:
     times, forces = [], []
 
     def record(state) -> None:  # noqa: ANN001
-        times.append(state.time_s)
-        forces.append(state.readouts["load_cell_force_n"])
+        # Each phase starts from the state the last one ended in: read it once.
+        if state.time_s > (times[-1] if times else 0.0):
+            times.append(state.time_s)
+            forces.append(state.readouts["load_cell_force_n"])
 
     toward = TrackingGoal(target_m=object_m, lifters="vibrate", jam=False)
-    _drive(simulation, toward, False, APPROACH_S * scale, record)
+    _drive(simulation, toward, APPROACH_S * scale, record)
     pull_starts_s = simulation.time_s
     if jammed:
-        _drive(simulation, toward, True, JAM_HOLD_S, record)
+        _drive(simulation, replace(toward, jam=True), JAM_HOLD_S, record)
         pull_starts_s = simulation.time_s
     away = TrackingGoal(target_m=PULL_TARGET_M, lifters="vibrate", jam=jammed)
-    _drive(simulation, away, jammed, PULL_S * scale, record)
+    _drive(simulation, away, PULL_S * scale, record)
     pulling = [f for t, f in zip(times, forces, strict=True) if t > pull_starts_s]
     summary = {
         "max_pull_force_n": max(pulling),
@@ -219,29 +202,7 @@ def compression(trial: Trial) -> Result:
     simulation, task = build(options)
     n = simulation.subunit_count
     period_s = simulation.parameters.control_period_s
-    state = simulation.state()
-    goal = None
-    for _ in range(round(SHAPE_TIME_S * scale / period_s)):
-        status = task.update(state)
-        if status.done:
-            break
-        eta = (
-            np.zeros(n, dtype=np.int8)
-            if goal is None
-            else np.array(
-                decide_all(
-                    state.positions_m.tolist(),
-                    state.headings_rad.tolist(),
-                    (~state.failed).tolist(),
-                    state.time_s,
-                    goal,
-                    (state.positions_m.sum(axis=0) / n).tolist(),
-                ),
-                dtype=np.int8,
-            )
-        )
-        state = simulation.step(eta, np.zeros(n, dtype=bool))
-        goal = status.goal
+    state = control_loop(simulation, task.update, round(SHAPE_TIME_S * scale / period_s))
     shape_rms_m = task.update(state).metrics["shape_rms_m"]
     still = np.zeros(n, dtype=np.int8)
     stopped = np.ones(n, dtype=bool)

@@ -23,7 +23,7 @@ RUNTIMES = ("local", "distributed")
 CONDITIONS = {
     "none": ScenarioOptions(),
     "alignment": ScenarioOptions(align=True),
-    "alignment + jamming": ScenarioOptions(align=True, jam=True),
+    "alignment + jamming": ScenarioOptions(align=True, jam="auto"),
 }
 QUICK_MAX_TIME_S = 60.0
 """--quick stops runs after a minute: enough for every condition to arrive or nearly."""

@@ -8,10 +8,9 @@ whether to jam. Also here: f_active, eq (12), the failure metric.
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
-
 from bcsr.agents import paper, policy
 from bcsr.agents.alignment import LifterBehaviour, normalised_alignment
+from numpy.typing import ArrayLike
 
 
 def centre_of_geometry(positions_m: ArrayLike) -> np.ndarray:
@@ -56,7 +55,7 @@ class TrackingOptions:
     align: bool = False
     jam: bool = False
     rock: bool = False
-    alignment_desired: float = paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION
+    na_desired: float = paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION
 
 
 @dataclass(frozen=True)
@@ -83,7 +82,7 @@ def algorithm1_mode(
     soften. In a corridor the lifters rock at 0.2 Hz instead (§III-A-b).
     """
     na = normalised_alignment_of(headings_rad, target_direction)
-    aligned = na >= options.alignment_desired
+    aligned = na >= options.na_desired
     jam = jammed_already or (options.jam and aligned)
     if options.rock:
         lifters: LifterBehaviour = "rock"

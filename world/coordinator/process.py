@@ -15,7 +15,6 @@ import time
 from collections.abc import Sequence
 
 import zenoh
-
 from bcsr.agents import protocol
 from bcsr.agents.bus import (
     Inbox,
@@ -25,17 +24,19 @@ from bcsr.agents.bus import (
     guarded,
     open_session,
 )
-from bcsr.launch.task_arguments import add_task_arguments, scenario_from_arguments
-from bcsr.world.runtime.frames import goal_message, world_state
-from bcsr.world.scenario_arguments import add_world_arguments
-from bcsr.world.scenario import build_task
 from bcsr.world.coordinator.tasks import Task
+from bcsr.world.runtime.frames import goal_message, world_state
+from bcsr.world.scenario import build_task
+from bcsr.world.scenario_arguments import (
+    add_scenario_arguments,
+    scenario_from_arguments,
+)
 
 log = logging.getLogger("bcsr.coordinator")
 
 LINGER_S = 10.0
 """Longest the coordinator stays after its outcome for the world to finish; the world
-lingers at most 5 s for the outcome (``world.world_process.OUTCOME_WAIT_S``)."""
+lingers at most 5 s for the outcome (``bcsr.world.runtime.tick_loop.OUTCOME_WAIT_S``)."""
 
 
 class Coordinator:
@@ -161,8 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Publish the task's goals (targets, shapes, Algorithm 1's mode and "
         "jamming) from the world's state frames; report the outcome.",
     )
-    add_world_arguments(parser)
-    add_task_arguments(parser)
+    add_scenario_arguments(parser)
     add_process_arguments(parser)
     return parser
 

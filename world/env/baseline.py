@@ -6,11 +6,10 @@ tracking role, Algorithm 1's broadcast lifter behaviour (alignment, rocking), eq
 for shapes. Before the coordinator's first goal it lifts, as an agent does.
 """
 
-from numpy.typing import NDArray
-
 from bcsr.agents.policy import ShapeGoal, TrackingGoal, decide
 from bcsr.agents.tracking import TrackingCost
 from bcsr.world.env.observation import INDEX, lifters_of
+from numpy.typing import NDArray
 
 LIFT_ACTION = 1
 """The action of η = 0 (actions are η + 1: 0 drives backward, 2 forward)."""

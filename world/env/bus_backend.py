@@ -18,16 +18,13 @@ from typing import Any
 
 import numpy as np
 import zenoh
-
 from bcsr.agents import protocol
 from bcsr.agents.bus import BusOptions, Inbox, guarded, open_session
 from bcsr.agents.policy import Goal
-from bcsr.world.physics.arenas import make_arena
-from bcsr.world.runtime.frames import goal_message, world_state
-from bcsr.world.physics.parameters import RobotParameters
-from bcsr.world.rendering import Scenery, Wall
-from bcsr.world.scenario import ScenarioOptions
 from bcsr.world.physics.simulation import WorldState
+from bcsr.world.rendering import Scenery, Wall
+from bcsr.world.runtime.frames import goal_message, world_state
+from bcsr.world.scenario import ScenarioOptions, build_arena
 
 
 class BusBackend:
@@ -35,15 +32,8 @@ class BusBackend:
 
     def __init__(self, scenario: ScenarioOptions, options: dict[str, Any]) -> None:
         self.subunits = scenario.subunits
-        self.subunit_spacing_m = RobotParameters(
-            subunit_count=scenario.subunits
-        ).subunit_spacing_m
-        arena_options = (
-            {"width_m": scenario.corridor_width_m}
-            if scenario.arena == "corridor"
-            else {}
-        )
-        self._walls = make_arena(scenario.arena, **arena_options).walls()
+        self.subunit_spacing_m = scenario.robot.subunit_spacing_m
+        self._walls = build_arena(scenario).walls()
         self.timeout_s = float(options["timeout_s"])
         self.endpoint = options["connect"]
         self.keys = protocol.Keys(options["robot"])
@@ -243,7 +233,7 @@ class BusBackend:
             raise ValueError(
                 f"the world for robot {self.keys.robot!r} has "
                 f"{self._frame.subunit_count} subunits; this env was made with "
-                f"n_subunits={self.subunits}: start the world with --subunits "
+                f"subunits={self.subunits}: start the world with --subunits "
                 f"{self.subunits}"
             )
         return world_state(self._frame)

@@ -3,7 +3,7 @@
 ```python
 from bcsr.world import bcsr_v0
 
-env = bcsr_v0.parallel_env(n_subunits=12, task="track", align=True)
+env = bcsr_v0.parallel_env(subunits=12, align=True)
 observations, infos = env.reset(seed=0)
 while env.agents:
     actions = {agent: env.action_space(agent).sample() for agent in env.agents}
@@ -18,7 +18,7 @@ tick (0.1 s). The physics is the world process's (``bcsr.world.physics.simulatio
 options and seed give the same run as ``bcsr sim`` and ``bcsr launch --clock
 lockstep``. The paper's own controller is ``bcsr_v0.baseline_action``.
 
-- **Agents**: ``subunit_0`` … ``subunit_{N-1}`` in loop order (N = ``n_subunits``).
+- **Agents**: ``subunit_0`` … ``subunit_{N-1}`` in loop order (N = ``subunits``).
 - **Actions**: ``Discrete(3)``, η + 1: 0 drives backward (push), 1 lifts (η = 0: wheg
   stowed, vibrating), 2 drives forward (pull).
 - **Observations**: ``Box`` of 18 float64 entries, what the subunit itself can know
@@ -51,26 +51,38 @@ positions fell this tick (m). Every agent gets the same.
 ``distance_m`` (tracking: centre to target) or ``shape_rms_m`` (shapes).
 
 **Options** (keywords of ``parallel_env``; an unknown or invalid one is a ``ValueError``
-naming it):
+naming it). The scenario's options have the names they have everywhere
+(``bcsr.world.scenario.ScenarioOptions``; ``bcsr sim --help`` gives the same as
+flags):
 
-- ``n_subunits`` (12): N ≥ 6 (even for a line start).
-- ``task`` (``"track"``): ``"track"`` (open floor), ``"shape"`` (with ``shape``) or
-  ``"corridor"`` (tracking through a corridor narrower than the robot, with lifters
-  rocking at 0.2 Hz).
-- ``shape`` (None): ``"circle"``, ``"line"``, ``"c"`` or ``"triangle"``, for the shape
-  task.
-- ``target`` (None): the target (x, y) in metres; None is the arena's (1.5 m ahead on
-  the open floor, past the exit in the corridor); for shapes, the shape's centre
+- ``subunits`` (12): N ≥ 6 (even for a line start).
+- ``arena`` (``"open"``): ``"open"``, ``"corridor"`` (a corridor narrower than the
+  robot, ``corridor_width_m`` wide, 0.4 m; lifters rock at 0.2 Hz there unless
+  ``rock`` says otherwise), ``"cube"``, ``"cylinder"`` (an object on a load cell) or
+  ``"plates"`` (compression plates).
+- ``shape`` (None): ``"circle"``, ``"line"``, ``"c"`` or ``"triangle"``: form it
+  instead of tracking a target.
+- ``target_m`` (None): the target (x, y) in metres; None is the arena's (1.5 m ahead
+  on the open floor, past the exit in the corridor); for shapes, the shape's centre
   (None: where the robot starts).
-- ``align`` (False): Algorithm 1 broadcasts "align" to lifters while NA < NA_desired.
+- ``align`` (False): Algorithm 1 broadcasts "align" to lifters while NA < NA_desired
+  (``na_desired``, 0.8); ``cost`` (``"linearised"``): the role rule, eq (5), or
+  ``"exact"``, eq (4).
 - ``jam`` (``"never"``): ``"auto"`` jams by Algorithm 1's rule (once NA ≥ NA_desired,
   then stays jammed), ``"never"``, or ``"always"`` (every pump on from the start, and
-  Algorithm 1 treats the robot as jammed: no alignment).
+  Algorithm 1 treats the robot as jammed: no alignment); ``start_jammed`` (False):
+  start fully jammed, and stay so.
+- ``start`` (``"circle"``): ``"circle"`` or ``"line"``.
+- ``robot_params`` ({}): robot parameters that differ from the defaults
+  (``bcsr.world.physics.parameters.RobotParameters``), as a mapping or the path of a
+  JSON or TOML file, as ``bcsr sim --robot-params``.
+
+and the env's own:
+
 - ``failures`` (None): ``{step: [subunit ids]}``; those subunits fail after that many
   steps (0: from the start) and leave ``env.agents``. A failed subunit neither drives
   nor vibrates, and its pump is off.
 - ``max_cycles`` (3000, 300 s): ticks before truncation.
-- ``start`` (``"circle"``): ``"circle"`` or ``"line"``; ``corridor_width`` (0.4 m).
 - ``render_mode`` (None): ``"rgb_array"`` (``render()`` returns a 480 × 480 × 3 uint8
   picture) or ``"human"`` (a matplotlib window).
 - ``backend`` (``"local"``): ``"local"`` steps the physics in this process; ``"bus"``
@@ -84,60 +96,29 @@ naming it):
 
 **Version history**
 
-- v0: first release.
+- v0: first release. Since bcsr 0.2 its options have the scenario's names
+  (``subunits``, ``target_m``, ``arena``, ``corridor_width_m``; no ``task``): the
+  dynamics are unchanged.
 """
 
 import dataclasses
-import math
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from bcsr.agents.policy import Goal
+from bcsr.agents.tracking import tracking_eta
+from bcsr.world import rendering
+from bcsr.world.coordinator import algorithm1
+from bcsr.world.coordinator.tasks import ShapeTask, Task, TrackingTask
+from bcsr.world.env import observation as local
+from bcsr.world.env.baseline import LIFT_ACTION, baseline_action, baseline_actions
+from bcsr.world.env.options import DEFAULTS, RENDER_MODES, check_options
+from bcsr.world.env.window import Window, check_display
+from bcsr.world.physics.simulation import SEED_MAX, WorldState
+from bcsr.world.scenario import build_task
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import conversions
-
-from bcsr.world.coordinator import algorithm1
-from bcsr.agents.policy import Goal
-from bcsr.world.coordinator.shapes import SHAPE_NAMES
-from bcsr.agents.tracking import tracking_eta
-from bcsr.world.env import observation as local
-from bcsr.world import rendering
-from bcsr.world.env.baseline import LIFT_ACTION, baseline_action, baseline_actions
-from bcsr.world.scenario import ScenarioOptions, build_task
-from bcsr.world.physics.simulation import SEED_MAX, WorldState
-from bcsr.world.coordinator.tasks import ShapeTask, Task, TrackingTask
-
-TASKS = ("track", "shape", "corridor")
-JAM_MODES = ("auto", "never", "always")
-RENDER_MODES = ("rgb_array", "human")
-BACKENDS = ("local", "bus")
-MAX_SEED = SEED_MAX
-"""Largest seed: what the wire protocol's reset carries."""
-_INTEGER_TYPES = (int, np.integer)
-_PLAIN_INTEGER_TYPES = frozenset(
-    (int, np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16, np.uint32)
-)
-"""Action types the step checks in one go; anything else is checked one by one."""
-
-DEFAULTS: dict[str, Any] = {
-    "n_subunits": 12,
-    "task": "track",
-    "shape": None,
-    "target": None,
-    "align": False,
-    "jam": "never",
-    "failures": None,
-    "max_cycles": 3000,
-    "start": "circle",
-    "corridor_width": 0.4,
-    "render_mode": None,
-    "backend": "local",
-    "connect": "tcp/127.0.0.1:7447",
-    "robot": "robot",
-    "timeout_s": 10.0,
-}
-"""Every option of ``parallel_env`` and its default; see the module docstring."""
 
 __all__ = [
     "DEFAULTS",
@@ -150,139 +131,15 @@ __all__ = [
     "raw_env",
 ]
 
+_INTEGER_TYPES = (int, np.integer)
+_PLAIN_INTEGER_TYPES = frozenset(
+    (int, np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16, np.uint32)
+)
+"""Action types the step checks in one go; anything else is checked one by one."""
+
 
 def _agent(index: int) -> str:
     return f"subunit_{index}"
-
-
-def _failure_schedule(failures: Any, subunits: int) -> dict[int, tuple[int, ...]]:
-    """``failures`` checked: steps ≥ 0 to ids within 0..N-1, each id failing once."""
-    if failures is None:
-        return {}
-    if not isinstance(failures, Mapping):
-        raise ValueError(
-            f"failures must map a step to subunit ids, e.g. {{50: [2, 7]}}; "
-            f"got {failures!r}"
-        )
-    schedule: dict[int, tuple[int, ...]] = {}
-    seen: set[int] = set()
-    for step, ids in failures.items():
-        if isinstance(step, bool) or not isinstance(step, int | np.integer) or step < 0:
-            raise ValueError(f"failures: step {step!r} must be an integer ≥ 0")
-        try:
-            members = (ids,) if isinstance(ids, int | np.integer) else tuple(ids)
-        except TypeError:
-            raise ValueError(
-                f"failures: step {step} must map to subunit ids, got {ids!r}"
-            ) from None
-        for subunit in members:
-            if isinstance(subunit, bool) or not isinstance(subunit, int | np.integer):
-                raise ValueError(f"failures: subunit id {subunit!r} is not an integer")
-            if not 0 <= subunit < subunits:
-                raise ValueError(
-                    f"failures: subunit id {subunit} is outside 0..{subunits - 1}"
-                )
-            if subunit in seen:
-                raise ValueError(f"failures: subunit {subunit} fails more than once")
-            seen.add(int(subunit))
-        schedule[int(step)] = tuple(int(s) for s in members)
-    return schedule
-
-
-def _scenario(options: dict[str, Any], failed_at_start: tuple[int, ...]):  # noqa: ANN202
-    """The ScenarioOptions the options describe (the seed is set at each reset)."""
-    task = options["task"]
-    target = options["target"]
-    if target is not None:
-        try:
-            target = (float(target[0]), float(target[1]))
-        except (TypeError, ValueError, IndexError):
-            raise ValueError(
-                f"target must be (x, y) in metres, got {target!r}"
-            ) from None
-        if len(options["target"]) != 2:
-            raise ValueError(
-                f"target must be (x, y) in metres, got {options['target']!r}"
-            )
-    if task == "shape" and options["shape"] is None:
-        raise ValueError(f"task 'shape' needs a shape: one of {', '.join(SHAPE_NAMES)}")
-    if task != "shape" and options["shape"] is not None:
-        raise ValueError(f"shape is only for task 'shape', not {task!r}")
-    try:
-        return ScenarioOptions(
-            subunits=int(options["n_subunits"]),
-            target_m=target,
-            align=bool(options["align"]),
-            jam=options["jam"] == "auto",
-            arena="corridor" if task == "corridor" else "open",
-            corridor_width_m=float(options["corridor_width"]),
-            shape=options["shape"] if task == "shape" else None,
-            failed=failed_at_start,
-            start=options["start"],
-        )
-    except (TypeError, ValueError) as error:
-        raise ValueError(str(error)) from None
-
-
-def check_options(options: dict[str, Any]) -> dict[str, Any]:
-    """All options, defaults filled in; a ValueError names every unknown or bad one."""
-    unknown = sorted(set(options) - set(DEFAULTS))
-    if unknown:
-        raise ValueError(
-            f"unknown option{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}; "
-            f"bcsr_v0 takes {', '.join(DEFAULTS)}"
-        )
-    merged = {**DEFAULTS, **options}
-    for name, allowed in (
-        ("task", TASKS),
-        ("jam", JAM_MODES),
-        ("backend", BACKENDS),
-        ("render_mode", (None, *RENDER_MODES)),
-    ):
-        if merged[name] not in allowed:
-            raise ValueError(
-                f"{name} must be one of {', '.join(map(repr, allowed))}, "
-                f"got {merged[name]!r}"
-            )
-    subunits = merged["n_subunits"]
-    if isinstance(subunits, bool) or not isinstance(subunits, int | np.integer):
-        raise ValueError(f"n_subunits must be an integer, got {subunits!r}")
-    if not isinstance(merged["align"], bool | np.bool_):
-        raise ValueError(f"align must be True or False, got {merged['align']!r}")
-    width = merged["corridor_width"]
-    if isinstance(width, bool) or not isinstance(width, int | float | np.floating):
-        raise ValueError(f"corridor_width must be a number of metres, got {width!r}")
-    cycles = merged["max_cycles"]
-    if (
-        isinstance(cycles, bool)
-        or not isinstance(cycles, int | np.integer)
-        or cycles < 1
-    ):
-        raise ValueError(f"max_cycles must be a positive integer, got {cycles!r}")
-    timeout = merged["timeout_s"]
-    if (
-        isinstance(timeout, bool)
-        or not isinstance(timeout, int | float)
-        or not 0 < timeout < math.inf
-    ):
-        raise ValueError(f"timeout_s must be a positive number, got {timeout!r}")
-    return merged
-
-
-NON_INTERACTIVE_BACKENDS = ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
-"""matplotlib backends that cannot open a window."""
-
-
-def _check_display() -> None:
-    """``render_mode="human"`` opens a matplotlib window: refuse if none can open."""
-    import matplotlib
-
-    backend = matplotlib.get_backend().lower()
-    if backend in NON_INTERACTIVE_BACKENDS:
-        raise ValueError(
-            f"render_mode 'human' needs a display, but matplotlib's backend is "
-            f"{backend!r} (no window can open here); use render_mode='rgb_array'"
-        )
 
 
 class BcsrEnv(ParallelEnv):
@@ -296,14 +153,12 @@ class BcsrEnv(ParallelEnv):
     }
 
     def __init__(self, **options: Any) -> None:
-        self.options = check_options(options)
-        subunits = int(self.options["n_subunits"])
-        self._schedule = _failure_schedule(self.options["failures"], subunits)
-        self._scenario = _scenario(self.options, self._schedule.get(0, ()))
+        self.options, self._scenario, self._schedule = check_options(options)
+        subunits = self._scenario.subunits
         self.max_cycles = int(self.options["max_cycles"])
         self.render_mode = self.options["render_mode"]
         if self.render_mode == "human":
-            _check_display()
+            check_display()
         self.jam_mode = self.options["jam"]
         self.possible_agents = [_agent(i) for i in range(subunits)]
         self.agents: list[str] = []
@@ -344,9 +199,11 @@ class BcsrEnv(ParallelEnv):
             if (
                 isinstance(seed, bool)
                 or not isinstance(seed, int | np.integer)
-                or not 0 <= seed <= MAX_SEED
+                or not 0 <= seed <= SEED_MAX
             ):
-                raise ValueError(f"seed must be an integer in 0..2**62, got {seed!r}")
+                raise ValueError(
+                    f"seed must be an integer in 0..{SEED_MAX}, got {seed!r}"
+                )
             self._seeds = np.random.default_rng(seed)
             episode_seed = int(seed)
         else:
@@ -357,8 +214,6 @@ class BcsrEnv(ParallelEnv):
         state = self._backend.reset(scenario)
         self._task: Task = build_task(scenario)
         self._task.start(state)
-        if self.jam_mode == "always" and isinstance(self._task, TrackingTask):
-            self._task.hold_jammed()
         self._failed = state.failed.copy()
         self._desired = None
         if isinstance(self._task, ShapeTask):
@@ -606,23 +461,14 @@ class BcsrEnv(ParallelEnv):
         return rendering.draw(scene, rendering.view_box(state.positions_m, others))
 
     def _show(self, picture: np.ndarray) -> None:
-        import matplotlib.pyplot as plt
-
         if self._window is None:
-            plt.ion()
-            figure, axes = plt.subplots(figsize=(5, 5))
-            axes.set_axis_off()
-            self._window = (figure, axes.imshow(picture))
-        else:
-            self._window[1].set_data(picture)
-        plt.pause(1.0 / self.metadata["render_fps"])
+            self._window = Window(self.metadata["render_fps"])
+        self._window.show(picture)
 
     def close(self) -> None:
         """Close the window (human mode) and the backend."""
         if self._window is not None:
-            import matplotlib.pyplot as plt
-
-            plt.close(self._window[0])
+            self._window.close()
             self._window = None
         self._backend.close()
 

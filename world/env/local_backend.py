@@ -1,21 +1,18 @@
 """The PettingZoo env's in-process backend: the physics core in this process."""
 
 import numpy as np
-
 from bcsr.agents.policy import Goal
-from bcsr.world.physics.parameters import RobotParameters
-from bcsr.world.rendering import Scenery, Wall, scenery_of
-from bcsr.world.scenario import ScenarioOptions, build_simulation
 from bcsr.world.physics.simulation import Simulation, WorldState
+from bcsr.world.rendering import Scenery, Wall, scenery_of
+from bcsr.world.runtime.local import step
+from bcsr.world.scenario import ScenarioOptions, build_simulation
 
 
 class LocalBackend:
     """Steps a ``Simulation`` built from the env's scenario."""
 
     def __init__(self, scenario: ScenarioOptions) -> None:
-        self.subunit_spacing_m = RobotParameters(
-            subunit_count=scenario.subunits
-        ).subunit_spacing_m
+        self.subunit_spacing_m = scenario.robot.subunit_spacing_m
         self._simulation: Simulation | None = None
         self.max_ticks = 1  # the bus backend's; the env truncates by itself
 
@@ -26,7 +23,7 @@ class LocalBackend:
 
     def step(self, eta: np.ndarray, pumps: np.ndarray, goal: Goal) -> WorldState:
         """One control tick with these η and pumps (``goal`` is for the bus)."""
-        return self._simulation.step(eta, pumps)
+        return step(self._simulation, eta, pumps)
 
     def fail(self, subunit_ids: tuple[int, ...]) -> None:
         """These subunits fail from the next tick on."""

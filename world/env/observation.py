@@ -12,10 +12,9 @@ import functools
 import math
 
 import numpy as np
-from numpy.typing import NDArray
-
 from bcsr.agents.alignment import LIFTER_BEHAVIOURS
 from bcsr.agents.policy import Goal, TrackingGoal, target_direction_rad
+from numpy.typing import NDArray
 
 FIELDS = (
     "relative_heading_rad",

@@ -13,9 +13,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
-
 from bcsr.world.physics.parameters import RobotParameters
+from numpy.typing import NDArray
 
 
 @dataclass(frozen=True)

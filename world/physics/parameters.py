@@ -139,3 +139,22 @@ class SimulationParameters:
     def physics_step_s(self) -> float:
         """Duration of one pymunk step."""
         return self.control_period_s / self.physics_substeps
+
+
+def check_stable(robot: RobotParameters, simulation: SimulationParameters) -> None:
+    """Refuse a physics step too long for the wheg's motor force (ValueError).
+
+    The motor force is explicit in time: stable while (f_w / v_max) × step / mass < 2.
+    """
+    stiffness = (
+        robot.wheg_traction_n
+        / robot.wheg_speed_mps
+        * simulation.physics_step_s
+        / (robot.subunit_mass_kg + robot.membrane_mass_per_subunit_kg)
+    )
+    if stiffness >= 2.0:
+        raise ValueError(
+            f"physics step {simulation.physics_step_s:.4f} s is too long for the "
+            f"wheg's motor force (stability {stiffness:.2f} must stay below 2): use "
+            "more physics_substeps, or a smaller wheg_traction_n / wheg_speed_mps"
+        )

@@ -34,10 +34,9 @@ import math
 import numpy as np
 import pymunk
 import pymunk.batch
-from numpy.typing import NDArray
-
 from bcsr.world.physics.layout import LoopLayout
 from bcsr.world.physics.parameters import RobotParameters
+from numpy.typing import NDArray
 
 SUBUNIT_CATEGORY = 0b001
 MEMBRANE_CATEGORY = 0b010

@@ -11,13 +11,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pymunk
-from numpy.typing import ArrayLike, NDArray
-
 from bcsr.world.physics import layout as loop_layout
 from bcsr.world.physics.arenas import Arena, make_arena
 from bcsr.world.physics.jamming import next_jam_level
-from bcsr.world.physics.parameters import RobotParameters, SimulationParameters
+from bcsr.world.physics.parameters import (
+    RobotParameters,
+    SimulationParameters,
+    check_stable,
+)
 from bcsr.world.physics.robot import Robot
+from numpy.typing import ArrayLike, NDArray
 
 STARTS = ("circle", "line")
 """Initial configurations of the loop."""
@@ -51,7 +54,10 @@ def initial_rotation_rad(seed: int | None) -> float:
 
 
 class Simulation:
-    """The robot in its arena, advanced one control period at a time."""
+    """The robot in its arena, advanced one control period at a time.
+
+    The simulated plant of the world's tick loop (``bcsr.world.runtime.plant.Plant``).
+    """
 
     def __init__(
         self,
@@ -76,19 +82,7 @@ class Simulation:
         if not 0.0 <= jam_level <= 1.0:
             raise ValueError(f"jam_level must be within [0, 1], got {jam_level}")
 
-        rp = self.robot_parameters
-        stiffness = (
-            rp.wheg_traction_n
-            / rp.wheg_speed_mps
-            * self.parameters.physics_step_s
-            / (rp.subunit_mass_kg + rp.membrane_mass_per_subunit_kg)
-        )
-        if stiffness >= 2.0:
-            raise ValueError(
-                f"physics step {self.parameters.physics_step_s:.4f} s is too long "
-                f"for the wheg's motor force (stability {stiffness:.2f} must stay "
-                "below 2): use more physics_substeps"
-            )
+        check_stable(self.robot_parameters, self.parameters)
         self.space = pymunk.Space()
         self.space.iterations = self.parameters.solver_iterations
         self.arena.build(self.space)
@@ -112,6 +106,27 @@ class Simulation:
     def subunit_count(self) -> int:
         """N."""
         return self.robot_parameters.subunit_count
+
+    @property
+    def control_period_s(self) -> float:
+        """How long one ``step`` lasts."""
+        return self.parameters.control_period_s
+
+    def poses(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Every subunit's position (N, 2) and heading (N,), straight from the robot.
+
+        Cheaper than ``state()``: the tick loop reads them between every two ticks,
+        on the path every agent waits on.
+        """
+        return self.robot.subunit_poses()
+
+    def recording_header(self) -> dict[str, object]:
+        """What a recording needs to draw this simulation's runs."""
+        return {
+            "spacing_m": self.robot_parameters.subunit_spacing_m,
+            "control_period_s": self.parameters.control_period_s,
+            "walls": [list(map(list, wall)) for wall in self.arena.walls()],
+        }
 
     def fail(self, subunit_ids: Iterable[int]) -> None:
         """Mark subunits failed from now on: no drive, no vibration, pump off."""

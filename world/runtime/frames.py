@@ -5,7 +5,6 @@ tasks read simulation states, and both publish the tasks' goals on the bus.
 """
 
 import numpy as np
-
 from bcsr.agents import protocol
 from bcsr.agents.policy import Goal, TrackingGoal
 from bcsr.world.physics.simulation import WorldState

@@ -1,613 +1,33 @@
 """``bcsr world``: the world process, sole owner of the simulated robot.
 
-Each control tick it publishes a state frame, gathers the agents' commands and advances
-the pymunk model. Two clocks:
-
-- ``realtime``: a tick every 0.1 s of wall time; each subunit runs on its latest
-  command, and one whose commands are older than the command watchdog stops (no drive,
-  no vibration), as a real subunit would without a controller.
-- ``lockstep``: a tick advances as soon as every live agent has answered it and the
-  coordinator's goal for it has arrived, or after a timeout that is counted and
-  reported; runs as fast as the processes allow and gives exactly the trajectory of
-  ``bcsr sim`` with the same options.
-
-A subunit whose agent's liveliness token drops, or whose agent never joined, is failed:
-no drive, no vibration, pump off. When its agent comes back, it rejoins. A hardware
-bridge replaces this process by speaking the same protocol (``bcsr.agents.protocol``).
+It runs the tick loop (``bcsr.world.runtime.tick_loop``) around the pymunk simulation,
+or with ``--serve`` the episode server (``bcsr.world.runtime.episodes``) for the
+PettingZoo env. A hardware bridge runs the same loop around the real robot, so it
+speaks the same protocol (``bcsr.agents.protocol``).
 """
 
 import argparse
-import collections
-import dataclasses
-import json
-import logging
 import math
 import signal
 import sys
-import threading
-import time
 from collections.abc import Sequence
 
-import numpy as np
-import zenoh
-
 from bcsr.agents import protocol
-from bcsr.world.coordinator.algorithm1 import centre_of_geometry
 from bcsr.agents.bus import (
-    Inbox,
     add_process_arguments,
     bus_options,
     configure_logging,
-    guarded,
     open_session,
 )
-from bcsr.world.scenario_arguments import add_world_arguments
+from bcsr.world.runtime.episodes import EpisodeServer
 from bcsr.world.runtime.recording import Recorder
-from bcsr.world.scenario import ScenarioOptions, build_simulation
-from bcsr.world.physics.simulation import Simulation
-
-log = logging.getLogger("bcsr.world")
-
-JOIN_TIMEOUT_S = 20.0
-"""How long the world waits for every expected agent and the coordinator before its
-first tick; subunits whose agent has not joined by then start failed."""
-
-LOCKSTEP_TIMEOUT_S = 1.0
-"""Longest a lockstep tick waits for the live agents' commands (a subunit without one
-is stopped for the tick), and then for the coordinator's goal, before it counts a
-timeout."""
-
-OUTCOME_WAIT_S = 5.0
-"""Longest the world lingers after the task's last goal, for the coordinator's
-outcome."""
-
-LATENCY_SAMPLES = 100_000
-"""The command latencies kept for the run's p50/p99: the latest ones, so a day-long
-realtime run does not grow without bound (12 agents fill it in 14 minutes)."""
-
-COMMAND_WATCHDOG_S = 0.5
-"""Realtime: a subunit whose latest command is older than this stops: five control
-periods without word from its controller."""
-
-
-class WorldProcess:
-    """The tick loop around a Simulation, on the bus."""
-
-    def __init__(
-        self,
-        session: zenoh.Session,
-        keys: protocol.Keys,
-        simulation: Simulation,
-        clock: str,
-        expected: set[int],
-        max_time_s: float,
-        recorder: Recorder | None = None,
-        lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
-        command_watchdog_s: float = COMMAND_WATCHDOG_S,
-        scenario: ScenarioOptions | None = None,
-    ) -> None:
-        """``scenario``: serve episodes of it (``serve``), each started by a reset."""
-        self.session = session
-        self.keys = keys
-        self.simulation = simulation
-        self.lockstep = clock == "lockstep"
-        self.expected = expected
-        self.max_time_s = max_time_s
-        self.recorder = recorder
-        self.lockstep_timeout_s = lockstep_timeout_s
-        self.command_watchdog_s = command_watchdog_s
-        n = simulation.subunit_count
-        self.alive: set[int] = set()
-        self.coordinator_alive = False
-        self.dropped = 0
-        self.lockstep_timeouts = 0
-        self.running = True
-        self.outcome: dict | None = None
-        self.goal: protocol.GoalMessage | None = None
-        self.latest: list[protocol.CommandMessage | None] = [None] * n
-        self.latencies_s: collections.deque[float] = collections.deque(
-            maxlen=LATENCY_SAMPLES
-        )
-        self.received_at = [-math.inf] * n
-        self._agent_ids = {keys.command(i): i for i in range(n)}
-        # The open tick: its number, when its frame went out, and (lockstep) whose
-        # answers it still waits for. Commands and goals are taken in their zenoh
-        # callbacks, which wake the tick loop only when the tick is complete: one
-        # wake-up per tick instead of one per message.
-        self._open_seq = -1
-        self._published_at = 0.0
-        self._pending: set[int] = set()
-        self._goal_due = False
-        self._awaiting = "agents"  # or "goal": what the tick loop waits for
-        # Serving episodes: frame numbers run on across episodes, so a command or goal
-        # that answers a frame of an earlier episode can never be taken for this one.
-        self.scenario = scenario
-        self.episode = 0
-        self._next_seq = 0
-        self._first_seq = 0  # the current episode's first frame
-        self._reset_pending: protocol.ResetMessage | None = None
-        self._condition = threading.Condition()
-        self.presence = Inbox(keep_latest=False, condition=self._condition)
-        self.outcomes = Inbox(keep_latest=True, condition=self._condition)
-        liveliness = session.liveliness()
-        self._declared = [
-            liveliness.declare_token(keys.alive_world),
-            liveliness.declare_subscriber(
-                keys.alive_agents, self.presence.callback, history=True
-            ),
-            liveliness.declare_subscriber(
-                keys.alive_coordinator, self.presence.callback, history=True
-            ),
-            session.declare_subscriber(
-                keys.all_commands, guarded(self._on_command, self._error)
-            ),
-            session.declare_subscriber(keys.goal, guarded(self._on_goal, self._error)),
-            session.declare_subscriber(keys.outcome, self.outcomes.callback),
-            session.declare_subscriber(
-                keys.reset, guarded(self._on_reset, self._error)
-            ),
-        ]
-        self.state_publisher = session.declare_publisher(keys.state, express=True)
-        self.event_publisher = session.declare_publisher(keys.event)
-
-    def _error(self, error: Exception) -> None:
-        with self._condition:
-            self.dropped += 1
-        log.exception("message dropped: %s", error)
-
-    # ------------------------------------------------------------------ events
-    def event(self, kind: str, subunit_id: int | None, detail: str = "") -> None:
-        """Publish an event (and record and log it), stamped with both clocks."""
-        message = protocol.EventMessage(
-            kind, subunit_id, self.simulation.time_s, time.time(), detail
-        )
-        self.event_publisher.put(protocol.encode(message))
-        if self.recorder is not None:
-            self.recorder.write({"kind": "event", **message.to_wire()})
-        log.info("%s %s %s", kind, "" if subunit_id is None else subunit_id, detail)
-
-    def _presence(self) -> None:
-        """Apply liveliness changes: agents joining, leaving, coming back."""
-        for key, _, kind in self.presence.drain():
-            if key == self.keys.alive_coordinator:
-                self.coordinator_alive = kind == zenoh.SampleKind.PUT
-                continue
-            subunit = self.keys.agent_id_of(key)
-            if subunit is None or subunit >= self.simulation.subunit_count:
-                with self._condition:
-                    self.dropped += 1
-                continue
-            if kind == zenoh.SampleKind.PUT:
-                self.alive.add(subunit)
-                if self.simulation.failed[subunit] and self.started:
-                    self.simulation.restore([subunit])
-                    self.event("rejoined", subunit)
-            else:
-                self.alive.discard(subunit)
-                if not self.simulation.failed[subunit]:
-                    self.simulation.fail([subunit])
-                    self.event("failed", subunit, "liveliness token dropped")
-
-    def _on_command(self, sample: zenoh.Sample) -> None:
-        """The command subscriber's callback: keep each subunit's newest command."""
-        key = str(sample.key_expr)
-        decoded = protocol.decode_command(
-            sample.payload.to_bytes(), self.simulation.subunit_count
-        )
-        command = decoded.message
-        with self._condition:
-            if command is None or self._agent_ids.get(key) != command.subunit_id:
-                self.dropped += 1
-                log.debug(
-                    "dropped command on %s: %s", key, decoded.error or "wrong key"
-                )
-                return
-            current = self.latest[command.subunit_id]
-            if current is not None and command.state_seq < current.state_seq:
-                return  # overtaken by a newer one
-            if command.state_seq < self._first_seq:
-                return  # answers a frame of an earlier episode
-            now = time.monotonic()
-            self.latest[command.subunit_id] = command
-            self.received_at[command.subunit_id] = now
-            if command.state_seq == self._open_seq:
-                if not command.safe_stop:
-                    self.latencies_s.append(now - self._published_at)
-                self._pending.discard(command.subunit_id)
-                self._notify_if_complete()
-
-    def _on_goal(self, sample: zenoh.Sample) -> None:
-        """The goal subscriber's callback: keep the coordinator's newest goal."""
-        decoded = protocol.decode_goal(sample.payload.to_bytes())
-        goal = decoded.message
-        with self._condition:
-            if goal is None:
-                self.dropped += 1
-                log.debug("dropped goal: %s", decoded.error)
-                return
-            if self.goal is not None and goal.seq < self.goal.seq:
-                return
-            if goal.state_seq < self._first_seq:
-                return  # computed from a frame of an earlier episode
-            self.goal = goal
-            if goal.state_seq >= self._open_seq:
-                self._goal_due = False
-                self._notify_if_complete()
-
-    def _on_reset(self, sample: zenoh.Sample) -> None:
-        """The reset subscriber's callback: note the request, wake the tick loop."""
-        decoded = protocol.decode_reset(
-            sample.payload.to_bytes(), self.simulation.subunit_count
-        )
-        with self._condition:
-            if decoded.message is None or self.scenario is None:
-                self.dropped += 1
-                log.debug("dropped reset: %s", decoded.error or "not serving (--serve)")
-                return
-            unservable = self._unservable(decoded.message)
-            if unservable:  # well formed, but not an episode this world can run
-                self.dropped += 1
-                log.warning("dropped reset %d: %s", decoded.message.seq, unservable)
-                # Said on the bus too, so the env can tell its user at once.
-                refusal = protocol.EventMessage(
-                    "refused",
-                    None,
-                    self.simulation.time_s,
-                    time.time(),
-                    f"reset {decoded.message.seq}: {unservable}",
-                )
-                self.event_publisher.put(protocol.encode(refusal))
-                return
-            self._reset_pending = decoded.message
-            self._condition.notify_all()
-
-    def _unservable(self, reset: protocol.ResetMessage) -> str:
-        """Why this world cannot start the episode ``reset`` asks for ("" if it can)."""
-        if reset.subunits and reset.subunits != self.simulation.subunit_count:
-            return (
-                f"it asks for {reset.subunits} subunits; this world has "
-                f"{self.simulation.subunit_count} (--subunits)"
-            )
-        try:
-            self._episode_scenario(reset)
-        except ValueError as error:
-            return str(error)
-        return ""
-
-    def _episode_scenario(self, reset: protocol.ResetMessage) -> ScenarioOptions:
-        """The scenario of the episode ``reset`` asks for (ValueError if none)."""
-        return dataclasses.replace(
-            self.scenario,
-            seed=reset.seed,
-            failed=tuple(reset.failed),
-            arena=reset.arena,
-            corridor_width_m=reset.corridor_width_m,
-            start=reset.start,
-        )
-
-    def _notify_if_complete(self) -> None:
-        if self.lockstep and not self._still_awaited():
-            self._condition.notify_all()
-
-    # ------------------------------------------------------------------ loop
-    started = False
-    wall_s = 0.0
-    frames_published = 0
-
-    def join(self, timeout_s: float) -> None:
-        """Wait for the expected agents and the coordinator, then fail the absent."""
-        deadline = time.monotonic() + timeout_s
-        while self.running and time.monotonic() < deadline:
-            self._presence()
-            if self.expected <= self.alive and self.coordinator_alive:
-                break
-            self.presence.wait(min(0.1, max(0.0, deadline - time.monotonic())))
-        self._presence()
-        for subunit in range(self.simulation.subunit_count):
-            if subunit not in self.alive and not self.simulation.failed[subunit]:
-                self.simulation.fail([subunit])
-                self.event("failed", subunit, "never joined")
-        self.started = True
-        self.event("started", None, f"{len(self.alive)} agents")
-
-    def frame(self, seq: int) -> protocol.StateFrame:
-        """The state frame ``seq`` of the simulation as it is now."""
-        simulation = self.simulation
-        # Straight from the robot rather than through Simulation.state(): this runs
-        # between every two ticks, on the path every agent waits on.
-        positions, headings = simulation.robot.subunit_poses()
-        x, y = positions.T.tolist()
-        centre_x, centre_y = centre_of_geometry(positions).tolist()
-        return protocol.StateFrame(
-            seq=seq,
-            time_s=simulation.time_s,
-            x_m=x,
-            y_m=y,
-            heading_rad=headings.tolist(),
-            centre_m=(centre_x, centre_y),
-            failed=np.flatnonzero(simulation.failed).tolist(),
-            jam_level=simulation.jam_level,
-            goal=self.goal,
-            dropped=self.dropped,
-            lockstep=self.lockstep,
-            episode=self.episode,
-        )
-
-    def _open(self, seq: int) -> None:
-        """Open tick ``seq``: from now on its answers are counted."""
-        with self._condition:
-            self._open_seq = seq
-            self._published_at = time.monotonic()
-            self._pending = {
-                i
-                for i in self.alive
-                if not self.simulation.failed[i]
-                and (self.latest[i] is None or self.latest[i].state_seq < seq)
-            }
-            # The coordinator's goal for this tick, too: it says whether the task
-            # ended here, so the run stops on the same tick as ``bcsr sim``.
-            self._goal_due = self.coordinator_alive and (
-                self.goal is None or self.goal.state_seq < seq
-            )
-            self._awaiting = "agents"
-
-    def _await(self, seq: int, awaiting: str, deadline: float) -> None:
-        """Lockstep: wait until tick ``seq`` is answered, or time out at ``deadline``.
-
-        ``awaiting``: ``"agents"`` (every live agent's command) or ``"goal"`` (the
-        coordinator's goal).
-        """
-        while True:
-            self._presence()
-            with self._condition:
-                self._awaiting = awaiting
-                # Liveliness may have changed who is waited for.
-                self._pending &= {
-                    i for i in self.alive if not self.simulation.failed[i]
-                }
-                self._goal_due = self._goal_due and self.coordinator_alive
-                if not self._still_awaited() or self._reset_pending is not None:
-                    return
-                remaining = deadline - time.monotonic()
-                if self.scenario is not None:
-                    # Serving: the env answers every frame, however long its policy
-                    # takes; only its leaving (the coordinator's token) ends the wait.
-                    if not self.coordinator_alive or not self.running:
-                        return
-                    remaining = 0.5
-                elif remaining <= 0 or not self.running:
-                    self.lockstep_timeouts += 1
-                    log.warning(
-                        "tick %d: no answer from %s in time",
-                        seq,
-                        sorted(self._pending) if awaiting == "agents" else "the goal",
-                    )
-                    return
-                if not self.presence.pending():
-                    self._condition.wait(remaining)
-
-    def _still_awaited(self) -> bool:
-        if self._awaiting == "agents":
-            return bool(self._pending)
-        return self._goal_due
-
-    def _wait_until(self, deadline: float) -> None:
-        """Realtime: wait for the end of the tick.
-
-        Liveliness changes are applied as they come, so a failure is detected within
-        milliseconds rather than at the next tick.
-        """
-        while True:
-            self._presence()
-            with self._condition:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0 or not self.running:
-                    return
-                if not self.presence.pending():
-                    self._condition.wait(remaining)
-
-    def _apply(self, seq: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = self.simulation.subunit_count
-        eta = np.zeros(n, dtype=np.int8)
-        pumps = np.zeros(n, dtype=bool)
-        stopped = np.ones(n, dtype=bool)
-        now = time.monotonic()
-        with self._condition:
-            latest = list(self.latest)
-        for i, command in enumerate(latest):
-            if command is None or command.safe_stop:
-                continue
-            if self.lockstep and command.state_seq != seq:
-                continue
-            if (
-                not self.lockstep
-                and now - self.received_at[i] > self.command_watchdog_s
-            ):
-                continue
-            eta[i], pumps[i], stopped[i] = command.eta, command.pump_on, False
-        return eta, pumps, stopped
-
-    def run(self) -> None:
-        """Tick the world until the task ends, an outcome arrives, or time runs out.
-
-        Each tick publishes a state frame, gathers and applies the agents' commands,
-        records the tick and steps the simulation. Publishes a ``stopped`` event with
-        the run's statistics at the end.
-        """
-        self._episode()
-        self._await_outcome()
-        self.event("stopped", None, json.dumps(self.statistics()))
-
-    def serve(self, join_timeout_s: float = JOIN_TIMEOUT_S) -> None:
-        """Serve episodes until stopped: each starts with a reset and runs as ``run``.
-
-        For the PettingZoo env's bus backend, which speaks for every agent and for the
-        coordinator. An episode ends when a goal says done, after the reset's
-        ``max_ticks``, or when the next reset comes.
-        """
-        while self.running:
-            reset = self._next_reset()
-            if reset is None:
-                break
-            self._begin_episode(reset, join_timeout_s)
-            self._episode()
-            self.event("ended", None, json.dumps(self.statistics()))
-        self.event("stopped", None, json.dumps(self.statistics()))
-
-    def _next_reset(self) -> protocol.ResetMessage | None:
-        while self.running:
-            self._presence()
-            with self._condition:
-                if self._reset_pending is not None:
-                    reset, self._reset_pending = self._reset_pending, None
-                    return reset
-                if not self.presence.pending():
-                    self._condition.wait(0.5)
-        return None
-
-    def _begin_episode(
-        self, reset: protocol.ResetMessage, join_timeout_s: float
-    ) -> None:
-        """A fresh robot for ``reset``; wait until every live subunit's agent is."""
-        scenario = self._episode_scenario(reset)
-        period = scenario.simulation.control_period_s
-        with self._condition:
-            self.simulation = build_simulation(scenario)
-            n = self.simulation.subunit_count
-            self.latest = [None] * n
-            self.received_at = [-math.inf] * n
-            self.goal = None
-            self.outcome = None
-            self.max_time_s = reset.max_ticks * period
-            self.episode = reset.seq
-            self._first_seq = self._next_seq
-        # The reset says who is live; liveliness may not have caught up yet.
-        expected = set(range(n)) - set(reset.failed)
-        deadline = time.monotonic() + join_timeout_s
-        while (
-            self.running and self._reset_pending is None and time.monotonic() < deadline
-        ):
-            self._presence()
-            if expected <= self.alive and self.coordinator_alive:
-                break
-            self.presence.wait(min(0.1, max(0.0, deadline - time.monotonic())))
-        self.started = True
-        if self.recorder is not None:
-            self.recorder.write({"kind": "episode", **reset.to_wire()})
-        self.event("episode", None, f"{reset.seq} seed {reset.seed}")
-
-    def _episode(self) -> None:
-        period = self.simulation.parameters.control_period_s
-        seq = self._next_seq
-        next_tick = time.monotonic()
-        started = time.monotonic()
-        self.frames_published = 0
-        while self.running and self._reset_pending is None:
-            with self._condition:
-                frame = self.frame(seq)
-            self._open(seq)
-            self.state_publisher.put(protocol.encode(frame))
-            self.frames_published += 1
-            if self.lockstep:
-                self._await(seq, "agents", time.monotonic() + self.lockstep_timeout_s)
-                if self._reset_pending is not None or (
-                    self.scenario is not None and not self.coordinator_alive
-                ):
-                    break
-            else:
-                # Commands arrive in their callbacks meanwhile; each subunit runs on
-                # its latest.
-                self._wait_until(next_tick + period)
-            eta, pumps, stopped = self._apply(seq)
-            self._record(frame, eta)
-            if self._out_of_time(frame):
-                break
-            self.simulation.step(eta, pumps, stopped)
-            if self.lockstep:
-                # The coordinator computes its goal while we step: waiting for it only
-                # now keeps it off the critical path. If it says the task ended at this
-                # frame, the step just taken is never published.
-                self._await(seq, "goal", time.monotonic() + self.lockstep_timeout_s)
-            if self._task_ended(frame):
-                break
-            if self.scenario is not None and not self.coordinator_alive:
-                log.warning("the env left during episode %d: it ends", self.episode)
-                break
-            seq += 1
-            next_tick += period
-            if time.monotonic() > next_tick + period:
-                next_tick = time.monotonic()  # fell behind: do not try to catch up
-        self._next_seq = seq + 1
-        self.wall_s = time.monotonic() - started
-
-    def statistics(self) -> dict[str, float]:
-        """Figures of the run, for ``bcsr bench runtime`` and the logs."""
-        latencies = sorted(self.latencies_s)
-
-        def percentile(q: float) -> float | None:
-            if not latencies:
-                return None
-            return latencies[min(len(latencies) - 1, int(q * len(latencies)))]
-
-        return {
-            "ticks": self.frames_published,
-            "wall_s": self.wall_s,
-            "ticks_per_s": self.frames_published / self.wall_s if self.wall_s else 0.0,
-            "latency_p50_s": percentile(0.50),
-            "latency_p99_s": percentile(0.99),
-            "dropped": self.dropped,
-            "lockstep_timeouts": self.lockstep_timeouts,
-        }
-
-    def _await_outcome(self) -> None:
-        """After the coordinator's final goal, wait briefly for its outcome.
-
-        Clients reach each other through this process, so leaving at once could drop
-        the outcome on its way to the launcher. Once it has arrived here it has also
-        been routed on.
-        """
-        if self.outcome is not None or self.goal is None or not self.goal.done:
-            return
-        deadline = time.monotonic() + OUTCOME_WAIT_S
-        while self.outcome is None and time.monotonic() < deadline and self.running:
-            item = self.outcomes.get(max(0.0, deadline - time.monotonic()))
-            if item is not None:
-                decoded = protocol.decode_outcome(item[1])
-                if decoded.message is not None:
-                    self.outcome = decoded.message.summary
-
-    def _task_ended(self, frame: protocol.StateFrame) -> bool:
-        """The coordinator's goal for ``frame`` says done, or its outcome came."""
-        if (
-            self.goal is not None
-            and self.goal.done
-            and self.goal.state_seq == frame.seq
-        ):
-            return True
-        item = self.outcomes.get(0)
-        if item is not None:
-            decoded = protocol.decode_outcome(item[1])
-            if decoded.message is not None:
-                self.outcome = decoded.message.summary
-                return True
-            with self._condition:
-                self.dropped += 1
-        return False
-
-    def _out_of_time(self, frame: protocol.StateFrame) -> bool:
-        return frame.time_s >= self.max_time_s - 1e-9
-
-    def _record(self, frame: protocol.StateFrame, eta: np.ndarray) -> None:
-        """Record the frame (with the goal it carries) and the η applied to it."""
-        if self.recorder is not None:
-            self.recorder.write(
-                {**frame.to_wire(), "kind": "frame", "eta": eta.tolist()}
-            )
-
-    def close(self) -> None:
-        """Undeclare the subscribers and the liveliness token."""
-        for declared in self._declared:
-            declared.undeclare()
+from bcsr.world.runtime.tick_loop import (
+    JOIN_TIMEOUT_S,
+    LOCKSTEP_TIMEOUT_S,
+    WorldProcess,
+)
+from bcsr.world.scenario import build_simulation
+from bcsr.world.scenario_arguments import add_world_arguments, scenario_from_arguments
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -672,18 +92,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             "--serve starts every episode as its reset says: no --start-jammed"
         )
     try:
-        options = ScenarioOptions(
-            subunits=arguments.subunits,
-            arena=arguments.arena,
-            corridor_width_m=arguments.corridor_width,
-            start=arguments.start,
-            start_jammed=arguments.start_jammed,
-            failed=arguments.fail,
-            seed=arguments.seed,
-            max_time_s=arguments.max_time,
-        )
+        options = scenario_from_arguments(arguments)
         keys = protocol.Keys(arguments.robot)
-        simulation = build_simulation(options)
+        plant = build_simulation(options)
         session = open_session(bus_options(arguments), serves=True)
     except (ValueError, ConnectionError) as error:
         parser.error(str(error))
@@ -694,9 +105,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             {
                 "robot": arguments.robot,
                 "subunits": options.subunits,
-                "spacing_m": simulation.robot_parameters.subunit_spacing_m,
-                "control_period_s": simulation.parameters.control_period_s,
-                "walls": [list(map(list, wall)) for wall in simulation.arena.walls()],
+                **plant.recording_header(),
                 "clock": arguments.clock,
                 "seed": options.seed,
                 "arena": options.arena,
@@ -704,17 +113,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     expected = set(range(options.subunits)) - set(options.failed)
     with session:
-        world = WorldProcess(
-            session,
-            keys,
-            simulation,
-            arguments.clock,
-            expected,
-            options.max_time_s,
-            recorder,
-            lockstep_timeout_s=arguments.lockstep_timeout,
-            scenario=options if arguments.serve else None,
-        )
+        if arguments.serve:
+            world: WorldProcess = EpisodeServer(
+                session,
+                keys,
+                options,
+                build_simulation,
+                recorder,
+                lockstep_timeout_s=arguments.lockstep_timeout,
+            )
+        else:
+            world = WorldProcess(
+                session,
+                keys,
+                plant,
+                arguments.clock,
+                expected,
+                options.max_time_s,
+                recorder,
+                lockstep_timeout_s=arguments.lockstep_timeout,
+            )
 
         def stop(signum: int, frame: object) -> None:
             world.running = False
@@ -723,7 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, stop)
         try:
-            if arguments.serve:
+            if isinstance(world, EpisodeServer):
                 world.serve(arguments.join_timeout)
             else:
                 world.join(arguments.join_timeout)

@@ -3,12 +3,11 @@
 from collections import deque
 
 import numpy as np
-
-from bcsr.world.coordinator import shapes
 from bcsr.agents.policy import ShapeGoal
 from bcsr.agents.shape_control import STEP_LENGTH_M, heading_projection_m
-from bcsr.world.physics.simulation import WorldState
+from bcsr.world.coordinator import shapes
 from bcsr.world.coordinator.tasks.base import Task, TaskStatus
+from bcsr.world.physics.simulation import WorldState
 
 SETTLE_TIME_S = 3.0
 """The shape is settled once every subunit has been inside its 2 cm deadband, so that

@@ -2,11 +2,11 @@
 
 import math
 
-from bcsr.world.coordinator import algorithm1
 from bcsr.agents.policy import TrackingGoal, target_direction_rad
 from bcsr.agents.tracking import TrackingCost
-from bcsr.world.physics.simulation import WorldState
+from bcsr.world.coordinator import algorithm1
 from bcsr.world.coordinator.tasks.base import Task, TaskStatus
+from bcsr.world.physics.simulation import WorldState
 
 
 class TrackingTask(Task):
@@ -19,13 +19,16 @@ class TrackingTask(Task):
         target_m: tuple[float, float],
         options: algorithm1.TrackingOptions,
         cost: TrackingCost = "linearised",
+        hold_jammed: bool = False,
     ) -> None:
+        """``hold_jammed``: every pump on from the first goal (the ``always`` jam)."""
         self.target_m = (float(target_m[0]), float(target_m[1]))
         if not all(math.isfinite(v) for v in self.target_m):
             raise ValueError(f"target must be finite, got {target_m}")
         self.options = options
         self.cost = cost
-        self._jammed = False
+        self.hold_jammed = hold_jammed
+        self._jammed = hold_jammed
         self._initial_distance_m = math.nan
         self._reached_at_s: float | None = None
 
@@ -37,16 +40,9 @@ class TrackingTask(Task):
     def start(self, state: WorldState) -> None:
         """Note the initial distance and whether the robot starts jammed."""
         # A robot that starts jammed (the failure test's jammed circle) stays jammed.
-        self._jammed = state.jam_level > 0.0
+        self._jammed = self.hold_jammed or state.jam_level > 0.0
         self._reached_at_s = None
         self._initial_distance_m = self.centroid_distance_m(state)
-
-    def hold_jammed(self) -> None:
-        """Treat the robot as jammed from now on: its pumps are held on.
-
-        Lifters then no longer align, as Algorithm 1 never aligns a jammed robot.
-        """
-        self._jammed = True
 
     def update(self, state: WorldState) -> TaskStatus:
         """Broadcast the target direction and Algorithm 1's modes; done on arrival."""

@@ -5,6 +5,7 @@ its static and moving scenery to the space, says where the robot starts and wher
 default target is, and reads out its instruments (a load cell, a plate's force).
 """
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -17,8 +18,8 @@ from bcsr.world.physics.arenas.open_floor import OpenFloor
 ARENAS: dict[str, Callable[..., Arena]] = {
     "open": OpenFloor,
     "corridor": Corridor,
-    "cube": lambda **options: LoadCell(object_shape="cube", **options),
-    "cylinder": lambda **options: LoadCell(object_shape="cylinder", **options),
+    "cube": functools.partial(LoadCell, object_shape="cube"),
+    "cylinder": functools.partial(LoadCell, object_shape="cylinder"),
     "plates": CompressionPlates,
 }
 """Arena names as the command line and the env accept them."""
@@ -38,4 +39,10 @@ def make_arena(name: str, **options: Any) -> Arena:
         raise ValueError(f"arena {name!r}: {error}") from None
 
 
-__all__ = ["ARENAS", "Arena", "make_arena"]
+def scenario_options_of(name: str) -> dict[str, str]:
+    """The scenario options arena ``name`` takes, each with its keyword."""
+    factory = ARENAS[name]
+    return getattr(factory, "func", factory).SCENARIO_OPTIONS
+
+
+__all__ = ["ARENAS", "Arena", "make_arena", "scenario_options_of"]

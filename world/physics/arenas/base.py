@@ -1,7 +1,6 @@
 """What every arena provides to the physics core."""
 
 import pymunk
-
 from bcsr.world.physics.robot import SCENERY_FILTER
 
 
@@ -13,6 +12,9 @@ class Arena:
     """
 
     name = "open"
+    SCENARIO_OPTIONS: dict[str, str] = {}
+    """Scenario options this arena takes, each with its keyword here: the arena owns
+    them (``ScenarioOptions`` only carries them)."""
     start_m: tuple[float, float] = (0.0, 0.0)
     default_target_m: tuple[float, float] = (1.5, 0.0)
     """1.5 m from the start, as in the paper's tracking tests (Fig 10a)."""

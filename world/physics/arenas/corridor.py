@@ -1,8 +1,10 @@
 """A corridor narrower than the robot, through a barrier it can't go around (Fig 12)."""
 
 import pymunk
-
 from bcsr.world.physics.arenas.base import Arena, add_wall
+
+DEFAULT_WIDTH_M = 0.4
+"""The paper's corridor: 40 cm, narrower than the robot's 69 cm circle (Fig 12)."""
 
 WALL_THICKNESS_M = 0.02
 BARRIER_HALF_SPAN_M = 2.0
@@ -18,8 +20,9 @@ class Corridor(Arena):
     """
 
     name = "corridor"
+    SCENARIO_OPTIONS = {"corridor_width_m": "width_m"}
 
-    def __init__(self, width_m: float = 0.4, length_m: float = 1.0) -> None:
+    def __init__(self, width_m: float = DEFAULT_WIDTH_M, length_m: float = 1.0) -> None:
         if not width_m > 0 or not length_m > 0:
             raise ValueError("corridor width and length must be positive")
         self.width_m = float(width_m)

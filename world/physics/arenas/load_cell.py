@@ -3,7 +3,6 @@
 import math
 
 import pymunk
-
 from bcsr.world.physics.arenas.base import Arena
 from bcsr.world.physics.parameters import STANDARD_GRAVITY_MPS2
 from bcsr.world.physics.robot import SCENERY_FILTER

@@ -1,0 +1,153 @@
+"""One scenario vocabulary: the CLI, the env and the processes' argv agree."""
+
+import argparse
+import json
+import subprocess
+import sys
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bcsr.world import bcsr_v0
+from bcsr.world.physics.arenas.corridor import DEFAULT_WIDTH_M, Corridor
+from bcsr.world.scenario import ScenarioOptions, build_arena, build_simulation
+from bcsr.world.scenario_arguments import (
+    TASK_FIELDS,
+    WORLD_FIELDS,
+    add_scenario_arguments,
+    add_world_arguments,
+    scenario_argv,
+    scenario_from_arguments,
+)
+
+BCSR = [sys.executable, "-m", "bcsr.launch"]
+
+
+def parse(argv: list[str], world_only: bool = False) -> ScenarioOptions:
+    parser = argparse.ArgumentParser()
+    (add_world_arguments if world_only else add_scenario_arguments)(parser)
+    return scenario_from_arguments(parser.parse_args(argv))
+
+
+finite = st.floats(-5.0, 5.0, allow_nan=False)
+
+
+@st.composite
+def scenarios(draw: st.DrawFn) -> ScenarioOptions:
+    subunits = draw(st.integers(6, 40).map(lambda n: 2 * (n // 2)))
+    return ScenarioOptions(
+        subunits=subunits,
+        target_m=draw(st.none() | st.tuples(finite, finite)),
+        align=draw(st.booleans()),
+        jam=draw(st.sampled_from(("never", "auto", "always"))),
+        start_jammed=draw(st.booleans()),
+        rock=draw(st.sampled_from((None, True, False))),
+        arena=draw(st.sampled_from(("open", "corridor", "cube", "cylinder"))),
+        corridor_width_m=draw(st.floats(0.05, 2.0)),
+        shape=draw(st.sampled_from((None, "circle", "line", "c", "triangle"))),
+        failed=tuple(draw(st.sets(st.integers(0, subunits - 1), max_size=3))),
+        seed=draw(st.integers(0, 2**62)),
+        start=draw(st.sampled_from(("circle", "line"))),
+        cost=draw(st.sampled_from(("linearised", "exact"))),
+        na_desired=draw(st.floats(0.01, 1.0)),
+        max_time_s=draw(st.floats(0.1, 1e6)),
+    )
+
+
+@settings(max_examples=200, deadline=None)
+@given(scenarios())
+def test_argv_gives_the_same_scenario_back(options):
+    assert parse(scenario_argv(options, WORLD_FIELDS + TASK_FIELDS)) == options
+
+
+@settings(max_examples=50, deadline=None)
+@given(scenarios())
+def test_the_world_gets_the_world_part(options):
+    world = parse(scenario_argv(options, WORLD_FIELDS), world_only=True)
+    for name in WORLD_FIELDS:
+        assert getattr(world, name) == getattr(options, name)
+
+
+def test_the_corridor_owns_its_width():
+    assert ScenarioOptions().corridor_width_m == DEFAULT_WIDTH_M == Corridor().width_m
+    arena = build_arena(ScenarioOptions(arena="corridor", corridor_width_m=0.3))
+    assert arena.width_m == 0.3
+    # Other arenas take no width: setting one changes nothing there.
+    assert build_arena(ScenarioOptions(corridor_width_m=0.3)).walls() == []
+
+
+def test_robot_params_reach_the_physics(tmp_path):
+    stronger = ScenarioOptions(robot_params={"wheg_traction_n": 1.8})
+    assert build_simulation(stronger).robot_parameters.wheg_traction_n == 1.8
+    assert build_simulation(ScenarioOptions()).robot_parameters.wheg_traction_n == 1.6
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ({"wheg_traction": 1.0}, "unknown robot parameter wheg_traction"),
+        ({"wheg_traction_n": -1.0}, "wheg_traction_n must be a positive number"),
+        ({"subunit_count": 8}, "the count is subunits"),
+        ({"subunit_radius_m": 0.2}, "wider than their spacing"),
+        ({"wheg_traction_n": 2.5}, "too long for the wheg's motor force"),
+    ],
+)
+def test_bad_robot_params_are_named(params, message):
+    with pytest.raises(ValueError, match=message):
+        ScenarioOptions(robot_params=params)
+
+
+def sim(*flags: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [*BCSR, "sim", "--max-time", "8", "--json", *flags],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_robot_params_file_for_sim_and_env(tmp_path):
+    toml = tmp_path / "robot.toml"
+    toml.write_text("wheg_traction_n = 1.4\nvibrating_friction_n = 1.0\n")
+    as_json = tmp_path / "robot.json"
+    as_json.write_text(json.dumps({"wheg_traction_n": 1.4, "vibrating_friction_n": 1.0}))
+    default = json.loads(sim().stdout)
+    slower = json.loads(sim("--robot-params", str(toml)).stdout)
+    assert slower == json.loads(sim("--robot-params", str(as_json)).stdout)
+    assert slower["final_distance_m"] > default["final_distance_m"]
+    # The env takes the same file, or the same values.
+    for given in (str(toml), {"wheg_traction_n": 1.4, "vibrating_friction_n": 1.0}):
+        env = bcsr_v0.parallel_env(robot_params=given)
+        env.reset(seed=0)
+        assert env._scenario.robot.wheg_traction_n == 1.4
+
+
+@pytest.mark.parametrize(
+    ("text", "suffix", "message"),
+    [
+        ("wheg_speed = 0.03\n", ".toml", "unknown robot parameter wheg_speed"),
+        ("wheg_speed_mps = 'fast'\n", ".toml", "must be numbers"),
+        ("wheg_speed_mps = \n", ".toml", "not valid TOML"),
+        ("[1, 2]", ".json", "must hold a table"),
+        ('{"wheg_speed_mps": 0}', ".json", "wheg_speed_mps must be a positive"),
+    ],
+)
+def test_bad_robot_params_file_exits_2(tmp_path, text, suffix, message):
+    path = tmp_path / f"robot{suffix}"
+    path.write_text(text)
+    result = sim("--robot-params", str(path))
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_missing_robot_params_file_exits_2(tmp_path):
+    result = sim("--robot-params", str(tmp_path / "nowhere.toml"))
+    assert result.returncode == 2 and "cannot read" in result.stderr
+
+
+def test_jam_flag_alone_means_auto_and_takes_a_mode():
+    assert parse(["--jam"]).jam == "auto"
+    assert parse(["--jam", "always"]).jam == "always"
+    assert parse([]).jam == "never"

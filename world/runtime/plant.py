@@ -1,0 +1,63 @@
+"""The plant: what the world's tick loop drives, simulated or real.
+
+The tick loop (``bcsr.world.runtime.tick_loop``) reads poses, the jam level and the
+failed set from its plant, applies every subunit's command for one control period,
+and fails or restores subunits as their agents leave and come back. The pymunk
+``Simulation`` is one plant; the hardware bridge's robot is another. Neither the tick
+loop, the liveliness handling, the recording nor the protocol knows which it drives.
+"""
+
+from collections.abc import Iterable
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class Plant(Protocol):
+    """A robot that takes η and pump commands once a control period."""
+
+    time_s: float
+    """The plant's clock: control periods stepped × the period."""
+    jam_level: float
+    """0 (soft) to 1 (jammed); a real robot's is estimated from its pumps."""
+    failed: np.ndarray
+    """(N,) bool: subunits failed (no drive, no vibration, pump off)."""
+
+    @property
+    def subunit_count(self) -> int:
+        """N."""
+        ...
+
+    @property
+    def control_period_s(self) -> float:
+        """How long one ``step`` lasts."""
+        ...
+
+    def poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every subunit's position (N, 2) in metres and heading (N,) in radians."""
+        ...
+
+    def step(
+        self,
+        eta: np.ndarray,
+        pumps_on: np.ndarray,
+        stopped: np.ndarray | None = None,
+    ) -> Any:
+        """Apply each subunit's η (−1, 0, +1) and pump for one control period.
+
+        ``stopped`` marks subunits told to stop safely for this period (no drive, no
+        vibration), as failed ones are.
+        """
+        ...
+
+    def fail(self, subunit_ids: Iterable[int]) -> None:
+        """Fail these subunits from now on (their agent left)."""
+        ...
+
+    def restore(self, subunit_ids: Iterable[int]) -> None:
+        """Bring failed subunits back (their agent rejoined)."""
+        ...
+
+    def recording_header(self) -> dict[str, Any]:
+        """What a recording needs to draw this plant's runs (spacing, walls)."""
+        ...

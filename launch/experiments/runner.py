@@ -9,11 +9,13 @@ import multiprocessing
 import os
 import signal
 import sys
+import time
+import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-from bcsr.launch.experiments.trials import Outcome, Trial, run_trial
-
+from bcsr.launch.experiments import procedures
+from bcsr.launch.experiments.trials import Outcome, Trial
 
 WAKE_S = 0.5
 """How often the parent looks up from waiting on trials, to act on Ctrl-C."""
@@ -44,6 +46,18 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
         worker.terminate()
     for worker in workers:
         worker.join()
+
+
+def run_trial(trial: Trial) -> Outcome:
+    """Run ``trial`` here and now; an exception becomes the outcome's ``error``."""
+    started = time.perf_counter()
+    try:
+        summary, series = procedures.PROCEDURES[trial.procedure](trial)
+    except Exception:  # noqa: BLE001 - one bad trial must not lose the others
+        return Outcome(
+            trial, {}, {}, time.perf_counter() - started, traceback.format_exc()
+        )
+    return Outcome(trial, summary, series, time.perf_counter() - started)
 
 
 def run_trials(

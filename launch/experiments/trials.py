@@ -1,15 +1,15 @@
 """One trial of an experiment: what to run, and what it left behind.
 
 A trial is plain data (``Trial``) so that a pool of worker processes can run trials side
-by side; ``run_trial`` runs one in whichever process it lands in, and returns an
-``Outcome`` of plain numbers and short series, small enough to send back.
+by side; ``bcsr.launch.experiments.runner.run_trial`` runs one in whichever process it
+lands in, and returns an ``Outcome`` of plain numbers and short series, small enough
+to send back.
 """
 
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
 from bcsr.world.scenario import ScenarioOptions
 
 SERIES_POINTS = 400
@@ -56,19 +56,3 @@ def thin(values: list[float], points: int = SERIES_POINTS) -> list[float]:
     keep = np.linspace(0, len(values) - 1, points).round().astype(int)
     return [float(values[i]) for i in keep]
 
-
-def run_trial(trial: Trial) -> Outcome:
-    """Run ``trial`` here and now; an exception becomes the outcome's ``error``."""
-    import time
-    import traceback
-
-    from bcsr.launch.experiments import procedures
-
-    started = time.perf_counter()
-    try:
-        summary, series = procedures.PROCEDURES[trial.procedure](trial)
-    except Exception:  # noqa: BLE001 - one bad trial must not lose the others
-        return Outcome(
-            trial, {}, {}, time.perf_counter() - started, traceback.format_exc()
-        )
-    return Outcome(trial, summary, series, time.perf_counter() - started)

@@ -361,3 +361,16 @@ def test_human_render_without_a_display_is_a_clear_error():
     )
     assert result.returncode != 0
     assert "render_mode 'human' needs a display" in result.stderr
+
+
+def test_registered_with_pettingzoo():
+    import pettingzoo
+
+    from bcsr.world.env import REGISTERED_ID
+
+    if not hasattr(pettingzoo, "make"):
+        pytest.skip("this PettingZoo has no registry")
+    env = pettingzoo.make("parallel", REGISTERED_ID, subunits=8)
+    assert isinstance(env, bcsr_v0.BcsrEnv)
+    assert env.max_cycles == 3000 and len(env.possible_agents) == 8
+    assert pettingzoo.make("aec", REGISTERED_ID).unwrapped.metadata["name"] == "bcsr_v0"

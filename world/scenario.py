@@ -10,16 +10,16 @@ everywhere.
 import dataclasses
 import json
 import math
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
-import tomllib
 from bcsr.agents import paper
-from bcsr.agents.tracking import TRACKING_COSTS
+from bcsr.agents.tracking import TRACKING_COSTS, TrackingCost
 from bcsr.world.coordinator import algorithm1
-from bcsr.world.coordinator.shapes import SHAPE_NAMES
+from bcsr.world.coordinator.shapes import SHAPE_NAMES, ShapeName
 from bcsr.world.coordinator.tasks import ShapeTask, Task, TrackingTask
 from bcsr.world.physics.arenas import ARENAS, Arena, make_arena, scenario_options_of
 from bcsr.world.physics.arenas.corridor import DEFAULT_WIDTH_M
@@ -35,7 +35,8 @@ from bcsr.world.physics.simulation import (
     initial_rotation_rad,
 )
 
-JAM_MODES = ("never", "auto", "always")
+JamMode = Literal["never", "auto", "always"]
+JAM_MODES: tuple[JamMode, ...] = ("never", "auto", "always")
 """``never``; ``auto``: Algorithm 1's rule (jam once NA ≥ NA_desired, then stay
 jammed); ``always``: the coordinator holds every pump on from its first goal."""
 
@@ -51,22 +52,21 @@ class ScenarioOptions:
 
     subunits: int = paper.SUBUNIT_COUNT_PROTOTYPE
     target_m: tuple[float, float] | None = None
-    """None: the arena's default target (1.5 m ahead on the open floor); for shapes,
-    the shape's centre (None: where the robot starts)."""
+    """None: the arena's default target (1.5 m beyond the starting circle on the open
+    floor); for shapes, the shape's centre (None: where the robot starts)."""
     align: bool = False
-    jam: str = "never"
-    """One of ``JAM_MODES``."""
+    jam: JamMode = "never"
     start_jammed: bool = False
     """Start fully jammed, and stay jammed (the failure test's jammed circle)."""
     rock: bool | None = None
     """Lifters rock at 0.2 Hz; None: on in a corridor, off elsewhere."""
     arena: str = "open"
     corridor_width_m: float = DEFAULT_WIDTH_M
-    shape: str | None = None
+    shape: ShapeName | None = None
     failed: tuple[int, ...] = ()
     seed: int | None = 0
     start: str = "circle"
-    cost: str = "linearised"
+    cost: TrackingCost = "linearised"
     na_desired: float = paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION
     max_time_s: float = 300.0
     robot_params: Mapping[str, float] = field(default_factory=dict)
@@ -196,14 +196,16 @@ def build_simulation(options: ScenarioOptions) -> Simulation:
 def build_task(options: ScenarioOptions) -> Task:
     """The task for ``options`` (what the coordinator runs); call ``start`` on it."""
     if options.shape is not None:
-        return ShapeTask(options.shape, options.robot.subunit_spacing_m, options.target_m)
+        return ShapeTask(
+            options.shape, options.robot.subunit_spacing_m, options.target_m
+        )
     tracking = algorithm1.TrackingOptions(
         align=options.align,
         jam=options.jam == "auto",
         rock=options.rocking,
         na_desired=options.na_desired,
     )
-    target = options.target_m or build_arena(options).default_target_m
+    target = options.target_m or build_arena(options).target_for(options.robot)
     return TrackingTask(
         target, tracking, options.cost, hold_jammed=options.jam == "always"
     )

@@ -5,13 +5,11 @@ Every size gets the same task: a target 1.5 m beyond the edge of its starting ci
 paper's simulation.
 """
 
-import math
 from pathlib import Path
 
 from bcsr.launch.experiments import common
 from bcsr.launch.experiments.report import NO_DATA, Claim, Findings, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
-from bcsr.world.physics.parameters import RobotParameters
 from bcsr.world.scenario import ScenarioOptions
 
 NAME = "scaling"
@@ -20,8 +18,6 @@ RUNTIMES = ("local",)
 
 SIZES = (12, 24, 48, 96)
 QUICK_SIZES = (12, 48)
-TRAVEL_M = 1.5
-"""From the starting circle's edge to the target, for every size."""
 LEVEL_TOLERANCE = 0.05
 """An asymptotic fall levels off: a larger loop within 5 % of the next smaller one (over
 a few trials, the spread between initial rotations) counts as not faster."""
@@ -29,15 +25,8 @@ MAX_TIME_S = 600.0
 """Long enough for the largest loop to arrive at a third of the smallest one's speed."""
 
 
-def target_m(subunits: int) -> tuple[float, float]:
-    """The target for a loop of ``subunits``: 1.5 m beyond its starting circle."""
-    spacing = RobotParameters(subunit_count=subunits).subunit_spacing_m
-    radius = subunits * spacing / (2.0 * math.pi)
-    return (radius + TRAVEL_M, 0.0)
-
-
 def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial]:
-    """Each size, each seed, with alignment."""
+    """Each size, each seed, with alignment; the target 1.5 m beyond the circle."""
     return [
         Trial(
             NAME,
@@ -46,7 +35,6 @@ def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial
             ScenarioOptions(
                 subunits=n,
                 align=True,
-                target_m=target_m(n),
                 seed=seed,
                 max_time_s=MAX_TIME_S,
             ),
@@ -83,8 +71,13 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         for n in sizes
     ]
     means = [velocity[n][0] for n in sizes]
-    falling = len(means) > 1 and means[-1] < means[0] and all(
-        b <= a * (1.0 + LEVEL_TOLERANCE) for a, b in zip(means, means[1:], strict=False)
+    falling = (
+        len(means) > 1
+        and means[-1] < means[0]
+        and all(
+            b <= a * (1.0 + LEVEL_TOLERANCE)
+            for a, b in zip(means, means[1:], strict=False)
+        )
     )
     largest = sizes[-1] if sizes else 0
     fall = common.ratio(means[-1], means[0]) if means else float("nan")
@@ -93,9 +86,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "mean velocity falls asymptotically as N grows",
             "asymptotic fall",
             f"never faster with N (±{LEVEL_TOLERANCE:.0%}), slower at the largest",
-            " > ".join(f"{100 * m:.2f}" for m in means) + " cm/s"
-            if means
-            else NO_DATA,
+            " > ".join(f"{100 * m:.2f}" for m in means) + " cm/s" if means else NO_DATA,
             falling,
         ),
         Claim(

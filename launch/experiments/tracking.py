@@ -1,8 +1,8 @@
 """``tracking`` (Fig 10): target tracking without alignment, with it, and with jamming.
 
-Each condition runs the paper's 12-subunit robot from a circle to the default target
-1.5 m ahead. Mean velocity is the fall of the centre's distance to the target over the
-run's time, as ``bcsr sim`` reports it.
+Each condition runs the paper's 12-subunit robot from a circle to the default target,
+1.5 m beyond the circle's edge. Mean velocity is the fall of the centre's distance to
+the target over the run's time, as ``bcsr sim`` reports it.
 """
 
 from dataclasses import replace
@@ -161,7 +161,11 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         rows,
         claims,
         notes=notes,
-        settings={"subunits": 12, "target": "1.5 m ahead", "runtime": runtime},
+        settings={
+            "subunits": 12,
+            "target": "1.5 m beyond the starting circle",
+            "runtime": runtime,
+        },
     )
 
 

@@ -1,6 +1,8 @@
 """What every arena provides to the physics core."""
 
 import pymunk
+
+from bcsr.world.physics.parameters import RobotParameters
 from bcsr.world.physics.robot import SCENERY_FILTER
 
 
@@ -17,7 +19,14 @@ class Arena:
     them (``ScenarioOptions`` only carries them)."""
     start_m: tuple[float, float] = (0.0, 0.0)
     default_target_m: tuple[float, float] = (1.5, 0.0)
-    """1.5 m from the start, as in the paper's tracking tests (Fig 10a)."""
+    """Where the robot goes unless told otherwise (``target_for``)."""
+
+    def target_for(self, robot: RobotParameters) -> tuple[float, float]:
+        """The default target for this robot.
+
+        ``default_target_m`` unless the arena places it by the robot's size.
+        """
+        return self.default_target_m
 
     def build(self, space: pymunk.Space) -> None:
         """Add the arena's bodies and shapes to ``space``."""

@@ -58,7 +58,8 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     bus.add_argument(
         "--config",
         metavar="FILE.json5",
-        help="a zenoh configuration file; --listen/--connect add to it",
+        help="a zenoh configuration file; --listen/--connect, if given, replace "
+        "its listen/connect endpoint lists",
     )
 
 
@@ -95,7 +96,9 @@ def make_config(options: BusOptions, serves: bool) -> zenoh.Config:
     ``serves``: the world (or bridge), which others connect to. With no endpoints
     given it listens on ``DEFAULT_ENDPOINT`` as a peer; every other process connects
     there as a client. A world told to ``--connect`` (to a router) listens only where
-    ``--listen`` says. A ``--config`` file is used as it is, plus the endpoints given.
+    ``--listen`` says. A ``--config`` file is used as it is, except that ``--listen``
+    or ``--connect`` endpoints, if given, replace its list of listen or connect
+    endpoints (they are not added to it).
     """
     if options.config_file is not None:
         try:
@@ -126,7 +129,7 @@ def open_session(
     options: BusOptions,
     serves: bool = False,
     give_up_after_s: float | None = None,
-    on_retry=None,  # noqa: ANN001 - a callable(attempt: int, error: str)
+    on_retry=None,
 ) -> zenoh.Session:
     """Open a session, retrying until whoever we connect to is up.
 
@@ -160,7 +163,7 @@ def open_session(
             conf = make_config(options, serves)  # a Config is consumed by open
 
 
-def guarded(callback, on_error):  # noqa: ANN001, ANN201 - callables
+def guarded(callback, on_error):
     """``callback`` for a zenoh subscriber, with any exception passed to ``on_error``.
 
     An exception escaping a callback would be printed by zenoh and the sample lost

@@ -4,6 +4,10 @@ Measures, on this machine: lockstep ticks per second with 12 and 96 agent proces
 realtime command latency (state frame published to the command arriving at the world,
 where it is applied at the next step), p50 and p99; resident memory per agent process;
 time from starting 96 agents until all are live; failure detection delay after SIGKILL.
+
+The runs have fixed lengths (60 and 20 simulated seconds in lockstep with 12 and 96
+agents, 20 s in realtime with three kills), long enough for steady figures and the
+kills; ``bcsr bench --seconds`` is for ``physics`` only and is refused here.
 """
 
 import json
@@ -83,7 +87,7 @@ class _Run:
                 f"agent-{subunit}", agent_command(subunit, self.robot, self.endpoint)
             )
 
-    def _event(self, sample) -> None:  # noqa: ANN001
+    def _event(self, sample) -> None:
         event = protocol.decode_event(sample.payload.to_bytes()).message
         if event is not None:
             with self._condition:

@@ -30,7 +30,10 @@ PROCESSES = {
         "bcsr.agents.agent_process",
         "run one subunit's controller as its own process",
     ),
-    "world": ("bcsr.world.runtime.world_process", "run the simulated robot as the world process"),
+    "world": (
+        "bcsr.world.runtime.world_process",
+        "run the simulated robot as the world process",
+    ),
     "coordinator": (
         "bcsr.world.coordinator.process",
         "publish goals from the world's state frames",
@@ -77,9 +80,12 @@ def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) 
         out = Path(arguments.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-        gif = write_gif(result.history, out / "run.gif")
-        plot = write_plot(result.history, out / "run.png")
-        summary = {**summary, "gif": str(gif), "plot": str(plot)}
+        pictures = {
+            "gif": write_gif(result.history, out / "run.gif"),
+            "plot": write_plot(result.history, out / "run.png"),
+        }
+        # A run with nothing to draw gets no picture, and the summary names none.
+        summary |= {key: str(path) for key, path in pictures.items() if path}
     if arguments.json:
         print(json.dumps(summary))
     else:
@@ -227,9 +233,19 @@ def command_bench(
     arguments: argparse.Namespace, parser: argparse.ArgumentParser
 ) -> int:
     """Run a benchmark."""
+    if arguments.seconds is not None and arguments.what != "physics":
+        # The other benchmarks have fixed lengths, chosen so that their figures are
+        # comparable across machines and with the goals; ignoring the option silently
+        # would let a user think they had shortened (or lengthened) the run.
+        parser.error(
+            f"--seconds applies to 'bench physics' only; 'bench {arguments.what}' "
+            "runs for a fixed length"
+        )
     if arguments.what == "physics":
         from bcsr.launch.bench import bench_physics
 
+        if arguments.seconds is None:  # bench_physics's own default length
+            return bench_physics(emit_json=arguments.json)
         return bench_physics(arguments.seconds, arguments.json)
     if arguments.what == "runtime":
         from bcsr.launch.bench_runtime import bench_runtime
@@ -244,7 +260,7 @@ def command_bench(
 
 
 def _installed_version() -> str:
-    """bcsr's version as installed (``pyproject.toml``)."""
+    """Bcsr's version as installed (``pyproject.toml``)."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -389,9 +405,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--seconds",
-        type=float,
-        default=60.0,
-        help="physics: simulated seconds per measurement (default: %(default)s)",
+        type=positive(float),
+        default=None,
+        help="'physics' only: simulated seconds per measurement (default: 60); "
+        "'runtime' and 'env' run fixed lengths and refuse it",
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(handler=command_bench, parser=bench)
@@ -413,6 +430,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader left (``bcsr sim --json | head``): nothing more can be said,
+        # and Python's own flush at exit must not fail again on the closed pipe.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

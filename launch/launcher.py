@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
+
 from bcsr.agents import protocol
 from bcsr.agents.bus import BusOptions, Inbox, open_session
 from bcsr.launch.processes import ProcessGroup, agent_command, python_module
@@ -211,7 +212,7 @@ class Launch:
                 world += ["--record", record]
             child = self.processes.start("world", world)
 
-            def world_alive(attempt_number: int, error: str, world=child) -> None:  # noqa: ANN001
+            def world_alive(attempt_number: int, error: str, world=child) -> None:
                 if not world.running():
                     raise WorldExited(error)
 
@@ -441,9 +442,43 @@ def _print(summary: dict) -> None:
                 else ")"
             )
         )
+    pids = summary.get("agent_pids", {})
+    if pids:
+        print(_agent_pids_line(pids))
+    # Every pid after an agent's first is a restart of it.
+    restarted = {
+        subunit: len(history) - 1
+        for subunit, history in sorted(pids.items(), key=lambda item: int(item[0]))
+        if len(history) > 1
+    }
+    if restarted:
+        print(
+            f"restarts: {sum(restarted.values())} ("
+            + ", ".join(
+                f"agent {subunit}" + (f" ×{count}" if count > 1 else "")
+                for subunit, count in restarted.items()
+            )
+            + ")"
+        )
+    if summary.get("exits"):
+        print(
+            "process exits: "
+            + ", ".join(
+                f"{ended['name']} (code {ended['code']} at {ended['time_s']:.1f} s)"
+                for ended in summary["exits"]
+            )
+        )
     for key in ("gif", "plot"):
         if key in summary:
             print(f"{key}: {summary[key]}")
+
+
+def _agent_pids_line(pids: dict[str, list[int]]) -> str:
+    """``agent pids: 0:1234 1:1235 3:1240→1301``: each agent's pids, oldest first."""
+    return "agent pids: " + " ".join(
+        f"{subunit}:" + "→".join(str(pid) for pid in history)
+        for subunit, history in sorted(pids.items(), key=lambda item: int(item[0]))
+    )
 
 
 if __name__ == "__main__":

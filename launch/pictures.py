@@ -3,11 +3,16 @@
 Frames are drawn with Pillow directly (fast enough for hundreds of frames); the plot
 uses matplotlib's Agg backend. Both are imported here only, so headless physics never
 needs them.
+
+A run can end before its first frame (the world died at start-up, Ctrl-C at once):
+then there is nothing to draw, and ``write_gif`` and ``write_plot`` write nothing and
+return None, for the caller to report rather than crash on.
 """
 
 from pathlib import Path
 
 import numpy as np
+
 from bcsr.launch.history import History
 from bcsr.world import rendering
 
@@ -56,10 +61,15 @@ def scene(history: History, tick: int) -> rendering.Scene:
     )
 
 
-def write_gif(history: History, path: Path) -> Path:
-    """Animated GIF of the run: membrane, subunits coloured by role, target, walls."""
+def write_gif(history: History, path: Path) -> Path | None:
+    """Animated GIF of the run: membrane, subunits coloured by role, target, walls.
+
+    None, and no file, if the history has no frame.
+    """
     from PIL import Image
 
+    if len(history) == 0:
+        return None
     box = _view_box(history)
     frames = [
         rendering.draw(scene(history, tick), box).convert(
@@ -79,8 +89,14 @@ def write_gif(history: History, path: Path) -> Path:
     return path
 
 
-def write_plot(history: History, path: Path) -> Path:
-    """Distance to target and NA over time (Fig 10), or the shape error for shapes."""
+def write_plot(history: History, path: Path) -> Path | None:
+    """Distance to target and NA over time (Fig 10), or the shape error for shapes.
+
+    None, and no file, if there is nothing to plot: no frame, or no metric (a run
+    that ended before the coordinator sent its first goal).
+    """
+    if len(history) == 0:
+        return None
     import matplotlib
 
     matplotlib.use("Agg")
@@ -99,6 +115,8 @@ def write_plot(history: History, path: Path) -> Path:
         )
         if key in metrics
     ]
+    if not panels:
+        return None
     labels = {
         "distance_m": "distance to target (m)",
         "normalised_alignment": "normalised alignment NA",

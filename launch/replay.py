@@ -1,7 +1,7 @@
 """``bcsr render FILE -o OUT.gif`` and ``bcsr plot FILE -o OUT.png``.
 
-Pictures of a recorded run (``bcsr.world.runtime.recording``), drawn as ``bcsr sim`` draws its own
-runs.
+Pictures of a recorded run (``bcsr.world.runtime.recording``), drawn as ``bcsr sim``
+draws its own runs.
 """
 
 import argparse
@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
 from bcsr.agents.alignment import normalised_alignment
 from bcsr.agents.policy import target_direction_rad
 from bcsr.launch.history import History
@@ -19,7 +20,12 @@ from bcsr.world.runtime.recording import read_records
 
 
 def history_from_recording(path: Path) -> History:
-    """The History of a recorded run; raises ValueError if the file holds no run."""
+    """The History of a recorded run; raises ValueError if the file holds no run.
+
+    A recording with a header and no frames (a run stopped before its first tick) is
+    a run with no data, not a bad file: its History is empty, and the pictures code
+    draws nothing from it.
+    """
     records = iter(read_records(path))
     header = next(records, None)
     if header is None or header.get("kind") != "header":
@@ -64,20 +70,32 @@ def history_from_recording(path: Path) -> History:
             alpha,
             metrics,
         )
-    if len(history) == 0:
-        raise ValueError(f"{path} holds no frames")
     return history
 
 
 def write_pictures(record: Path, out: Path) -> dict[str, str]:
-    """run.gif and run.png of a recording into ``out``."""
+    """run.gif and run.png of a recording into ``out``: the paths written, by kind.
+
+    A picture with no data to draw is not written; that is said on standard error
+    and left out of the result, so the run's summary still prints.
+    """
     from bcsr.launch.pictures import write_gif, write_plot
 
     history = history_from_recording(record)
-    return {
-        "gif": str(write_gif(history, out / "run.gif")),
-        "plot": str(write_plot(history, out / "run.png")),
-    }
+    written = {}
+    for kind, writer, name in (
+        ("gif", write_gif, "run.gif"),
+        ("plot", write_plot, "run.png"),
+    ):
+        path = writer(history, out / name)
+        if path is None:
+            print(
+                f"no {name}: {record} has no data to draw ({len(history)} frames)",
+                file=sys.stderr,
+            )
+        else:
+            written[kind] = str(path)
+    return written
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -108,7 +126,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, ValueError, KeyError, TypeError) as error:
         parser.error(f"cannot read {arguments.file}: {error}")
     writer = write_gif if command == "render" else write_plot
-    print(writer(history, Path(arguments.output)))
+    written = writer(history, Path(arguments.output))
+    if written is None:
+        print(
+            f"bcsr {command}: no data in {arguments.file} ({len(history)} frames); "
+            f"{arguments.output} not written",
+            file=sys.stderr,
+        )
+        return 1
+    print(written)
     return 0
 
 

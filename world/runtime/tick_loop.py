@@ -22,9 +22,11 @@ import logging
 import math
 import threading
 import time
+from typing import Any
 
 import numpy as np
 import zenoh
+
 from bcsr.agents import protocol
 from bcsr.agents.bus import Inbox, guarded
 from bcsr.world.coordinator.algorithm1 import centre_of_geometry
@@ -36,6 +38,9 @@ log = logging.getLogger("bcsr.world")
 JOIN_TIMEOUT_S = 20.0
 """How long the world waits for every expected agent and the coordinator before its
 first tick; subunits whose agent has not joined by then start failed."""
+
+JOIN_NOTICE_S = 3.0
+"""How often a world still waiting for its agents says so."""
 
 LOCKSTEP_TIMEOUT_S = 1.0
 """Longest a lockstep tick waits for the live agents' commands (a subunit without one
@@ -116,7 +121,7 @@ class WorldProcess:
         self.presence = Inbox(keep_latest=False, condition=self._condition)
         self.outcomes = Inbox(keep_latest=True, condition=self._condition)
         liveliness = session.liveliness()
-        self._declared = [
+        self._declared: list[Any] = [
             liveliness.declare_token(keys.alive_world),
             liveliness.declare_subscriber(
                 keys.alive_agents, self.presence.callback, history=True
@@ -237,19 +242,45 @@ class WorldProcess:
 
     def join(self, timeout_s: float) -> None:
         """Wait for the expected agents and the coordinator, then fail the absent."""
-        deadline = time.monotonic() + timeout_s
+        started = time.monotonic()
+        deadline = started + timeout_s
+        next_word = started + JOIN_NOTICE_S
         while self.running and time.monotonic() < deadline:
             self._presence()
             if self.expected <= self.alive and self.coordinator_alive:
                 break
+            if time.monotonic() >= next_word:
+                # Said at the default log level: a world started by hand must not
+                # look hung while it waits for processes nobody started.
+                log.warning(
+                    "waiting for %s (%.0f s left of --join-timeout)",
+                    self._missing(),
+                    deadline - time.monotonic(),
+                )
+                next_word += JOIN_NOTICE_S
             self.presence.wait(min(0.1, max(0.0, deadline - time.monotonic())))
         self._presence()
+        if not (self.expected <= self.alive and self.coordinator_alive):
+            log.warning("starting without %s", self._missing())
         for subunit in range(self.plant.subunit_count):
             if subunit not in self.alive and not self.plant.failed[subunit]:
                 self.plant.fail([subunit])
                 self.event("failed", subunit, "never joined")
         self.started = True
         self.event("started", None, f"{len(self.alive)} agents")
+
+    def _missing(self) -> str:
+        """Who the world still waits for, in words."""
+        missing = sorted(self.expected - self.alive)
+        parts = []
+        if missing:
+            ids = ", ".join(map(str, missing[:12])) + (
+                " …" if len(missing) > 12 else ""
+            )
+            parts.append(f"{len(missing)} agent{'s' * (len(missing) > 1)} ({ids})")
+        if not self.coordinator_alive:
+            parts.append("the coordinator")
+        return " and ".join(parts) or "nobody"
 
     def frame(self, seq: int) -> protocol.StateFrame:
         """The state frame ``seq`` of the plant as it is now."""
@@ -281,7 +312,7 @@ class WorldProcess:
                 i
                 for i in self.alive
                 if not self.plant.failed[i]
-                and (self.latest[i] is None or self.latest[i].state_seq < seq)
+                and ((latest := self.latest[i]) is None or latest.state_seq < seq)
             }
             # The coordinator's goal for this tick, too: it says whether the task
             # ended here, so the run stops on the same tick as ``bcsr sim``.
@@ -301,9 +332,7 @@ class WorldProcess:
             with self._condition:
                 self._awaiting = awaiting
                 # Liveliness may have changed who is waited for.
-                self._pending &= {
-                    i for i in self.alive if not self.plant.failed[i]
-                }
+                self._pending &= {i for i in self.alive if not self.plant.failed[i]}
                 self._goal_due = self._goal_due and self.coordinator_alive
                 if not self._still_awaited() or self._reset_pending is not None:
                     return
@@ -421,7 +450,7 @@ class WorldProcess:
         self._next_seq = seq + 1
         self.wall_s = time.monotonic() - started
 
-    def statistics(self) -> dict[str, float]:
+    def statistics(self) -> dict[str, float | None]:
         """Figures of the run, for ``bcsr bench runtime`` and the logs."""
         latencies = sorted(self.latencies_s)
 

@@ -1,8 +1,8 @@
 """Numbers the paper gives, in SI units, shared by the control laws and the physics.
 
-Each constant cites where the paper states it. ``bcsr.world.physics.parameters`` builds the physics
-configuration from these, so the controller's model of the robot and the simulated robot
-start from the same values.
+Each constant cites where the paper states it. ``bcsr.world.physics.parameters`` builds
+the physics configuration from these, so the controller's model of the robot and the
+simulated robot start from the same values.
 """
 
 import math

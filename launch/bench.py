@@ -37,7 +37,7 @@ def measure_physics(
     physics_s = 0.0
     step = simulation.step
 
-    def timed_step(eta, pumps, stopped=None):  # noqa: ANN001, ANN202 - as step
+    def timed_step(eta, pumps, stopped=None):
         nonlocal physics_s
         started = time.perf_counter()
         state = step(eta, pumps, stopped)

@@ -8,8 +8,9 @@ makes the same History; anything derived (hinges, roles) is computed when drawin
 from dataclasses import dataclass, field
 
 import numpy as np
-from bcsr.world.rendering import Scenery, hinge_positions_m
 from numpy.typing import NDArray
+
+from bcsr.world.rendering import Scenery, hinge_positions_m
 
 
 @dataclass

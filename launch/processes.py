@@ -99,7 +99,7 @@ class ProcessGroup:
         if self.log_directory is not None:
             self.log_directory.mkdir(parents=True, exist_ok=True)
             child.log_path = self.log_directory / f"{name}.log"
-            log_file = open(child.log_path, "ab")  # noqa: SIM115 - the child owns it
+            log_file = open(child.log_path, "ab")
         else:
             log_file = subprocess.DEVNULL
         child.popen = self.spawn(argv, log_file)

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+
 from bcsr.agents.policy import TrackingGoal, target_direction_rad
 from bcsr.launch.history import History
 from bcsr.world.coordinator.tasks import ShapeTask, TrackingTask
@@ -36,7 +37,7 @@ def _recorder(
     """What ``bcsr sim`` keeps of each tick: the history, and the progress shown."""
     scenery = bool(simulation.arena.bodies_to_draw())
 
-    def observe(state, status, eta, goal) -> None:  # noqa: ANN001 - a TickObserver
+    def observe(state, status, eta, goal) -> None:
         alpha = (
             target_direction_rad(centre_m(state), goal.target_m)
             if isinstance(goal, TrackingGoal)

@@ -14,6 +14,7 @@ import uuid
 from pathlib import Path
 
 import zenoh
+
 from bcsr.agents import protocol
 from bcsr.agents.bus import BusOptions, open_session
 from bcsr.launch.launcher import free_loopback_endpoint
@@ -101,7 +102,7 @@ class Bus:
 class Collector:
     """Collects decoded messages from a key; ``wait_for`` blocks until one matches."""
 
-    def __init__(self, session: zenoh.Session, key: str, decode) -> None:  # noqa: ANN001
+    def __init__(self, session: zenoh.Session, key: str, decode) -> None:
         self.decode = decode
         self.messages: list = []
         self._condition = threading.Condition()
@@ -114,7 +115,7 @@ class Collector:
                 self.messages.append(message)
                 self._condition.notify_all()
 
-    def wait_for(self, predicate, what: str):  # noqa: ANN001, ANN201
+    def wait_for(self, predicate, what: str):
         deadline = time.monotonic() + PATIENCE_S
         with self._condition:
             while True:
@@ -130,7 +131,16 @@ class Collector:
 def run_launch(*flags: str, out: Path) -> dict:
     """``bcsr launch ... --json`` as a user runs it; returns its summary."""
     result = subprocess.run(
-        [sys.executable, "-m", "bcsr.launch", "launch", *flags, "--json", "--out", str(out)],
+        [
+            sys.executable,
+            "-m",
+            "bcsr.launch",
+            "launch",
+            *flags,
+            "--json",
+            "--out",
+            str(out),
+        ],
         capture_output=True,
         text=True,
         timeout=600,

@@ -8,14 +8,14 @@ What is checked:
   ``rocking_eta`` has period 5 s (0.2 Hz) and is +1 in the first half of each period,
   −1 in the second; ``lifter_eta`` gives 0 for "vibrate", +1 for "align" and the
   rocking η for "rock"; all three return plain ``int``.
-- ``bcsr.world.coordinator.algorithm1``: ``algorithm1_mode`` follows Algorithm 1, lines 8-16 — below
-  NA_desired with alignment on, lifters "align" and no jamming; at or above NA_desired
-  with jamming on, jam and lifters "vibrate"; jamming stays latched once on even if NA
-  drops; the rock option gives "rock". ``target_reached`` is line 7 (within 15 cm:
-  0.149 m stops, 0.151 m does not). ``active_driving_fraction`` is eq (12): 1 with all
-  active, 0 with none, and equal for failure sets that differ only by side-on subunits
-  (the paper's two-versus-four failed subunits). ``target_direction_rad`` points from
-  the mean position to the target.
+- ``bcsr.world.coordinator.algorithm1``: ``algorithm1_mode`` follows Algorithm 1, lines
+  8-16 — below NA_desired with alignment on, lifters "align" and no jamming; at or above
+  NA_desired with jamming on, jam and lifters "vibrate"; jamming stays latched once on
+  even if NA drops; the rock option gives "rock". ``target_reached`` is line 7 (within
+  15 cm: 0.149 m stops, 0.151 m does not). ``active_driving_fraction`` is eq (12): 1
+  with all active, 0 with none, and equal for failure sets that differ only by side-on
+  subunits (the paper's two-versus-four failed subunits). ``target_direction_rad``
+  points from the mean position to the target.
 - ``agents.policy.target_direction_rad(centre, target)`` is α, pointing from the
   given centre of geometry to the target (all four quadrants, and at random).
 - ``bcsr.agents.policy.tracking_decision``: pullers keep their tracking η of the heading
@@ -36,9 +36,12 @@ import random
 import subprocess
 import sys
 
-import bcsr.agents
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+import bcsr.agents
 from bcsr.agents import paper
 from bcsr.agents.alignment import (
     LIFTER_BEHAVIOURS,
@@ -66,8 +69,6 @@ from bcsr.world.coordinator.algorithm1 import (
     target_direction_rad,
     target_reached,
 )
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
 
 angle = st.floats(-4 * math.pi, 4 * math.pi, allow_nan=False, allow_infinity=False)
 headings_list = st.lists(angle, min_size=1, max_size=48)
@@ -345,9 +346,7 @@ def test_algorithm1_jam_latched_for_any_na(xs, alpha, options):
     desired=st.floats(0.05, 0.95),
 )
 def test_algorithm1_rock_option(xs, alpha, align, jam, jammed, desired):
-    options = TrackingOptions(
-        align=align, jam=jam, rock=True, na_desired=desired
-    )
+    options = TrackingOptions(align=align, jam=jam, rock=True, na_desired=desired)
     assert algorithm1_mode(xs, alpha, options, jammed_already=jammed).lifters == "rock"
 
 

@@ -35,7 +35,9 @@ def imports() -> dict[str, set[str]]:
                 found |= {t for t in targets if t.startswith("bcsr.")}
             graph[module_name(path)] = found
     # Keep only edges to modules (a "from package import name" may name a function).
-    return {m: {t for t in targets if t in graph and t != m} for m, targets in graph.items()}
+    return {
+        m: {t for t in targets if t in graph and t != m} for m, targets in graph.items()
+    }
 
 
 def test_layers_point_one_way():

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from bcsr.launch.sim import run
 from bcsr.world.physics.arenas import ARENAS, make_arena
 from bcsr.world.physics.arenas.load_cell import LOAD_CELL_STIFFNESS_N_PER_M

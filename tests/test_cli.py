@@ -32,7 +32,7 @@ def test_sim_shows_progress_and_a_summary_without_json() -> None:
     assert "mean speed" in result.stdout
 
 
-def test_sim_writes_a_gif_and_a_plot(tmp_path) -> None:  # noqa: ANN001
+def test_sim_writes_a_gif_and_a_plot(tmp_path) -> None:
     out = tmp_path / "run"
     summary = json.loads(
         bcsr(

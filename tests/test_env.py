@@ -4,16 +4,17 @@ import math
 
 import numpy as np
 import pytest
-from bcsr.launch.sim import run
-from bcsr.world import bcsr_v0
-from bcsr.world.env.observation import FIELDS, INDEX
-from bcsr.world.scenario import ScenarioOptions
 from pettingzoo.test import (
     api_test,
     max_cycles_test,
     parallel_api_test,
     parallel_seed_test,
 )
+
+from bcsr.launch.sim import run
+from bcsr.world import bcsr_v0
+from bcsr.world.env.observation import FIELDS, INDEX
+from bcsr.world.scenario import ScenarioOptions
 
 CONFIGURATIONS = {
     "track": {},

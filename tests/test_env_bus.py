@@ -3,10 +3,10 @@
 import msgpack
 import numpy as np
 import pytest
-from bcsr.agents import protocol
-from bcsr.world import bcsr_v0
 from pettingzoo.test import parallel_api_test
 
+from bcsr.agents import protocol
+from bcsr.world import bcsr_v0
 from tests.runtime_helpers import PATIENCE_S, Bus, Collector
 
 

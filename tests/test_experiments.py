@@ -12,6 +12,7 @@ import sys
 
 import numpy as np
 import pytest
+
 from bcsr.launch.experiments import EXPERIMENTS
 from bcsr.launch.experiments.procedures import average_stiffness
 from bcsr.launch.experiments.report import read
@@ -22,7 +23,7 @@ BCSR = [sys.executable, "-m", "bcsr.launch"]
 QUICK_TRIALS = 2
 
 
-def _quick(name: str, tmp_path_factory) -> tuple[dict, list[Outcome]]:  # noqa: ANN001
+def _quick(name: str, tmp_path_factory) -> tuple[dict, list[Outcome]]:
     out = tmp_path_factory.mktemp(name)
     findings, interrupted = run_experiment(name, QUICK_TRIALS, 0, True, out)
     assert not interrupted
@@ -47,16 +48,16 @@ def _mean(values: list[float]) -> float:
 
 
 @pytest.fixture(scope="module")
-def tracking(tmp_path_factory):  # noqa: ANN001, ANN201
+def tracking(tmp_path_factory):
     return _quick("tracking", tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
-def failures(tmp_path_factory):  # noqa: ANN001, ANN201
+def failures(tmp_path_factory):
     return _quick("failures", tmp_path_factory)
 
 
-def test_alignment_is_faster_than_none(tracking) -> None:  # noqa: ANN001
+def test_alignment_is_faster_than_none(tracking) -> None:
     speed = _by(tracking[1], "mean_speed_mps")
     assert _mean(speed["alignment"]) > 1.2 * _mean(speed["none"])
 
@@ -65,12 +66,12 @@ def test_alignment_is_faster_than_none(tracking) -> None:  # noqa: ANN001
     strict=True,
     reason="the model's soft loop keeps its aligned shape unjammed (docs/results.md)",
 )
-def test_jamming_is_faster_still(tracking) -> None:  # noqa: ANN001
+def test_jamming_is_faster_still(tracking) -> None:
     speed = _by(tracking[1], "mean_speed_mps")
     assert _mean(speed["alignment + jamming"]) > 1.05 * _mean(speed["alignment"])
 
 
-def test_tracking_report_has_its_table_figure_and_claims(tracking) -> None:  # noqa: ANN001
+def test_tracking_report_has_its_table_figure_and_claims(tracking) -> None:
     out = tracking[0]["out"]
     findings = read(out / "results.json")
     assert [row[0] for row in findings.rows] == [
@@ -84,18 +85,18 @@ def test_tracking_report_has_its_table_figure_and_claims(tracking) -> None:  # n
     assert findings.claims[0].reproduced  # alignment raises velocity
 
 
-def test_velocity_falls_with_the_number_of_subunits(tmp_path_factory) -> None:  # noqa: ANN001
+def test_velocity_falls_with_the_number_of_subunits(tmp_path_factory) -> None:
     _, outcomes = _quick("scaling", tmp_path_factory)
     speed = _by(outcomes, "mean_speed_mps")
     assert _mean(speed["N = 48"]) < _mean(speed["N = 12"])
 
 
-def test_velocity_falls_with_failures(failures) -> None:  # noqa: ANN001
+def test_velocity_falls_with_failures(failures) -> None:
     speed = _by(failures[1], "mean_speed_mps")
     assert _mean(speed["6 failed"]) < _mean(speed["0 failed"])
 
 
-def test_failed_sets_are_printed_and_follow_the_paper(failures) -> None:  # noqa: ANN001
+def test_failed_sets_are_printed_and_follow_the_paper(failures) -> None:
     notes = failures[0]["findings"].notes
     assert any(note.startswith("failed sets, seed 0") for note in notes)
     from bcsr.launch.experiments.failures import f_active, failed_sets
@@ -114,14 +115,14 @@ def test_failed_sets_are_printed_and_follow_the_paper(failures) -> None:  # noqa
     strict=True,
     reason="the model's lifters' friction takes half the drive of a jammed circle",
 )
-def test_velocity_follows_f_active(failures) -> None:  # noqa: ANN001
+def test_velocity_follows_f_active(failures) -> None:
     ratio_6 = _mean(_by(failures[1], "mean_speed_mps")["6 failed"]) / _mean(
         _by(failures[1], "mean_speed_mps")["0 failed"]
     )
     assert abs(ratio_6 - 0.6) <= 0.1
 
 
-def test_rocking_passes_where_no_rocking_gets_stuck(tmp_path_factory) -> None:  # noqa: ANN001
+def test_rocking_passes_where_no_rocking_gets_stuck(tmp_path_factory) -> None:
     from bcsr.launch.experiments.corridor import ARENA
 
     _, outcomes = _quick("corridor", tmp_path_factory)
@@ -149,7 +150,7 @@ def test_line_starts_point_into_the_corridor() -> None:
         assert long_axis <= 10.0 + 1e-9, (seed, long_axis)
 
 
-def test_every_shape_forms_within_five_centimetres(tmp_path_factory) -> None:  # noqa: ANN001
+def test_every_shape_forms_within_five_centimetres(tmp_path_factory) -> None:
     _, outcomes = _quick("shapes", tmp_path_factory)
     for shape, errors in _by(outcomes, "final_shape_rms_m").items():
         assert max(errors) <= 0.05, shape
@@ -158,13 +159,13 @@ def test_every_shape_forms_within_five_centimetres(tmp_path_factory) -> None:  #
 @pytest.mark.xfail(
     strict=True, reason="the model's soft loop does not close behind the object"
 )
-def test_jammed_pull_force_is_above_unjammed(tmp_path_factory) -> None:  # noqa: ANN001
+def test_jammed_pull_force_is_above_unjammed(tmp_path_factory) -> None:
     _, outcomes = _quick("grasp", tmp_path_factory)
     force = _by(outcomes, "max_pull_force_n")
     assert _mean(force["cube, jammed"]) > _mean(force["cube, unjammed"])
 
 
-def test_jammed_stiffness_is_above_unjammed(tmp_path_factory) -> None:  # noqa: ANN001
+def test_jammed_stiffness_is_above_unjammed(tmp_path_factory) -> None:
     _, outcomes = _quick("compression", tmp_path_factory)
     stiffness = _by(outcomes, "average_stiffness_n_per_m")
     assert _mean(stiffness["jammed"]) > 3.0 * _mean(stiffness["unjammed"])
@@ -182,7 +183,7 @@ def test_average_stiffness_is_the_mean_slope_over_two_centimetre_intervals() -> 
     assert np.isnan(average_stiffness(displacement[:1], quadratic[:1]))
 
 
-def test_distributed_runtime_runs_failures_as_real_kills(tmp_path) -> None:  # noqa: ANN001
+def test_distributed_runtime_runs_failures_as_real_kills(tmp_path) -> None:
     out = tmp_path / "failures"
     result = subprocess.run(
         [*BCSR, "experiment", "failures", "--quick", "--trials", "1",
@@ -210,7 +211,7 @@ def test_distributed_runtime_runs_failures_as_real_kills(tmp_path) -> None:  # n
         )
 
 
-def test_cli_refuses_bad_input(tmp_path) -> None:  # noqa: ANN001
+def test_cli_refuses_bad_input(tmp_path) -> None:
     def run(*arguments: str) -> subprocess.CompletedProcess[str]:
         return subprocess.run([*BCSR, *arguments], capture_output=True, text=True,
                               timeout=60)  # fmt: skip
@@ -235,7 +236,7 @@ def test_cli_refuses_bad_input(tmp_path) -> None:  # noqa: ANN001
     assert page_folder.returncode == 2 and "is a folder" in page_folder.stderr
 
 
-def test_results_page_leaves_out_unreadable_results(tracking, tmp_path) -> None:  # noqa: ANN001
+def test_results_page_leaves_out_unreadable_results(tracking, tmp_path) -> None:
     source = tmp_path / "experiments"
     (source / "tracking").mkdir(parents=True)
     (source / "tracking" / "results.json").write_bytes(
@@ -255,7 +256,7 @@ def test_results_page_leaves_out_unreadable_results(tracking, tmp_path) -> None:
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
-def test_an_experiment_with_no_finished_trial_reports_no_data(name, tmp_path) -> None:  # noqa: ANN001
+def test_an_experiment_with_no_finished_trial_reports_no_data(name, tmp_path) -> None:
     from bcsr.launch.experiments import load
     from bcsr.launch.experiments.report import printed, write
 
@@ -269,7 +270,7 @@ def test_an_experiment_with_no_finished_trial_reports_no_data(name, tmp_path) ->
     assert printed(findings)
 
 
-def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(tmp_path) -> None:  # noqa: ANN001
+def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(tmp_path) -> None:
     import os
     import signal
     from pathlib import Path
@@ -319,7 +320,7 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(tmp_path) -> None: 
     assert "Interrupted" in (out / "results.md").read_text()
 
 
-def test_results_page_collects_every_claim(tracking, tmp_path) -> None:  # noqa: ANN001
+def test_results_page_collects_every_claim(tracking, tmp_path) -> None:
     from bcsr.launch.experiments.results_page import write_results_page
 
     source = tmp_path / "experiments"

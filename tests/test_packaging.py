@@ -1,13 +1,12 @@
-"""bcsr installs one import name, so a lab's own ``launch`` or ``agents`` cannot shadow it."""
+"""bcsr installs one import name: a lab's ``launch`` or ``agents`` cannot shadow it."""
 
 import json
 import os
 import subprocess
 import sys
+import tomllib
 from importlib.metadata import version
 from pathlib import Path
-
-import tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 FOLDERS = {"agents": "bcsr.agents", "world": "bcsr.world", "launch": "bcsr.launch"}

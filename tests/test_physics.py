@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pymunk
 import pytest
+
 from bcsr.agents import paper
 from bcsr.launch.sim import run
 from bcsr.world.physics.arenas.base import Arena

@@ -8,23 +8,23 @@ import sys
 import msgpack
 import numpy as np
 import pytest
+
 from bcsr.agents import protocol
 from bcsr.launch.processes import python_module
 from bcsr.launch.sim import run
 from bcsr.world.runtime.recording import read_records
 from bcsr.world.scenario import ScenarioOptions
-
 from tests.runtime_helpers import PATIENCE_S, Bus, Collector, run_launch
 
 
 @pytest.fixture
-def bus(tmp_path):  # noqa: ANN001, ANN201
+def bus(tmp_path):
     bus = Bus(tmp_path / "logs")
     yield bus
     bus.close()
 
 
-def test_twelve_agent_processes_track_the_target(tmp_path) -> None:  # noqa: ANN001
+def test_twelve_agent_processes_track_the_target(tmp_path) -> None:
     summary = run_launch("--align", "--clock", "lockstep", out=tmp_path)
     assert summary["reached"] is True
     assert len(summary["agents"]) == 12
@@ -33,7 +33,7 @@ def test_twelve_agent_processes_track_the_target(tmp_path) -> None:  # noqa: ANN
     assert (tmp_path / "run.gif").exists() and (tmp_path / "run.png").exists()
 
 
-def test_killed_agents_are_detected_and_the_robot_still_arrives(tmp_path) -> None:  # noqa: ANN001
+def test_killed_agents_are_detected_and_the_robot_still_arrives(tmp_path) -> None:
     summary = run_launch(
         "--align", "--clock", "lockstep", "--kill", "2,7@10", out=tmp_path
     )
@@ -46,7 +46,7 @@ def test_killed_agents_are_detected_and_the_robot_still_arrives(tmp_path) -> Non
     assert sorted(summary["failed"]) == [2, 7]
 
 
-def test_lockstep_run_reproduces_bcsr_sim_at_every_tick(tmp_path) -> None:  # noqa: ANN001
+def test_lockstep_run_reproduces_bcsr_sim_at_every_tick(tmp_path) -> None:
     summary = run_launch(
         "--align", "--jam", "--seed", "3", "--clock", "lockstep", out=tmp_path
     )
@@ -60,7 +60,7 @@ def test_lockstep_run_reproduces_bcsr_sim_at_every_tick(tmp_path) -> None:  # no
     assert summary["time_s"] == pytest.approx(history.times_s[-1])
 
 
-def test_recording_survives_a_crash_up_to_its_last_complete_frame(tmp_path) -> None:  # noqa: ANN001
+def test_recording_survives_a_crash_up_to_its_last_complete_frame(tmp_path) -> None:
     run_launch("--clock", "lockstep", "--max-time", "5", out=tmp_path)
     whole = (tmp_path / "run.msgpack").read_bytes()
     records = list(read_records(tmp_path / "run.msgpack"))
@@ -87,7 +87,7 @@ def test_recording_survives_a_crash_up_to_its_last_complete_frame(tmp_path) -> N
         assert output.stat().st_size > 1000
 
 
-def test_agents_stop_safely_when_the_world_dies(bus) -> None:  # noqa: ANN001
+def test_agents_stop_safely_when_the_world_dies(bus) -> None:
     # The test's session is the hub everyone connects to (as a router would be), so
     # the agents' commands still reach it after the world is gone.
     hub = bus.open_hub()
@@ -126,7 +126,7 @@ def test_agents_stop_safely_when_the_world_dies(bus) -> None:  # noqa: ANN001
     assert all(bus.processes.children[f"agent-{i}"].running() for i in range(6))
 
 
-def test_a_second_agent_with_the_same_id_is_refused(bus) -> None:  # noqa: ANN001
+def test_a_second_agent_with_the_same_id_is_refused(bus) -> None:
     bus.start_world("--subunits", "6", "--max-time", "600")
     bus.start_agent(3)
     bus.wait_alive(bus.keys.alive_agent(3))
@@ -179,7 +179,7 @@ def _malformed_payloads() -> list[bytes]:
     return payloads
 
 
-def test_malformed_messages_on_every_key_crash_nothing_and_are_counted(bus) -> None:  # noqa: ANN001
+def test_malformed_messages_on_every_key_crash_nothing_and_are_counted(bus) -> None:
     bus.start_world("--subunits", "6", "--max-time", "600")
     bus.start_coordinator("--subunits", "6", "--max-time", "600")
     for subunit in range(6):
@@ -213,7 +213,7 @@ def test_malformed_messages_on_every_key_crash_nothing_and_are_counted(bus) -> N
     assert all(running.values()), running
 
 
-def test_processes_take_a_zenoh_config_file(bus, tmp_path) -> None:  # noqa: ANN001
+def test_processes_take_a_zenoh_config_file(bus, tmp_path) -> None:
     world_config = tmp_path / "world.json5"
     world_config.write_text(
         f'{{ mode: "peer", listen: {{ endpoints: ["{bus.endpoint}"] }},'
@@ -254,7 +254,7 @@ def test_processes_take_a_zenoh_config_file(bus, tmp_path) -> None:  # noqa: ANN
     bus.wait_alive(bus.keys.alive_agent(1))
 
 
-def test_a_bad_zenoh_config_is_a_clear_error(tmp_path) -> None:  # noqa: ANN001
+def test_a_bad_zenoh_config_is_a_clear_error(tmp_path) -> None:
     broken = tmp_path / "broken.json5"
     broken.write_text("{ mode: ")
     result = subprocess.run(
@@ -276,7 +276,7 @@ def test_a_bad_zenoh_config_is_a_clear_error(tmp_path) -> None:  # noqa: ANN001
     assert "Traceback" not in result.stderr
 
 
-def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> None:  # noqa: ANN001
+def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> None:
     bus = Bus(tmp_path / "logs")
     launcher = None
     try:
@@ -340,7 +340,7 @@ def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> Non
         bus.close()
 
 
-def test_sigterm_stops_each_process_cleanly(bus) -> None:  # noqa: ANN001
+def test_sigterm_stops_each_process_cleanly(bus) -> None:
     bus.start_world("--subunits", "6", "--max-time", "600")
     bus.start_coordinator("--subunits", "6", "--max-time", "600")
     for subunit in range(6):

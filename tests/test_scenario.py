@@ -111,14 +111,16 @@ def test_robot_params_file_for_sim_and_env(tmp_path):
     toml = tmp_path / "robot.toml"
     toml.write_text("wheg_traction_n = 1.4\nvibrating_friction_n = 1.0\n")
     as_json = tmp_path / "robot.json"
-    as_json.write_text(json.dumps({"wheg_traction_n": 1.4, "vibrating_friction_n": 1.0}))
+    as_json.write_text(
+        json.dumps({"wheg_traction_n": 1.4, "vibrating_friction_n": 1.0})
+    )
     default = json.loads(sim().stdout)
     slower = json.loads(sim("--robot-params", str(toml)).stdout)
     assert slower == json.loads(sim("--robot-params", str(as_json)).stdout)
     assert slower["final_distance_m"] > default["final_distance_m"]
     # The env takes the same file, or the same values.
-    for given in (str(toml), {"wheg_traction_n": 1.4, "vibrating_friction_n": 1.0}):
-        env = bcsr_v0.parallel_env(robot_params=given)
+    for params in (str(toml), {"wheg_traction_n": 1.4, "vibrating_friction_n": 1.0}):
+        env = bcsr_v0.parallel_env(robot_params=params)
         env.reset(seed=0)
         assert env._scenario.robot.wheg_traction_n == 1.4
 

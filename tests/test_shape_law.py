@@ -37,6 +37,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
 from bcsr.agents import paper
 from bcsr.agents.policy import ShapeGoal, decide, decide_all
 from bcsr.agents.shape_control import (
@@ -54,8 +57,6 @@ from bcsr.world.coordinator.shapes import (
     shape_positions,
     shape_rms_error_m,
 )
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
 
 ETAS = (-1, 0, 1)
 SPACING = paper.SUBUNIT_SPACING_M

@@ -23,6 +23,9 @@ What is checked:
 import math
 
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
 from bcsr.agents import paper
 from bcsr.agents.alignment import LIFTER_BEHAVIOURS, lifter_eta
 from bcsr.agents.policy import TrackingGoal, decide, decide_all, target_direction_rad
@@ -34,8 +37,6 @@ from bcsr.agents.tracking import (
     subunit_cost_linearised,
     tracking_eta,
 )
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
 
 FW = paper.WHEG_TRACTION_N
 FK = paper.VIBRATING_FRICTION_N

@@ -1,5 +1,6 @@
-"""bcsr_v0: the robot as a PettingZoo parallel env (documented in ``bcsr.world.env.env``)."""
+"""bcsr_v0: the robot as a PettingZoo parallel env (documented in bcsr.world.env)."""
 
+from bcsr.world.env import env as _documented
 from bcsr.world.env.env import (
     DEFAULTS,
     LIFT_ACTION,
@@ -10,7 +11,8 @@ from bcsr.world.env.env import (
     parallel_env,
     raw_env,
 )
-from bcsr.world.env.env import __doc__ as __doc__  # help(bcsr_v0) shows the env's
+
+__doc__ = _documented.__doc__  # help(bcsr_v0) shows the env's whole documentation
 
 __all__ = [
     "DEFAULTS",

@@ -1,8 +1,9 @@
 """One picture of the robot: membrane, subunits coloured by role, target, scenery.
 
 Drawn with Pillow directly, fast enough for a GIF of hundreds of frames and for the
-PettingZoo env's ``render()``. ``bcsr.launch.pictures`` makes GIFs of recorded runs from the
-same drawing. Pillow is imported on first use only, so headless physics never needs it.
+PettingZoo env's ``render()``. ``bcsr.launch.pictures`` makes GIFs of recorded runs from
+the same drawing. Pillow is imported on first use only, so headless physics never needs
+it.
 """
 
 import math
@@ -65,7 +66,7 @@ def hinge_positions_m(
     return positions_m - (spacing_m / 2.0) * tangent
 
 
-def scenery_of(arena) -> Scenery:  # noqa: ANN001 - a world.arenas.Arena
+def scenery_of(arena) -> Scenery:
     """The arena's moving scenery as it is now (objects, plates), for drawing."""
     import pymunk
 
@@ -100,7 +101,7 @@ def view_box(
     return centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half
 
 
-def draw(scene: Scene, box: Box, size_px: int = FRAME_SIZE_PX, radius_m: float = 0.04):  # noqa: ANN201 - a PIL.Image.Image, imported lazily
+def draw(scene: Scene, box: Box, size_px: int = FRAME_SIZE_PX, radius_m: float = 0.04):
     """The scene as an RGB Pillow image of ``size_px`` square, viewing ``box``."""
     from PIL import Image, ImageDraw
 
@@ -169,7 +170,7 @@ def draw(scene: Scene, box: Box, size_px: int = FRAME_SIZE_PX, radius_m: float =
     return image
 
 
-def _draw_scenery(canvas, px, scale, kind, position, angle, extent) -> None:  # noqa: ANN001
+def _draw_scenery(canvas, px, scale, kind, position, angle, extent) -> None:
     cx, cy = px(position)
     if kind == "circle":
         r = extent * scale

@@ -66,7 +66,7 @@ def subunit_ids(text: str) -> tuple[int, ...]:
     return ids
 
 
-def _number(kind: type, text: str) -> float:
+def _number(kind: type[int] | type[float], text: str) -> float:
     """``kind(text)``, or the argparse error that says a number was expected."""
     try:
         return kind(text)
@@ -77,7 +77,7 @@ def _number(kind: type, text: str) -> float:
         ) from None
 
 
-def positive(kind: type):  # noqa: ANN201 - returns an argparse type function
+def positive(kind: type):
     """An argparse type for a positive int or float."""
 
     def parse(text: str) -> float:
@@ -89,11 +89,11 @@ def positive(kind: type):  # noqa: ANN201 - returns an argparse type function
     return parse
 
 
-def integer_in(low: int, high: int):  # noqa: ANN201 - returns an argparse type
+def integer_in(low: int, high: int):
     """An argparse type for an integer from ``low`` to ``high``."""
 
     def parse(text: str) -> int:
-        value = _number(int, text)
+        value = int(_number(int, text))
         if not low <= value <= high:
             raise argparse.ArgumentTypeError(
                 f"must be from {low} to {high}, got {text!r}"
@@ -273,7 +273,9 @@ def scenario_argv(options: ScenarioOptions, fields: tuple[str, ...]) -> list[str
         elif name == "failed":
             flags.append(f"{flag}={','.join(map(str, value))}")
         else:
-            flags.append(f"{flag}={value!r}" if isinstance(value, float) else f"{flag}={value}")
+            flags.append(
+                f"{flag}={value!r}" if isinstance(value, float) else f"{flag}={value}"
+            )
     return flags
 
 

@@ -2,7 +2,8 @@
 
 One module per experiment, each with ``trials`` (what to run), ``analyse`` (the table
 and the paper's claims against what was measured) and ``figures``. They share one
-parameter set: the defaults of ``bcsr.world.physics.parameters``, never changed per experiment.
+parameter set: the defaults of ``bcsr.world.physics.parameters``, never changed per
+experiment.
 """
 
 import importlib

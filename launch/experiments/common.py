@@ -46,7 +46,7 @@ def errors(outcomes: Iterable[Outcome]) -> list[str]:
     ]
 
 
-def pyplot():  # noqa: ANN201 - matplotlib.pyplot
+def pyplot():
     """Matplotlib's pyplot on the file-only Agg backend."""
     import matplotlib
 
@@ -56,7 +56,7 @@ def pyplot():  # noqa: ANN201 - matplotlib.pyplot
     return plt
 
 
-def save(figure, path: Path) -> str:  # noqa: ANN001 - a matplotlib Figure
+def save(figure, path: Path) -> str:
     """Write ``figure`` to ``path`` and return the file's name."""
     figure.tight_layout()
     figure.savefig(path, dpi=110)

@@ -14,7 +14,6 @@ A circle start takes every seed (a circle's rotation only moves its subunits rou
 """
 
 import math
-
 from dataclasses import replace
 from pathlib import Path
 
@@ -24,8 +23,8 @@ from bcsr.launch.experiments import common
 from bcsr.launch.experiments.report import Claim, Findings, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
 from bcsr.world.physics.arenas.corridor import Corridor
-from bcsr.world.scenario import ScenarioOptions
 from bcsr.world.physics.simulation import initial_rotation_rad
+from bcsr.world.scenario import ScenarioOptions
 
 NAME = "corridor"
 TITLE = "Narrow corridor (Fig 12)"
@@ -44,7 +43,7 @@ LINE_ALONG_CORRIDOR_RAD = (math.pi / 2.0, 3.0 * math.pi / 2.0)
 
 
 def line_seeds(count: int, first_seed: int) -> list[int]:
-    """The first ``count`` seeds from ``first_seed`` that point a line into the corridor."""
+    """The first ``count`` seeds from ``first_seed`` that aim a line at the corridor."""
     seeds, seed = [], first_seed
     while len(seeds) < count:
         rotation = initial_rotation_rad(seed)
@@ -56,6 +55,7 @@ def line_seeds(count: int, first_seed: int) -> list[int]:
             seeds.append(seed)
         seed += 1
     return seeds
+
 
 ARENA = Corridor(WIDTH_M)
 THROUGH_MARGIN_M = 1.5
@@ -174,9 +174,9 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         notes=[
             "Without rocking a line does not move at all, in the corridor or before "
             "it: only its two tips face along the travel (2 × 1.6 N of drive) and its "
-            "ten lifters, vibrating, hold it with their sliding friction (10 × 0.76 N). "
-            "Rocking lifters drive forward and back in phase at 0.2 Hz (§III-A-b), and "
-            "that is what carries the line."
+            "ten lifters, vibrating, hold it with their sliding friction "
+            "(10 × 0.76 N). Rocking lifters drive forward and back in phase at "
+            "0.2 Hz (§III-A-b), and that is what carries the line."
         ]
         + common.errors(outcomes),
         settings={

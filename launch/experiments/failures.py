@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from bcsr.world.coordinator import algorithm1
 from bcsr.launch.experiments import common
 from bcsr.launch.experiments.report import Claim, Findings, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
+from bcsr.world.coordinator import algorithm1
 from bcsr.world.scenario import ScenarioOptions, build_simulation, build_task
 
 NAME = "failures"

@@ -21,16 +21,16 @@ from typing import Any
 import numpy as np
 
 from bcsr.agents.policy import TrackingGoal
-from bcsr.world.runtime.local import control_loop, holding
 from bcsr.launch.experiments.trials import Trial, thin
 from bcsr.launch.sim import run
+from bcsr.world.runtime.local import control_loop, holding
+from bcsr.world.scenario import build, build_simulation
 from bcsr.world.scenario_arguments import (
     TASK_FIELDS,
     WORLD_FIELDS,
     robot_params_argv,
     scenario_argv,
 )
-from bcsr.world.scenario import ScenarioOptions, build, build_simulation
 
 Result = tuple[dict[str, Any], dict[str, list[float]]]
 
@@ -100,7 +100,9 @@ def distributed(trial: Trial) -> Result:
         raise
     lines = [line for line in stdout.splitlines() if line.startswith("{")]
     if launcher.returncode != 0 or not lines:
-        raise RuntimeError(f"bcsr launch exited {launcher.returncode}: {stderr[-2000:]}")
+        raise RuntimeError(
+            f"bcsr launch exited {launcher.returncode}: {stderr[-2000:]}"
+        )
     summary = json.loads(lines[-1])
     logs = summary.pop("logs", None)
     if logs and Path(logs).is_dir() and Path(logs).name.startswith("bcsr-launch-"):
@@ -122,7 +124,7 @@ PULL_TARGET_M = (-5.0, 0.0)
 """Far behind the start, straight away from the load cell: the pull direction."""
 
 
-def _drive(simulation, goal, seconds: float, on_tick: Callable) -> None:  # noqa: ANN001
+def _drive(simulation, goal, seconds: float, on_tick: Callable) -> None:
     """Each subunit runs its local tracking decision toward ``goal`` for ``seconds``.
 
     The pumps run as ``goal.jam`` says. ``on_tick`` sees each state the ticks reach.
@@ -152,7 +154,7 @@ def grasp(trial: Trial) -> Result:
     object_m = simulation.arena.default_target_m
     times, forces = [], []
 
-    def record(state) -> None:  # noqa: ANN001
+    def record(state) -> None:
         # Each phase starts from the state the last one ended in: read it once.
         if state.time_s > (times[-1] if times else 0.0):
             times.append(state.time_s)
@@ -202,7 +204,9 @@ def compression(trial: Trial) -> Result:
     simulation, task = build(options)
     n = simulation.subunit_count
     period_s = simulation.parameters.control_period_s
-    state = control_loop(simulation, task.update, round(SHAPE_TIME_S * scale / period_s))
+    state = control_loop(
+        simulation, task.update, round(SHAPE_TIME_S * scale / period_s)
+    )
     shape_rms_m = task.update(state).metrics["shape_rms_m"]
     still = np.zeros(n, dtype=np.int8)
     stopped = np.ones(n, dtype=bool)

@@ -3,15 +3,14 @@
 Its table, the paper's claims against what we measured, as Markdown and JSON.
 """
 
+import dataclasses
 import json
 import math
-import dataclasses
 from dataclasses import MISSING, asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 
 NO_DATA = "no data"
 """A claim's measured value when no trial that it needs finished."""
@@ -197,7 +196,9 @@ def _shape_problem(data: Any) -> str | None:
         return f"missing {sorted(missing)}, unknown {sorted(unknown)}"
     if not all(isinstance(row, list) for row in data["rows"]):
         return "every row must be a list"
-    if not all(isinstance(text, str) for text in data["columns"] + data.get("notes", [])):
+    if not all(
+        isinstance(text, str) for text in data["columns"] + data.get("notes", [])
+    ):
         return "columns and notes must be text"
     for figure in data.get("figures", []):
         if not isinstance(figure, str) or Path(figure).name != figure:

@@ -40,7 +40,7 @@ def _ignore_interrupts() -> None:
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Cancel the queued trials and end the running ones now (after Ctrl-C)."""
-    workers = list((pool._processes or {}).values())  # noqa: SLF001 - no public handle
+    workers = list((pool._processes or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
     for worker in workers:
         worker.terminate()
@@ -53,7 +53,7 @@ def run_trial(trial: Trial) -> Outcome:
     started = time.perf_counter()
     try:
         summary, series = procedures.PROCEDURES[trial.procedure](trial)
-    except Exception:  # noqa: BLE001 - one bad trial must not lose the others
+    except Exception:
         return Outcome(
             trial, {}, {}, time.perf_counter() - started, traceback.format_exc()
         )

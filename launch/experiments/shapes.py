@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from bcsr.world.coordinator.shapes import SHAPE_NAMES
 from bcsr.launch.experiments import common
 from bcsr.launch.experiments.report import Claim, Findings, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
+from bcsr.world.coordinator.shapes import SHAPE_NAMES
 from bcsr.world.scenario import ScenarioOptions
 
 NAME = "shapes"

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
 from bcsr.world.scenario import ScenarioOptions
 
 SERIES_POINTS = 400
@@ -55,4 +56,3 @@ def thin(values: list[float], points: int = SERIES_POINTS) -> list[float]:
         return [float(v) for v in values]
     keep = np.linspace(0, len(values) - 1, points).round().astype(int)
     return [float(values[i]) for i in keep]
-

@@ -8,9 +8,10 @@ whether to jam. Also here: f_active, eq (12), the failure metric.
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
+
 from bcsr.agents import paper, policy
 from bcsr.agents.alignment import LifterBehaviour, normalised_alignment
-from numpy.typing import ArrayLike
 
 
 def centre_of_geometry(positions_m: ArrayLike) -> np.ndarray:
@@ -22,7 +23,9 @@ def centre_of_geometry(positions_m: ArrayLike) -> np.ndarray:
 def target_direction_rad(positions_m: ArrayLike, target_m: ArrayLike) -> float:
     """α: the direction from the robot's centre of geometry to the target (Fig 3b)."""
     centre = centre_of_geometry(positions_m)
-    return policy.target_direction_rad(centre.tolist(), [float(v) for v in target_m])
+    return policy.target_direction_rad(
+        centre.tolist(), np.asarray(target_m, dtype=float).tolist()
+    )
 
 
 def target_reached(

@@ -1,15 +1,17 @@
 """The paper's controller as a policy: one subunit's observation in, its action out.
 
-It reads only the subunit's own observation (``bcsr.world.env.observation``) and decides with
-``bcsr.agents.policy.decide``, the same function every agent process runs: eqs (5)-(6) for a
-tracking role, Algorithm 1's broadcast lifter behaviour (alignment, rocking), eq (11)
-for shapes. Before the coordinator's first goal it lifts, as an agent does.
+It reads only the subunit's own observation (``bcsr.world.env.observation``) and decides
+with ``bcsr.agents.policy.decide``, the same function every agent process runs: eqs
+(5)-(6) for a tracking role, Algorithm 1's broadcast lifter behaviour (alignment,
+rocking), eq (11) for shapes. Before the coordinator's first goal it lifts, as an agent
+does.
 """
+
+from numpy.typing import NDArray
 
 from bcsr.agents.policy import ShapeGoal, TrackingGoal, decide
 from bcsr.agents.tracking import TrackingCost
 from bcsr.world.env.observation import INDEX, lifters_of
-from numpy.typing import NDArray
 
 LIFT_ACTION = 1
 """The action of η = 0 (actions are η + 1: 0 drives backward, 2 forward)."""
@@ -30,8 +32,8 @@ def baseline_action(observation: NDArray, cost: TrackingCost = "linearised") -> 
             float(observation[INDEX["desired_forward_m"]]),
             float(observation[INDEX["desired_left_m"]]),
         )
-        goal = ShapeGoal(desired_positions_m=[desired])
-        return decide(0, _ORIGIN, 0.0, time_s, goal) + 1
+        shape = ShapeGoal(desired_positions_m=[desired])
+        return decide(0, _ORIGIN, 0.0, time_s, shape) + 1
     goal = TrackingGoal(
         target_m=_AHEAD,
         lifters=lifters_of(observation) or "vibrate",

@@ -14,8 +14,8 @@ env.close()
 A loop of N rigid subunits fixed to a granule-filled membrane, each with a wheg that
 drives forward or backward along its fixed outward heading, or is stowed while the
 subunit vibrates (a *lifter*). Each subunit is an agent and chooses its η every control
-tick (0.1 s). The physics is the world process's (``bcsr.world.physics.simulation``): the same
-options and seed give the same run as ``bcsr sim`` and ``bcsr launch --clock
+tick (0.1 s). The physics is the world process's (``bcsr.world.physics.simulation``):
+the same options and seed give the same run as ``bcsr sim`` and ``bcsr launch --clock
 lockstep``. The paper's own controller is ``bcsr_v0.baseline_action``.
 
 - **Agents**: ``subunit_0`` … ``subunit_{N-1}`` in loop order (N = ``subunits``).
@@ -28,9 +28,9 @@ lockstep``. The paper's own controller is ``bcsr_v0.baseline_action``.
   target x, y (m).
 - **Reward**: shared by the team, the progress of one tick in metres.
 - **Termination**: Algorithm 1's stop condition (a subunit within 15 cm of the target),
-  or the shape settled or stalled (``bcsr.world.coordinator.tasks.shape``); a subunit whose failure the
-  schedule reaches is terminated alone. Subunits failed from step 0 are never in
-  ``env.agents``.
+  or the shape settled or stalled (``bcsr.world.coordinator.tasks.shape``); a subunit
+  whose failure the schedule reaches is terminated alone. Subunits failed from step 0
+  are never in ``env.agents``.
 - **Truncation**: after ``max_cycles`` ticks.
 
 **Observation** (``world.observation.FIELDS``, indices in ``world.observation.INDEX``):
@@ -62,9 +62,9 @@ flags):
   ``"plates"`` (compression plates).
 - ``shape`` (None): ``"circle"``, ``"line"``, ``"c"`` or ``"triangle"``: form it
   instead of tracking a target.
-- ``target_m`` (None): the target (x, y) in metres; None is the arena's (1.5 m ahead
-  on the open floor, past the exit in the corridor); for shapes, the shape's centre
-  (None: where the robot starts).
+- ``target_m`` (None): the target (x, y) in metres; None is the arena's (1.5 m
+  beyond the starting circle on the open floor, past the exit in the corridor); for
+  shapes, the shape's centre (None: where the robot starts).
 - ``align`` (False): Algorithm 1 broadcasts "align" to lifters while NA < NA_desired
   (``na_desired``, 0.8); ``cost`` (``"linearised"``): the role rule, eq (5), or
   ``"exact"``, eq (4).
@@ -102,9 +102,13 @@ and the env's own:
 """
 
 import dataclasses
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import conversions
+
 from bcsr.agents.policy import Goal
 from bcsr.agents.tracking import tracking_eta
 from bcsr.world import rendering
@@ -116,9 +120,10 @@ from bcsr.world.env.options import DEFAULTS, RENDER_MODES, check_options
 from bcsr.world.env.window import Window, check_display
 from bcsr.world.physics.simulation import SEED_MAX, WorldState
 from bcsr.world.scenario import build_task
-from gymnasium import spaces
-from pettingzoo import ParallelEnv
-from pettingzoo.utils import conversions
+
+if TYPE_CHECKING:  # each backend is imported only when an env uses it
+    from bcsr.world.env.bus_backend import BusBackend
+    from bcsr.world.env.local_backend import LocalBackend
 
 __all__ = [
     "DEFAULTS",
@@ -145,7 +150,7 @@ def _agent(index: int) -> str:
 class BcsrEnv(ParallelEnv):
     """The robot as a native PettingZoo ``ParallelEnv``: see the module docstring."""
 
-    metadata = {
+    metadata: dict[str, Any] = {
         "name": "bcsr_v0",
         "render_modes": list(RENDER_MODES),
         "render_fps": 10,
@@ -168,17 +173,18 @@ class BcsrEnv(ParallelEnv):
         self.state_space = spaces.Box(
             -np.inf, np.inf, shape=(8 * subunits + 4,), dtype=np.float64
         )
+        self._backend: LocalBackend | BusBackend
         if self.options["backend"] == "bus":
-            from bcsr.world.env.bus_backend import BusBackend
+            from bcsr.world.env import bus_backend
 
-            self._backend = BusBackend(self._scenario, self.options)
+            self._backend = bus_backend.BusBackend(self._scenario, self.options)
         else:
-            from bcsr.world.env.local_backend import LocalBackend
+            from bcsr.world.env import local_backend
 
-            self._backend = LocalBackend(self._scenario)
+            self._backend = local_backend.LocalBackend(self._scenario)
         self.period_s = self._scenario.simulation.control_period_s
         self._seeds = np.random.default_rng()
-        self._window = None
+        self._window: Window | None = None
         self._state: WorldState | None = None
 
     # ------------------------------------------------------------ spaces
@@ -219,7 +225,7 @@ class BcsrEnv(ParallelEnv):
         if isinstance(self._task, ShapeTask):
             self._desired = self._task.assigned_m
             self._target = tuple(self._desired.mean(axis=0).tolist())
-        else:
+        elif isinstance(self._task, TrackingTask):
             self._target = self._task.target_m
         self._status = self._task.update(state)
         self._goal: Goal | None = None  # the goal the subunits act on: none yet
@@ -245,7 +251,7 @@ class BcsrEnv(ParallelEnv):
             self.render()
         return result
 
-    def step(self, actions: dict[str, Any]):  # noqa: ANN201 - PettingZoo's 5 dicts
+    def step(self, actions: dict[str, Any]):
         """Apply every live agent's action for one tick and advance the physics."""
         if not self.agents:
             return {}, {}, {}, {}, {}
@@ -273,6 +279,7 @@ class BcsrEnv(ParallelEnv):
         self._goal = broadcast
         self._status = self._task.update(state)
         reward = self._progress(previous, self._status)
+        assert self._state is not None  # reset() came first: agents are live
         self._previous_positions = self._state.positions_m
         self._state, self._eta = state, eta
         observations = self._observe(state)
@@ -351,7 +358,7 @@ class BcsrEnv(ParallelEnv):
             return dataclasses.replace(goal, jam=True)
         return goal
 
-    def _progress(self, before, after) -> float:  # noqa: ANN001 - TaskStatus
+    def _progress(self, before, after) -> float:
         key = "shape_rms_m" if isinstance(self._task, ShapeTask) else "distance_m"
         return float(before.metrics[key] - after.metrics[key])
 
@@ -417,14 +424,13 @@ class BcsrEnv(ParallelEnv):
             return None
         if self._state is None:
             raise RuntimeError("call reset() before render()")
-        picture = np.asarray(self._picture())
+        picture = np.asarray(self._picture(self._state))
         if self.render_mode == "rgb_array":
             return picture
         self._show(picture)
         return None
 
-    def _picture(self):  # noqa: ANN202 - a PIL image
-        state = self._state
+    def _picture(self, state: WorldState):
         hinges = rendering.hinge_positions_m(
             state.positions_m, state.headings_rad, self._backend.subunit_spacing_m
         )
@@ -482,6 +488,6 @@ raw_env = parallel_env
 """PettingZoo's name for the unwrapped env."""
 
 
-def env(**options: Any):  # noqa: ANN201 - a PettingZoo AECEnv
+def env(**options: Any):
     """The same env stepped one agent at a time (PettingZoo's AEC API)."""
     return conversions.parallel_to_aec(parallel_env(**options))

@@ -1,6 +1,7 @@
 """The PettingZoo env's in-process backend: the physics core in this process."""
 
 import numpy as np
+
 from bcsr.agents.policy import Goal
 from bcsr.world.physics.simulation import Simulation, WorldState
 from bcsr.world.rendering import Scenery, Wall, scenery_of
@@ -13,7 +14,8 @@ class LocalBackend:
 
     def __init__(self, scenario: ScenarioOptions) -> None:
         self.subunit_spacing_m = scenario.robot.subunit_spacing_m
-        self._simulation: Simulation | None = None
+        # Built now as well as at each reset, so pictures and walls exist before it.
+        self._simulation: Simulation = build_simulation(scenario)
         self.max_ticks = 1  # the bus backend's; the env truncates by itself
 
     def reset(self, scenario: ScenarioOptions) -> WorldState:

@@ -12,9 +12,10 @@ import functools
 import math
 
 import numpy as np
-from bcsr.agents.alignment import LIFTER_BEHAVIOURS
-from bcsr.agents.policy import Goal, TrackingGoal, target_direction_rad
 from numpy.typing import NDArray
+
+from bcsr.agents.alignment import LIFTER_BEHAVIOURS, LifterBehaviour
+from bcsr.agents.policy import Goal, TrackingGoal, target_direction_rad
 
 FIELDS = (
     "relative_heading_rad",
@@ -103,8 +104,8 @@ def _own_frame(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """World-frame vectors (dx, dy) as (forward, left) in each subunit's frame.
 
-    Forward is computed as ``bcsr.agents.shape_control.heading_projection_m`` computes c_i,
-    term for term, so a policy reading it decides exactly as the shape law would.
+    Forward is computed as ``bcsr.agents.shape_control.heading_projection_m`` computes
+    c_i, term for term, so a policy reading it decides exactly as the shape law would.
     """
     return dx * cos + dy * sin, dy * cos - dx * sin
 
@@ -172,7 +173,7 @@ def local_observations(
     return observations
 
 
-def lifters_of(observation: NDArray[np.float64]) -> str | None:
+def lifters_of(observation: NDArray[np.float64]) -> LifterBehaviour | None:
     """The broadcast lifter behaviour in one observation, None if there is none."""
     for behaviour, column in _LIFTER_COLUMNS.items():
         if observation[column] == 1.0:

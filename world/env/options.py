@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from bcsr.world.scenario import ScenarioOptions, read_robot_params
 
 SCENARIO_DEFAULTS = ScenarioOptions()
@@ -173,4 +174,3 @@ def check_options(
     except TypeError as error:
         raise ValueError(str(error)) from None
     return merged, scenario, schedule
-

@@ -4,7 +4,12 @@ matplotlib is imported only here, and only when a window is asked for, so a head
 env never loads it.
 """
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:  # matplotlib is imported only when a window opens
+    from matplotlib.image import AxesImage
 
 NON_INTERACTIVE_BACKENDS = ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
 """matplotlib backends that cannot open a window."""
@@ -31,7 +36,7 @@ class Window:
         plt.ion()
         self._figure, axes = plt.subplots(figsize=(5, 5))
         axes.set_axis_off()
-        self._image = None
+        self._image: AxesImage | None = None
         self._axes = axes
         self._pause_s = 1.0 / frames_per_s
 

@@ -13,8 +13,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from bcsr.world.physics.parameters import RobotParameters
 from numpy.typing import NDArray
+
+from bcsr.world.physics.parameters import RobotParameters
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
 """Every physical parameter of the model, in one documented configuration object.
 
-Values the paper gives come from ``bcsr.agents.paper``. Every other value is named here with
-the reason it has that value, and the same value serves every experiment: nothing is
-tuned for one result.
+Values the paper gives come from ``bcsr.agents.paper``. Every other value is named here
+with the reason it has that value, and the same value serves every experiment: nothing
+is tuned for one result.
 """
 
 import math

@@ -34,9 +34,10 @@ import math
 import numpy as np
 import pymunk
 import pymunk.batch
+from numpy.typing import NDArray
+
 from bcsr.world.physics.layout import LoopLayout
 from bcsr.world.physics.parameters import RobotParameters
-from numpy.typing import NDArray
 
 SUBUNIT_CATEGORY = 0b001
 MEMBRANE_CATEGORY = 0b010
@@ -326,7 +327,7 @@ class _BodyTable:
         pymunk.batch.get_space_bodies(self._space, self._HEADING_AND_VELOCITY, read)
         # pymunk refills the same memory while the bodies stay the same, so the
         # views onto it are made again only when it moved.
-        records = read._float_arr  # noqa: SLF001 - where the records live
+        records = read._float_arr
         if records.num != 3 * self._body_count:
             raise RuntimeError("bodies were added to the space after the robot")
         memory = records.arr

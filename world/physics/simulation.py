@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pymunk
+from numpy.typing import ArrayLike, NDArray
+
 from bcsr.world.physics import layout as loop_layout
 from bcsr.world.physics.arenas import Arena, make_arena
 from bcsr.world.physics.jamming import next_jam_level
@@ -20,7 +22,6 @@ from bcsr.world.physics.parameters import (
     check_stable,
 )
 from bcsr.world.physics.robot import Robot
-from numpy.typing import ArrayLike, NDArray
 
 STARTS = ("circle", "line")
 """Initial configurations of the loop."""

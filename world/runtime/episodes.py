@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable
 
 import zenoh
+
 from bcsr.agents import protocol
 from bcsr.world.runtime.plant import Plant
 from bcsr.world.runtime.recording import Recorder
@@ -84,7 +85,6 @@ class EpisodeServer(WorldProcess):
             self._reset_pending = decoded.message
             self._condition.notify_all()
 
-
     def _unservable(self, reset: protocol.ResetMessage) -> str:
         """Why this world cannot start the episode ``reset`` asks for ("" if it can)."""
         if reset.subunits and reset.subunits != self.plant.subunit_count:
@@ -98,7 +98,6 @@ class EpisodeServer(WorldProcess):
             return str(error)
         return ""
 
-
     def _episode_scenario(self, reset: protocol.ResetMessage) -> ScenarioOptions:
         """The scenario of the episode ``reset`` asks for (ValueError if none)."""
         return dataclasses.replace(
@@ -109,7 +108,6 @@ class EpisodeServer(WorldProcess):
             corridor_width_m=reset.corridor_width_m,
             start=reset.start,
         )
-
 
     def serve(self, join_timeout_s: float = JOIN_TIMEOUT_S) -> None:
         """Serve episodes until stopped: each starts with a reset and runs as ``run``.
@@ -127,7 +125,6 @@ class EpisodeServer(WorldProcess):
             self.event("ended", None, json.dumps(self.statistics()))
         self.event("stopped", None, json.dumps(self.statistics()))
 
-
     def _next_reset(self) -> protocol.ResetMessage | None:
         while self.running:
             self._presence()
@@ -138,7 +135,6 @@ class EpisodeServer(WorldProcess):
                 if not self.presence.pending():
                     self._condition.wait(0.5)
         return None
-
 
     def _begin_episode(
         self, reset: protocol.ResetMessage, join_timeout_s: float

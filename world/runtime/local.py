@@ -12,6 +12,7 @@ experiments' rigs and the PettingZoo env's local backend all step through here.
 from collections.abc import Callable
 
 import numpy as np
+
 from bcsr.agents.policy import Goal, decide_all
 from bcsr.world.coordinator.tasks import TaskStatus
 from bcsr.world.physics.simulation import Simulation, WorldState
@@ -27,7 +28,9 @@ def centre_m(state: WorldState) -> list[float]:
     return (positions.sum(axis=0) / len(positions)).tolist()
 
 
-def agents_answer(state: WorldState, goal: Goal | None) -> tuple[np.ndarray, np.ndarray]:
+def agents_answer(
+    state: WorldState, goal: Goal | None
+) -> tuple[np.ndarray, np.ndarray]:
     """Every subunit's η and pump for ``state`` under ``goal``: what N agents answer.
 
     Failed subunits answer nothing (η 0, pump off); with no goal yet every subunit

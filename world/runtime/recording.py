@@ -23,7 +23,7 @@ class Recorder:
     def __init__(self, path: str | os.PathLike[str], header: dict[str, Any]) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: BinaryIO = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        self._file: BinaryIO = open(self.path, "wb")
         self.write({"kind": "header", "version": RECORD_VERSION, **header})
 
     def write(self, record: dict[str, Any]) -> None:

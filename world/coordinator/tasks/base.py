@@ -27,6 +27,6 @@ class Task:
         """Goal to broadcast for this state, whether the task is done, and metrics."""
         raise NotImplementedError
 
-    def summary(self, state: WorldState) -> dict[str, float | bool | None]:
+    def summary(self, state: WorldState) -> dict[str, float | bool | str | None]:
         """Figures describing the outcome, for the run's JSON report."""
         raise NotImplementedError

@@ -1,13 +1,18 @@
 """Shape formation (Fig 9): the loop takes a circle, line, C or triangle outline."""
 
 from collections import deque
+from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
+
 from bcsr.agents.policy import ShapeGoal
 from bcsr.agents.shape_control import STEP_LENGTH_M, heading_projection_m
 from bcsr.world.coordinator import shapes
 from bcsr.world.coordinator.tasks.base import Task, TaskStatus
 from bcsr.world.physics.simulation import WorldState
+
+Rows = Sequence[Sequence[float]]
 
 SETTLE_TIME_S = 3.0
 """The shape is settled once every subunit has been inside its 2 cm deadband, so that
@@ -105,12 +110,13 @@ class ShapeTask(Task):
         done = settled or stalled
         self._finished = done
         return TaskStatus(
-            goal=ShapeGoal(desired_positions_m=self.assigned_m),
+            # The subunits read their rows of the array as they would a list's.
+            goal=ShapeGoal(desired_positions_m=cast(Rows, self.assigned_m)),
             done=done,
             metrics={"shape_rms_m": rms},
         )
 
-    def summary(self, state: WorldState) -> dict[str, float | bool | None]:
+    def summary(self, state: WorldState) -> dict[str, float | bool | str | None]:
         """Report whether the shape formed within 5 cm RMS, and its final RMS error."""
         rms = shapes.shape_rms_error_m(state.positions_m, self.assigned_m)
         return {

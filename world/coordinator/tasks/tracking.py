@@ -71,7 +71,7 @@ class TrackingTask(Task):
         }
         return TaskStatus(goal=goal, done=done, metrics=metrics)
 
-    def summary(self, state: WorldState) -> dict[str, float | bool | None]:
+    def summary(self, state: WorldState) -> dict[str, float | bool | str | None]:
         """Whether the target was reached, the mean approach speed and the final NA."""
         alpha = algorithm1.target_direction_rad(state.positions_m, self.target_m)
         final_distance = self.centroid_distance_m(state)

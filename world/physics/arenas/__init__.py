@@ -1,8 +1,9 @@
 """Arenas: what surrounds the robot, one small module each, loaded by name.
 
-The physics core (``bcsr.world.physics.simulation``) never knows which experiment runs; an arena adds
-its static and moving scenery to the space, says where the robot starts and where the
-default target is, and reads out its instruments (a load cell, a plate's force).
+The physics core (``bcsr.world.physics.simulation``) never knows which experiment runs;
+an arena adds its static and moving scenery to the space, says where the robot starts
+and where the default target is, and reads out its instruments (a load cell, a plate's
+force).
 """
 
 import functools
@@ -42,7 +43,9 @@ def make_arena(name: str, **options: Any) -> Arena:
 def scenario_options_of(name: str) -> dict[str, str]:
     """The scenario options arena ``name`` takes, each with its keyword."""
     factory = ARENAS[name]
-    return getattr(factory, "func", factory).SCENARIO_OPTIONS
+    arena_class = factory.func if isinstance(factory, functools.partial) else factory
+    options: dict[str, str] = getattr(arena_class, "SCENARIO_OPTIONS", {})
+    return options
 
 
 __all__ = ["ARENAS", "Arena", "make_arena", "scenario_options_of"]

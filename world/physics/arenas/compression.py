@@ -1,6 +1,7 @@
 """Two plates that squeeze the robot, for the compression test (Fig 7)."""
 
 import pymunk
+
 from bcsr.world.physics.arenas.base import Arena
 from bcsr.world.physics.robot import SCENERY_FILTER
 

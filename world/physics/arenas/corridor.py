@@ -1,6 +1,7 @@
 """A corridor narrower than the robot, through a barrier it can't go around (Fig 12)."""
 
 import pymunk
+
 from bcsr.world.physics.arenas.base import Arena, add_wall
 
 DEFAULT_WIDTH_M = 0.4

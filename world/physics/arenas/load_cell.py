@@ -3,6 +3,7 @@
 import math
 
 import pymunk
+
 from bcsr.world.physics.arenas.base import Arena
 from bcsr.world.physics.parameters import STANDARD_GRAVITY_MPS2
 from bcsr.world.physics.robot import SCENERY_FILTER
@@ -50,6 +51,7 @@ class LoadCell(Arena):
         """Add the object, its floor friction and its tether to the anchor."""
         body = pymunk.Body()
         body.position = self.object_position_m
+        shape: pymunk.Shape
         if self.object_shape == "cube":
             shape = pymunk.Poly.create_box(body, (OBJECT_SIZE_M, OBJECT_SIZE_M))
         else:

@@ -8,6 +8,8 @@ import tomllib
 from importlib.metadata import version
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 FOLDERS = {"agents": "bcsr.agents", "world": "bcsr.world", "launch": "bcsr.launch"}
 
@@ -80,6 +82,40 @@ def test_stub_packages_on_the_path_do_not_shadow_bcsr(tmp_path):
     summary = json.loads(launched.stdout.splitlines()[-1])
     assert len(summary["agents"]) == 6
     assert summary["time_s"] >= 1.0 - 1e-9
+
+
+def test_experiments_load_under_their_import_name(tmp_path):
+    # Each experiment is loaded by name: from the package, not from a folder on the
+    # path (with stubs first on the path, a folder import fails at once).
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bcsr.launch",
+            "experiment",
+            "shapes",
+            "--quick",
+            "--trials",
+            "1",
+            "--out",
+            str(tmp_path / "out"),
+            "--json",
+        ],
+        env=_shadowing_path(tmp_path),
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)[0]["experiment"] == "shapes"
+
+
+def test_the_folders_do_not_import_as_packages_in_the_tests():
+    import importlib
+
+    with pytest.raises(ImportError, match="import bcsr.launch, not launch"):
+        importlib.import_module("launch.cli")
 
 
 def test_version_is_the_installed_one():

@@ -27,4 +27,4 @@ def load(name: str) -> ModuleType:
         raise ValueError(
             f"unknown experiment {name!r}; expected one of {', '.join(EXPERIMENTS)}"
         )
-    return importlib.import_module(f"launch.experiments.{name}")
+    return importlib.import_module(f"{__name__}.{name}")

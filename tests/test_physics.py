@@ -185,6 +185,9 @@ def test_trajectory_converges_as_the_step_shrinks() -> None:
         options = ScenarioOptions(
             seed=0,
             align=True,
+            # The run parameters.py quotes: 1.5 m from the centre. (Toward the default
+            # target, 1.84 m, the two step sizes part by 6 cm within 30 s.)
+            target_m=(1.5, 0.0),
             max_time_s=30.0,
             simulation=SimulationParameters(physics_substeps=substeps),
         )

@@ -1,15 +1,15 @@
 """``bcsr agent --id I``: one subunit's own process.
 
-It hears the world's state frames and the coordinator's goal, decides its η with the
-control laws (``bcsr.agents.policy``), switches its own pump, and publishes its command. It
-holds a liveliness token, so the world notices at once when it dies. It imports neither
-pymunk, pettingzoo nor numpy: it could run on the subunit's own microcontroller board.
+It hears the world's state frames, decides its η with the control laws
+(``bcsr.agents.policy``), switches its own pump, and publishes its command. It holds a
+liveliness token, so the world notices at once when it dies. It imports neither pymunk,
+pettingzoo nor numpy: it could run on the subunit's own microcontroller board.
 
-The loop, per state frame: decide under the goal the frame carries (the world relays
-the coordinator's latest goal in every frame, so an agent hears one message per tick),
-with α from the frame's centre of geometry. With no
-state frame for longer than the watchdog it commands a safe stop (no drive, no
-vibration, pump off) and keeps doing so until frames come back.
+Per state frame: decide under the goal the frame carries (the world relays the
+coordinator's latest goal in every frame, so an agent hears one message per tick), with
+α from the frame's centre of geometry. With no state frame for longer than the watchdog
+it commands a safe stop (no drive, no vibration, pump off) and keeps doing so until
+frames come back.
 """
 
 import argparse
@@ -29,8 +29,9 @@ from bcsr.agents.bus import (
     configure_logging,
     guarded,
     open_session,
+    waiting_notice,
 )
-from bcsr.agents.policy import Goal, ShapeGoal, TrackingGoal, decide
+from bcsr.agents.policy import Goal, decide
 
 log = logging.getLogger("bcsr.agent")
 
@@ -43,30 +44,18 @@ DUPLICATE_CHECK_S = 1.0
 """How long to look for another live agent with the same id before joining."""
 
 
-def policy_goal(goal: protocol.GoalMessage | None, subunit_id: int) -> Goal | None:
-    """The control laws' view of a goal message; None if it gives this subunit none."""
-    if goal is None:
-        return None
-    if goal.task == "shape":
-        if goal.desired_m is None or len(goal.desired_m) <= subunit_id:
-            return None
-        return ShapeGoal(desired_positions_m=goal.desired_m, jam=goal.jam)
-    assert goal.target_m is not None
-    return TrackingGoal(
-        target_m=goal.target_m,
-        lifters=goal.lifters,  # type: ignore[arg-type]
-        jam=goal.jam,
-        cost=goal.cost,  # type: ignore[arg-type]
-    )
-
-
 class Agent:
     """One subunit's decision loop on the bus.
 
-    A state frame is answered inside zenoh's subscriber callback: deciding takes tens
-    of microseconds, and handing each frame to another thread first would cost a
-    thread wake-up per tick, the largest part of an agent's time on a busy machine.
-    The process's main thread only keeps the watchdog.
+    The one zenoh callback in bcsr that publishes, a measured exception
+    (``docs/protocol.md``, "Where publishing happens"): the state subscriber's callback
+    decodes the frame, decides, and publishes the command. zenoh-python warns that a
+    zenoh call made inside a callback may deadlock; this callback makes one, a ``put``
+    on a publisher declared before the subscriber, with zenoh's default congestion
+    control (drop), which drops a message rather than block. Handing each frame to a
+    loop thread instead costs a second thread wake-up per tick: 4 % of the lockstep
+    ticks at N = 12 through a zenoh ring channel, 12 % through an ``Inbox``. The main
+    thread keeps the watchdog, and a lock keeps its safe stops and the callback apart.
     """
 
     def __init__(
@@ -91,6 +80,8 @@ class Agent:
         self._decoder = protocol.SubunitViewDecoder(subunit_id)
         self._encoder = protocol.CommandEncoder(subunit_id)
         self._policy_goal: Goal | None = None
+        # Before the subscriber, and with the default congestion control (drop): the
+        # callback's put never blocks (see the class docstring).
         self.publisher = session.declare_publisher(
             keys.command(subunit_id), express=True
         )
@@ -110,7 +101,11 @@ class Agent:
         self.commands_sent += 1
 
     def on_state(self, sample: zenoh.Sample) -> None:
-        """The state subscriber's callback: decide and answer the frame."""
+        """The state subscriber's callback: decide and answer the frame.
+
+        Its one zenoh call is ``self.publisher.put`` (``tests/test_protocol_publishing``
+        holds it to that).
+        """
         decoded = self._decoder.decode(sample.payload.to_bytes())
         view = decoded.message
         if view is None:
@@ -119,7 +114,7 @@ class Agent:
             return
         with self._lock:
             if view.goal_changed:  # kept in step with the decoder, frames old or new
-                self._policy_goal = policy_goal(view.goal, self.subunit_id)
+                self._policy_goal = protocol.policy_goal(view.goal, self.subunit_id)
             if view.seq <= self.last_seq and view.seq != 0:
                 return  # a duplicate or an old frame (0: the world restarted)
             eta, pump_on = self.decide(view)
@@ -207,9 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = bus_options(arguments)
         session = open_session(
             options,
-            on_retry=lambda attempt, error: log.info(
-                "world not reachable yet (attempt %d): %s", attempt, error
-            ),
+            on_retry=waiting_notice(log, options),
         )
     except ValueError as error:
         parser.error(str(error))

@@ -9,6 +9,7 @@ full zenoh configuration, as zenoh's own tools do.
 
 import argparse
 import json
+import logging
 import threading
 import time
 from dataclasses import dataclass
@@ -161,6 +162,23 @@ def open_session(
             time.sleep(wait_s)
             wait_s = min(longest_s, wait_s * 1.5)
             conf = make_config(options, serves)  # a Config is consumed by open
+
+
+def waiting_notice(log: "logging.Logger", options: BusOptions):
+    """An ``on_retry`` for ``open_session`` that says what the process waits for.
+
+    At the default log level, at the first failed attempt and every tenth after: a
+    process started before its world must not look hung.
+    """
+    where = ", ".join(options.connect) or DEFAULT_ENDPOINT
+
+    def notice(attempt: int, error: str) -> None:
+        if attempt == 1 or attempt % 10 == 0:
+            log.warning(
+                "waiting for the world at %s (attempt %d): %s", where, attempt, error
+            )
+
+    return notice
 
 
 def guarded(callback, on_error):

@@ -2,8 +2,13 @@
 
 Every process imports this module and nothing else to speak to the others, so a
 hardware bridge can stand in for the world process by speaking it. ``docs/protocol.md``
-describes the same in prose. Decoding never raises on bad input: it returns ``None``
-and says why, so a receiver can drop the message and count it.
+describes the same in prose.
+
+Each message is a frozen dataclass whose fields are declared once, with ``wire``: the
+field's key on the wire and the ``Check`` that reads it back. One generic ``encode``
+writes every message and one generic ``decode`` reads every message. Decoding never
+raises on bad input: it returns a ``DecodeResult`` with no message and says why, so a
+receiver can drop the message and count it.
 
 Keys, all under ``bcsr/<robot>/`` so several robots share one bus:
 
@@ -22,21 +27,36 @@ Keys, all under ``bcsr/<robot>/`` so several robots share one bus:
 
 import math
 import re
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Callable
+from dataclasses import MISSING, Field, dataclass, field, fields
+from typing import Any, ClassVar, NamedTuple, TypeVar
 
 import msgpack
 
-PROTOCOL_VERSION = 1
+from bcsr.agents.alignment import LIFTER_BEHAVIOURS
+from bcsr.agents.policy import Goal, ShapeGoal, TrackingGoal
+from bcsr.agents.tracking import TRACKING_COSTS
+
+PROTOCOL_VERSION = 2
 """Bumped whenever a message's fields change meaning; receivers drop other versions."""
 
 MAX_SUBUNITS = 1024
 """Largest robot a message may describe: bounds every array a receiver accepts."""
 
-_ROBOT_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
-LIFTER_BEHAVIOURS = ("vibrate", "align", "rock")
+SEQUENCE_MAX = 2**62
+"""Largest sequence number a message may carry: within msgpack's integers with room to
+spare, and never reached by a counter ticking for centuries."""
+
+SEED_MAX = SEQUENCE_MAX
+"""Largest seed a reset may carry: the seed bound for every module to import."""
+
+MAX_BYTES = 1 << 20
+"""Largest payload of the message kinds that name no smaller limit."""
+
 TASKS = ("track", "shape")
-COSTS = ("linearised", "exact")
+COSTS = TRACKING_COSTS
+
+_ROBOT_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
 
 def check_robot_name(robot: str) -> str:
@@ -123,8 +143,332 @@ class Keys:
         return int(match.group(1)) if match else None
 
 
+# --- checks: how one field is read from the wire, and written to it ------------------
+
+
+class Malformed(ValueError):
+    """Raised by a check; ``decode`` turns it into a ``DecodeResult`` saying why."""
+
+
+def _as_is(value: Any) -> Any:
+    return value
+
+
+class Check(NamedTuple):
+    """How one field is read from the wire, checked, and written back.
+
+    ``read(value, key, context)`` gets the unpacked value (None if the key is missing),
+    the key (to say what is wrong) and the decoding's context: what the receiver said
+    (``subunit_count``, ``subunit_id``) and what earlier fields set. It returns the
+    field's value or raises ``Malformed``. ``write(value)`` is what goes on the wire.
+    """
+
+    read: Callable[[Any, str, dict[str, Any]], Any]
+    write: Callable[[Any], Any] = _as_is
+
+
+def _integer(value: Any, key: str, low: int, high: int) -> int:
+    # msgpack unpacks exact ints and bools: ``type is int`` refuses bools too.
+    if type(value) is not int or not low <= value <= high:
+        raise Malformed(f"{key} must be an integer in [{low}, {high}], got {value!r}")
+    return value
+
+
+def _real(value: Any, key: str) -> float:
+    if type(value) is not float:
+        if type(value) is not int:
+            raise Malformed(f"{key} must be a number, got {type(value).__name__}")
+        value = float(value)
+    if not math.isfinite(value):
+        raise Malformed(f"{key} must be finite, got {value}")
+    return value
+
+
+def _point(value: Any, key: str) -> tuple[float, float]:
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise Malformed(f"{key} must be [x, y]")
+    return (_real(value[0], key), _real(value[1], key))
+
+
+def integer(low: int = 0, high: int = SEQUENCE_MAX) -> Check:
+    """An integer in [low, high]: by default a sequence number."""
+    return Check(lambda value, key, context: _integer(value, key, low, high))
+
+
+def known_subunit() -> Check:
+    """A subunit id: an integer below the context's ``subunit_count``."""
+    return Check(
+        lambda value, key, context: _integer(
+            value, key, 0, context["subunit_count"] - 1
+        )
+    )
+
+
+def known_subunits(as_set: bool = False) -> Check:
+    """Subunit ids, no more than there are subunits; ``as_set``: sorted, once each."""
+
+    def read(value: Any, key: str, context: dict[str, Any]) -> list[int]:
+        count = context["subunit_count"]
+        if not isinstance(value, list) or len(value) > count:
+            raise Malformed(f"{key} must be a list of subunit ids")
+        ids = [_integer(i, key, 0, count - 1) for i in value]
+        return sorted(set(ids)) if as_set else ids
+
+    return Check(read)
+
+
+def real(
+    low: float = -math.inf, high: float = math.inf, positive: bool = False
+) -> Check:
+    """A finite number in [low, high]; ``positive``: above 0 as well."""
+
+    def read(value: Any, key: str, context: dict[str, Any]) -> float:
+        value = _real(value, key)
+        if not low <= value <= high:
+            raise Malformed(f"{key} must be within [{low}, {high}], got {value}")
+        if positive and value <= 0.0:
+            raise Malformed(f"{key} must be positive, got {value}")
+        return value
+
+    return Check(read)
+
+
+def per_subunit() -> Check:
+    """One finite number per subunit, 1..MAX_SUBUNITS of them.
+
+    The first such field of a message sets the context's ``subunit_count``, and the
+    others must have as many entries. With a ``subunit_id`` in the context (an agent
+    reading a frame) only that subunit's entry is checked: the other entries are what
+    the other subunits act on, and their own agents check them.
+    """
+
+    def read(value: Any, key: str, context: dict[str, Any]) -> list[float]:
+        if not isinstance(value, list) or not 0 < len(value) <= MAX_SUBUNITS:
+            raise Malformed(f"{key} must be a list of 1..{MAX_SUBUNITS} numbers")
+        count = context.setdefault("subunit_count", len(value))
+        if len(value) != count:
+            raise Malformed(f"{key} has {len(value)} entries, expected {count}")
+        own = context.get("subunit_id")
+        if own is not None:
+            if own >= count:
+                raise Malformed(f"subunit {own} is not in a frame of {count}")
+            value[own] = _real(value[own], key)
+            return value
+        # All floats with a finite sum means every entry is finite (a NaN or an
+        # infinity makes the sum non-finite): one pass in C for the usual frame.
+        if all(type(v) is float for v in value) and math.isfinite(sum(value)):
+            return value
+        return [_real(v, key) for v in value]
+
+    return Check(read)
+
+
+def _kept_if(test: Callable[[Any], bool], must_be: str) -> Check:
+    """A check that keeps a value passing ``test``; the error says what it must be."""
+
+    def read(value: Any, key: str, context: dict[str, Any]) -> Any:
+        if not test(value):
+            raise Malformed(f"{key} must be {must_be}, got {value!r:.60}")
+        return value
+
+    return Check(read)
+
+
+def flag() -> Check:
+    """True or false."""
+    return _kept_if(lambda value: type(value) is bool, "true or false")
+
+
+def choice(choices: tuple[str, ...]) -> Check:
+    """One of a few strings."""
+    return _kept_if(
+        lambda value: type(value) is str and value in choices, f"one of {choices}"
+    )
+
+
+def text() -> Check:
+    """A string."""
+    return _kept_if(lambda value: type(value) is str, "a string")
+
+
+def text_or_empty() -> Check:
+    """A string; anything else reads as "" (for text that only people read)."""
+    return Check(lambda value, key, context: value if type(value) is str else "")
+
+
+def short_name() -> Check:
+    """A short lowercase name (the receiver checks that it means something)."""
+    return _kept_if(
+        lambda value: (
+            type(value) is str and re.fullmatch("[a-z_]{1,32}", value) is not None
+        ),
+        "a short lowercase name",
+    )
+
+
+def point() -> Check:
+    """An (x, y) pair of finite numbers, [x, y] on the wire."""
+    return Check(lambda value, key, context: _point(value, key), list)
+
+
+def points() -> Check:
+    """1..MAX_SUBUNITS (x, y) pairs."""
+
+    def read(value: Any, key: str, context: dict[str, Any]) -> list:
+        if not isinstance(value, list) or not 0 < len(value) <= MAX_SUBUNITS:
+            raise Malformed(f"{key} must be a list of 1..{MAX_SUBUNITS} [x, y]")
+        return [_point(p, key) for p in value]
+
+    return Check(read, lambda value: [list(p) for p in value])
+
+
+def mapping() -> Check:
+    """A map, kept as it is (the outcome's summary)."""
+    return _kept_if(lambda value: type(value) is dict, "a map")
+
+
+def nested(message_type: "type[Message]") -> Check:
+    """A whole message inside this one (the goal a state frame relays)."""
+
+    def read(value: Any, key: str, context: dict[str, Any]) -> Message:
+        kind = message_type.wire_kind
+        if (
+            not isinstance(value, dict)
+            or value.get("kind") != kind
+            or value.get("v") != PROTOCOL_VERSION
+        ):
+            raise Malformed(f"{key} must be a {kind} message")
+        return _read(message_type, value, {})
+
+    return Check(read, lambda value: value.to_wire())
+
+
+def nil_or(check: Check) -> Check:
+    """Nil, or what ``check`` reads."""
+    return Check(
+        lambda value, key, context: (
+            None if value is None else check.read(value, key, context)
+        ),
+        lambda value: None if value is None else check.write(value),
+    )
+
+
+# --- messages: one line per field ----------------------------------------------------
+
+
+def wire(key: str, check: Check, optional: bool = False, **options: Any) -> Any:
+    """A message field, sent as ``key`` and read through ``check``.
+
+    Args:
+        key: the field's key in the message's msgpack map.
+        check: what a receiver accepts, and how the value is written.
+        optional: senders may leave the key out; the field then takes its default.
+        **options: ``default`` or ``default_factory``, as for ``dataclasses.field``.
+    """
+    return field(metadata={"wire": (key, check, optional)}, **options)
+
+
+class Message:
+    """A message of the protocol: a frozen dataclass of ``wire`` fields.
+
+    A subclass names its kind and its largest payload in its class statement:
+    ``class CommandMessage(Message, kind="command", max_bytes=4096)``.
+    """
+
+    wire_kind: ClassVar[str]
+    max_bytes: ClassVar[int]
+
+    def __init_subclass__(
+        cls, kind: str, max_bytes: int = MAX_BYTES, **kwargs: Any
+    ) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.wire_kind, cls.max_bytes = kind, max_bytes
+
+    def to_wire(self) -> dict[str, Any]:
+        """This message as the plain map that ``encode`` packs."""
+        wire_map = {"v": PROTOCOL_VERSION, "kind": self.wire_kind}
+        for entry in _fields_of(type(self)):
+            wire_map[entry.key] = entry.check.write(getattr(self, entry.name))
+        return wire_map
+
+    def cross_check(self) -> None:
+        """Raise ``Malformed`` if fields that are each fine contradict each other."""
+
+
 @dataclass(frozen=True)
-class StateFrame:
+class GoalMessage(Message, kind="goal"):
+    """The coordinator's broadcast: what every subunit's law needs besides its pose.
+
+    ``state_seq`` is the state frame the goal was computed from; subunits act on it
+    from the next tick on. Tracking: ``target_m`` (each subunit turns it into α with the
+    frame's centre), ``lifters`` what lifters do (Algorithm 1's mode), ``cost`` the role
+    rule. Shapes: ``desired_m`` lists every subunit's desired (x, y). ``jam`` switches
+    every pump. ``done`` says the task has ended.
+    """
+
+    seq: int = wire("seq", integer())
+    state_seq: int = wire("state_seq", integer())
+    task: str = wire("task", choice(TASKS))
+    jam: bool = wire("jam", flag(), default=False)
+    lifters: str = wire("lifters", choice(LIFTER_BEHAVIOURS), default="vibrate")
+    cost: str = wire("cost", choice(COSTS), default="linearised")
+    target_m: tuple[float, float] | None = wire("target", nil_or(point()), default=None)
+    desired_m: list[tuple[float, float]] | None = wire(
+        "desired", nil_or(points()), default=None
+    )
+    done: bool = wire("done", flag(), default=False)
+
+    def cross_check(self) -> None:
+        """Each task carries what its law needs."""
+        if self.task == "shape" and self.desired_m is None:
+            raise Malformed("a shape goal needs desired positions")
+        if self.task == "track" and self.target_m is None:
+            raise Malformed("a tracking goal needs a target")
+
+
+def goal_message(seq: int, state_seq: int, goal: Goal, done: bool) -> GoalMessage:
+    """The wire form of a task's goal, computed from state frame ``state_seq``."""
+    if isinstance(goal, TrackingGoal):
+        return GoalMessage(
+            seq=seq,
+            state_seq=state_seq,
+            task="track",
+            jam=goal.jam,
+            lifters=goal.lifters,
+            cost=goal.cost,
+            target_m=goal.target_m,
+            done=done,
+        )
+    return GoalMessage(
+        seq=seq,
+        state_seq=state_seq,
+        task="shape",
+        jam=goal.jam,
+        # Rows may be a numpy array's (the coordinator's): plain floats for msgpack.
+        desired_m=[(float(x), float(y)) for x, y in goal.desired_positions_m],
+        done=done,
+    )
+
+
+def policy_goal(goal: GoalMessage | None, subunit_id: int) -> Goal | None:
+    """The control laws' view of a goal message; None if it gives this subunit none."""
+    if goal is None:
+        return None
+    if goal.task == "shape":
+        if goal.desired_m is None or len(goal.desired_m) <= subunit_id:
+            return None
+        return ShapeGoal(desired_positions_m=goal.desired_m, jam=goal.jam)
+    assert goal.target_m is not None  # decoding refuses a tracking goal without one
+    return TrackingGoal(
+        target_m=goal.target_m,
+        lifters=goal.lifters,  # type: ignore[arg-type]
+        jam=goal.jam,
+        cost=goal.cost,  # type: ignore[arg-type]
+    )
+
+
+@dataclass(frozen=True)
+class StateFrame(Message, kind="state"):
     """What the world (or the tracker of the real robot) sees, every control tick.
 
     Units: metres, radians, seconds. ``seq`` counts ticks from 0; ``centre_m`` is the
@@ -137,198 +481,135 @@ class StateFrame:
     ``episode`` is the ``ResetMessage`` that started this episode (0 without one).
     """
 
-    seq: int
-    time_s: float
-    x_m: list[float]
-    y_m: list[float]
-    heading_rad: list[float]
-    centre_m: tuple[float, float] = (0.0, 0.0)
-    goal: "GoalMessage | None" = None
-    failed: list[int] = field(default_factory=list)
-    jam_level: float = 0.0
-    dropped: int = 0
-    lockstep: bool = False
-    episode: int = 0
+    seq: int = wire("seq", integer())
+    time_s: float = wire("t", real())
+    x_m: list[float] = wire("x", per_subunit())
+    y_m: list[float] = wire("y", per_subunit())
+    heading_rad: list[float] = wire("th", per_subunit())
+    centre_m: tuple[float, float] = wire("centre", point(), default=(0.0, 0.0))
+    goal: GoalMessage | None = wire("goal", nil_or(nested(GoalMessage)), default=None)
+    failed: list[int] = wire("failed", known_subunits(), default_factory=list)
+    jam_level: float = wire("jam", real(0.0, 1.0), default=0.0)
+    dropped: int = wire("dropped", integer(), default=0)
+    lockstep: bool = wire("lockstep", flag(), default=False)
+    episode: int = wire("episode", integer(), optional=True, default=0)
 
     @property
     def subunit_count(self) -> int:
         """N."""
         return len(self.x_m)
 
-    def to_wire(self) -> dict[str, Any]:
-        """This message as the plain dict that ``encode`` packs."""
-        return {
-            "v": PROTOCOL_VERSION,
-            "kind": "state",
-            "seq": self.seq,
-            "t": self.time_s,
-            "x": self.x_m,
-            "y": self.y_m,
-            "th": self.heading_rad,
-            "centre": list(self.centre_m),
-            "goal": self.goal.to_wire() if self.goal is not None else None,
-            "failed": self.failed,
-            "jam": self.jam_level,
-            "dropped": self.dropped,
-            "lockstep": self.lockstep,
-            "episode": self.episode,
-        }
-
 
 @dataclass(frozen=True)
-class GoalMessage:
-    """The coordinator's broadcast: what every subunit's law needs besides its pose.
-
-    ``state_seq`` is the state frame the goal was computed from; subunits act on it
-    from the next tick on. Tracking: ``target_m`` (each subunit turns it into α with the
-    frame's centre), ``lifters`` what lifters do (Algorithm 1's mode), ``cost`` the role
-    rule. Shapes: ``desired_m`` lists every subunit's desired (x, y). ``jam`` switches
-    every pump. ``done`` says the task has ended.
-    """
-
-    seq: int
-    state_seq: int
-    task: str
-    jam: bool = False
-    lifters: str = "vibrate"
-    cost: str = "linearised"
-    target_m: tuple[float, float] | None = None
-    desired_m: list[tuple[float, float]] | None = None
-    done: bool = False
-
-    def to_wire(self) -> dict[str, Any]:
-        """This message as the plain dict that ``encode`` packs."""
-        return {
-            "v": PROTOCOL_VERSION,
-            "kind": "goal",
-            "seq": self.seq,
-            "state_seq": self.state_seq,
-            "task": self.task,
-            "jam": self.jam,
-            "lifters": self.lifters,
-            "cost": self.cost,
-            "target": list(self.target_m) if self.target_m is not None else None,
-            "desired": [list(p) for p in self.desired_m]
-            if self.desired_m is not None
-            else None,
-            "done": self.done,
-        }
-
-
-@dataclass(frozen=True)
-class CommandMessage:
+class CommandMessage(Message, kind="command", max_bytes=4096):
     """One agent's command: its wheg's η and its pump, answering one state frame.
 
     ``safe_stop``: the agent has lost the world (no state within its watchdog) and asks
     for no drive, no vibration and no pump; ``eta`` is then 0.
     """
 
-    subunit_id: int
-    seq: int
-    state_seq: int
-    eta: int
-    pump_on: bool
-    safe_stop: bool = False
-
-    def to_wire(self) -> dict[str, Any]:
-        """This message as the plain dict that ``encode`` packs."""
-        return {
-            "v": PROTOCOL_VERSION,
-            "kind": "command",
-            "id": self.subunit_id,
-            "seq": self.seq,
-            "state_seq": self.state_seq,
-            "eta": self.eta,
-            "pump": self.pump_on,
-            "stop": self.safe_stop,
-        }
+    subunit_id: int = wire("id", known_subunit())
+    seq: int = wire("seq", integer())
+    state_seq: int = wire("state_seq", integer())
+    eta: int = wire("eta", integer(-1, 1))
+    pump_on: bool = wire("pump", flag())
+    safe_stop: bool = wire("stop", flag(), default=False)
 
 
 @dataclass(frozen=True)
-class EventMessage:
+class EventMessage(Message, kind="event"):
     """Something the world noticed. ``wall_time_s`` is ``time.time()`` at detection.
 
     Kinds: ``failed`` (a subunit's agent left, or never joined), ``rejoined``,
     ``started`` (the run's first tick), ``stopped``.
     """
 
-    kind: str
-    subunit_id: int | None
-    time_s: float
-    wall_time_s: float
-    detail: str = ""
-
-    def to_wire(self) -> dict[str, Any]:
-        """This message as the plain dict that ``encode`` packs."""
-        return {
-            "v": PROTOCOL_VERSION,
-            "kind": "event",
-            "event": self.kind,
-            "id": self.subunit_id,
-            "t": self.time_s,
-            "wall": self.wall_time_s,
-            "detail": self.detail,
-        }
+    kind: str = wire("event", text())
+    subunit_id: int | None = wire("id", nil_or(integer(0, MAX_SUBUNITS - 1)))
+    time_s: float = wire("t", real())
+    wall_time_s: float = wire("wall", real())
+    # Only for people reading logs: a detail that is not text is not worth a drop.
+    detail: str = wire("detail", text_or_empty(), optional=True, default="")
 
 
 @dataclass(frozen=True)
-class OutcomeMessage:
+class OutcomeMessage(Message, kind="outcome"):
     """The coordinator's report at the end of a task (the run's JSON summary)."""
 
-    summary: dict[str, Any]
-
-    def to_wire(self) -> dict[str, Any]:
-        """This message as the plain dict that ``encode`` packs."""
-        return {"v": PROTOCOL_VERSION, "kind": "outcome", "summary": self.summary}
+    summary: dict[str, Any] = wire("summary", mapping())
 
 
 @dataclass(frozen=True)
-class ResetMessage:
+class ResetMessage(Message, kind="reset", max_bytes=65536):
     """A request to a world serving episodes (``bcsr world --serve``) to start one.
 
     ``seq`` names the episode (its frames carry it as ``episode``; choose one not used
     before, and > 0). The world rebuilds its robot at the initial rotation of ``seed``
     (as ``bcsr sim --seed``), with the ``failed`` subunits failed and every other one
     live, in ``arena`` (with a corridor's ``corridor_width_m``) from the ``start``
-    configuration, and ends the episode after ``max_ticks`` ticks, when a goal says
-    done, or when the next reset comes. A world that cannot do what a reset asks drops
-    it, counts it and says why in its log.
+    configuration (jammed if ``start_jammed``), with the ``robot_params`` that differ
+    from the defaults (the world checks them), and ends the episode after ``max_ticks``
+    ticks, when a goal says done, or when the next reset comes. ``subunits`` is the
+    robot size the sender expects (0: not said); a world of another size refuses it. A
+    world that cannot do what a reset asks drops it, counts it and says why in its log.
     """
 
-    seq: int
-    seed: int
-    max_ticks: int
-    failed: list[int] = field(default_factory=list)
-    arena: str = "open"
-    corridor_width_m: float = 0.4
-    start: str = "circle"
-    subunits: int = 0
-    """The robot size the sender expects (0: not said); another size is refused."""
-
-    def to_wire(self) -> dict[str, Any]:
-        """This message as the plain dict that ``encode`` packs."""
-        return {
-            "v": PROTOCOL_VERSION,
-            "kind": "reset",
-            "seq": self.seq,
-            "seed": self.seed,
-            "max_ticks": self.max_ticks,
-            "failed": self.failed,
-            "arena": self.arena,
-            "corridor_width": self.corridor_width_m,
-            "start": self.start,
-            "subunits": self.subunits,
-        }
+    seq: int = wire("seq", integer(1, SEQUENCE_MAX))
+    seed: int = wire("seed", integer(0, SEED_MAX))
+    max_ticks: int = wire("max_ticks", integer(1, SEQUENCE_MAX))
+    failed: list[int] = wire(
+        "failed", known_subunits(as_set=True), optional=True, default_factory=list
+    )
+    arena: str = wire("arena", short_name(), optional=True, default="open")
+    corridor_width_m: float = wire(
+        "corridor_width_m", real(positive=True), optional=True, default=0.4
+    )
+    start: str = wire("start", short_name(), optional=True, default="circle")
+    start_jammed: bool = wire("start_jammed", flag(), optional=True, default=False)
+    robot_params: dict[str, float] = wire(
+        "robot_params", mapping(), optional=True, default_factory=dict
+    )
+    subunits: int = wire("subunits", integer(0, MAX_SUBUNITS), optional=True, default=0)
 
 
-Message = (
-    StateFrame
-    | GoalMessage
-    | CommandMessage
-    | EventMessage
-    | OutcomeMessage
-    | ResetMessage
-)
+# --- the codec: one encode, one decode -----------------------------------------------
+
+AnyMessage = TypeVar("AnyMessage", bound=Message)
+Frozen = TypeVar("Frozen")
+
+
+class _Field(NamedTuple):
+    """One field of a message as the codec sees it."""
+
+    name: str
+    key: str
+    check: Check
+    optional: bool
+    default: Callable[[], Any]
+
+
+_FIELDS: dict[type, tuple[_Field, ...]] = {}
+
+
+def _fields_of(message_type: type) -> tuple[_Field, ...]:
+    """Every field of a message type, in declaration order (read once, then kept)."""
+    entries = _FIELDS.get(message_type)
+    if entries is None:
+        # ``_read`` builds messages without ``__init__``: there must be nothing else
+        # that ``__init__`` would do.
+        assert not hasattr(message_type, "__post_init__"), message_type
+        entries = _FIELDS[message_type] = tuple(
+            _Field(f.name, key, check, optional, _default_of(f))
+            for f in fields(message_type)
+            for key, check, optional in [f.metadata["wire"]]
+        )
+    return entries
+
+
+def _default_of(message_field: Field) -> Callable[[], Any]:
+    if message_field.default_factory is not MISSING:
+        return message_field.default_factory
+    return lambda: message_field.default
 
 
 def encode(message: Message) -> bytes:
@@ -336,11 +617,39 @@ def encode(message: Message) -> bytes:
     return msgpack.packb(message.to_wire(), use_bin_type=True)
 
 
-class Malformed(ValueError):
-    """Raised inside decoding; ``decode_*`` turn it into ``None``."""
+@dataclass
+class DecodeResult:
+    """A decoded message, or why it was dropped."""
+
+    message: Any = None
+    error: str = ""
 
 
-def _unpack(payload: bytes, kind: str, max_bytes: int = 1 << 20) -> dict[str, Any]:
+def decode(
+    payload: bytes, message_type: type[AnyMessage], **context: Any
+) -> DecodeResult:
+    """A message of ``message_type`` from bytes, or the reason it is malformed.
+
+    Args:
+        payload: the bytes received.
+        message_type: the message expected on this key.
+        **context: what the receiver knows that bounds the message: ``subunit_count``
+            (the ids a command or a reset may name), ``subunit_id`` (an agent reading a
+            state frame checks only its own entries of the per-subunit arrays).
+
+    Raises:
+        KeyError: a check needs context the caller did not give (a command or a
+            reset decoded without ``subunit_count``): a bug, not bad input.
+    """
+    try:
+        data = _unpack(payload, message_type.wire_kind, message_type.max_bytes)
+        return DecodeResult(_read(message_type, data, context))
+    except Malformed as error:
+        return DecodeResult(error=str(error))
+
+
+def _unpack(payload: bytes, kind: str, max_bytes: int) -> dict[str, Any]:
+    """The envelope: size, msgpack, protocol version and kind."""
     if len(payload) > max_bytes:
         raise Malformed(f"{len(payload)} bytes is over the {max_bytes} byte limit")
     try:
@@ -364,107 +673,64 @@ def _unpack(payload: bytes, kind: str, max_bytes: int = 1 << 20) -> dict[str, An
     return data
 
 
-def _integer(data: dict[str, Any], key: str, low: int, high: int) -> int:
-    value = data.get(key)
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, int)
-        or not low <= value <= high
-    ):
-        raise Malformed(f"{key} must be an integer in [{low}, {high}], got {value!r}")
-    return value
+def _read(
+    message_type: type[AnyMessage], data: dict[str, Any], context: dict[str, Any]
+) -> AnyMessage:
+    """A message from its unpacked map, every field read through its check."""
+    values = {}
+    for field_name, key, check, optional, default in _fields_of(message_type):
+        if optional and key not in data:
+            values[field_name] = default()  # an older sender
+        else:
+            values[field_name] = check.read(data.get(key), key, context)
+    message = _instance(message_type, values)
+    message.cross_check()
+    return message
 
 
-def _real(value: Any, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise Malformed(f"{key} must be a number, got {type(value).__name__}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise Malformed(f"{key} must be finite, got {value}")
-    return value
+def _instance(frozen_type: type[Frozen], values: dict[str, Any]) -> Frozen:
+    """An instance of a frozen dataclass with every field in ``values``.
 
-
-def _reals(data: dict[str, Any], key: str, length: int | None = None) -> list[float]:
-    values = data.get(key)
-    if not isinstance(values, list) or not 0 < len(values) <= MAX_SUBUNITS:
-        raise Malformed(f"{key} must be a list of 1..{MAX_SUBUNITS} numbers")
-    if length is not None and len(values) != length:
-        raise Malformed(f"{key} has {len(values)} entries, expected {length}")
-    # Fast path, run by every agent on every frame: all floats with a finite sum means
-    # every entry is finite (a NaN or an infinity makes the sum non-finite).
-    if all(type(v) is float for v in values) and math.isfinite(sum(values)):
-        return values
-    return [_real(v, key) for v in values]
-
-
-def _flag(data: dict[str, Any], key: str) -> bool:
-    value = data.get(key)
-    if not isinstance(value, bool):
-        raise Malformed(f"{key} must be true or false, got {value!r}")
-    return value
-
-
-def _choice(data: dict[str, Any], key: str, choices: tuple[str, ...]) -> str:
-    value = data.get(key)
-    if value not in choices:
-        raise Malformed(f"{key} must be one of {choices}, got {value!r}")
-    return value
-
-
-def _point(value: Any, key: str) -> tuple[float, float]:
-    if not isinstance(value, list | tuple) or len(value) != 2:
-        raise Malformed(f"{key} must be [x, y]")
-    return (_real(value[0], key), _real(value[1], key))
-
-
-@dataclass
-class DecodeResult:
-    """A decoded message, or why it was dropped."""
-
-    message: Any = None
-    error: str = ""
+    Its ``__init__`` would set the fields one by one through ``object.__setattr__``:
+    this is several times faster, on every message received. The caller gives every
+    field, and the dataclass has no ``__post_init__``.
+    """
+    instance = object.__new__(frozen_type)
+    instance.__dict__.update(values)
+    return instance
 
 
 def decode_state(payload: bytes) -> DecodeResult:
     """A ``StateFrame`` from bytes, or the reason it is malformed."""
-    try:
-        data = _unpack(payload, "state")
-        x = _reals(data, "x")
-        n = len(x)
-        failed = data.get("failed")
-        if not isinstance(failed, list) or len(failed) > n:
-            raise Malformed("failed must be a list of subunit ids")
-        failed_ids = [_integer({"id": i}, "id", 0, n - 1) for i in failed]
-        jam = _real(data.get("jam"), "jam")
-        if not 0.0 <= jam <= 1.0:
-            raise Malformed(f"jam must be within [0, 1], got {jam}")
-        goal = data.get("goal")
-        if goal is not None:
-            if (
-                not isinstance(goal, dict)
-                or goal.get("kind") != "goal"
-                or goal.get("v") != PROTOCOL_VERSION
-            ):
-                raise Malformed("goal must be a goal message or nil")
-            goal = _goal_from(goal)
-        return DecodeResult(
-            StateFrame(
-                seq=_integer(data, "seq", 0, 2**62),
-                time_s=_real(data.get("t"), "t"),
-                x_m=x,
-                y_m=_reals(data, "y", n),
-                heading_rad=_reals(data, "th", n),
-                centre_m=_point(data.get("centre"), "centre"),
-                failed=failed_ids,
-                jam_level=jam,
-                dropped=_integer(data, "dropped", 0, 2**62),
-                lockstep=_flag(data, "lockstep"),
-                goal=goal,
-                episode=_integer(data, "episode", 0, 2**62) if "episode" in data else 0,
-            )
-        )
-    except Malformed as error:
-        return DecodeResult(error=str(error))
+    return decode(payload, StateFrame)
+
+
+def decode_goal(payload: bytes) -> DecodeResult:
+    """A ``GoalMessage`` from bytes, or the reason it is malformed."""
+    return decode(payload, GoalMessage)
+
+
+def decode_command(payload: bytes, subunit_count: int) -> DecodeResult:
+    """A ``CommandMessage`` from bytes, or why it is malformed or out of range."""
+    return decode(payload, CommandMessage, subunit_count=subunit_count)
+
+
+def decode_event(payload: bytes) -> DecodeResult:
+    """An ``EventMessage`` from bytes, or the reason it is malformed."""
+    return decode(payload, EventMessage)
+
+
+def decode_outcome(payload: bytes) -> DecodeResult:
+    """An ``OutcomeMessage`` from bytes, or the reason it is malformed."""
+    return decode(payload, OutcomeMessage)
+
+
+def decode_reset(payload: bytes, subunit_count: int) -> DecodeResult:
+    """A ``ResetMessage`` from bytes, or why it is malformed or out of range."""
+    return decode(payload, ResetMessage, subunit_count=subunit_count)
+
+
+# --- the agent's hot paths: a frame in and a command out, every tick -----------------
 
 
 @dataclass(frozen=True)
@@ -483,253 +749,154 @@ class SubunitView:
     position_m: tuple[float, float]
     heading_rad: float
     centre_m: tuple[float, float]
-    goal: "GoalMessage | None"
+    goal: GoalMessage | None
     goal_changed: bool
 
 
-_OWN_FIELDS = ("t", "x", "y", "th", "centre", "centre")
-"""The names of the entries a subunit's agent reads, in ``SubunitViewDecoder`` order."""
-
-
 class SubunitViewDecoder:
-    """Decodes state frames for one subunit's agent, validating what it acts on.
+    """Decodes state frames for one subunit's agent: its hot path, kept as measured.
 
-    Every agent reads every frame, so this is the hottest decoding in the system: it
-    checks the frame's envelope, the array lengths, this subunit's own pose, the
-    centre and the goal, and leaves the other subunits' entries alone (``decode_state``
-    checks everything). The goal's content is validated only when it changes, which
-    for tracking is a few times per run.
+    It accepts what ``decode(payload, StateFrame, subunit_id=...)`` accepts: every
+    field but the other subunits' entries of ``x``, ``y`` and ``th``, which are theirs
+    to check. Two things make it faster (``docs/protocol.md`` has the figures): the
+    usual frame is accepted in one test, and only a frame failing it goes through the
+    codec, which decides and says why; and the goal is read only when its content
+    changes (for tracking, a few times per run). ``tests/test_protocol.py`` checks
+    that it agrees with the codec on valid, mutated and garbage payloads.
     """
 
     def __init__(self, subunit_id: int) -> None:
         """A decoder for subunit ``subunit_id``."""
         self.subunit_id = subunit_id
-        self._goal_content: dict[str, Any] | None = None
+        self._goal_content: bytes | None = None
         self._goal: GoalMessage | None = None
 
     def decode(self, payload: bytes) -> DecodeResult:
         """A ``SubunitView`` from bytes, or the reason the frame is dropped."""
         try:
-            data = _unpack(payload, "state")
-            i = self.subunit_id
-            x, y, th = data.get("x"), data.get("y"), data.get("th")
-            if not (
-                isinstance(x, list) and isinstance(y, list) and isinstance(th, list)
-            ):
-                raise Malformed("x, y and th must be lists")
-            n = len(x)
-            if not 0 < n <= MAX_SUBUNITS or len(y) != n or len(th) != n:
-                raise Malformed("x, y and th must have 1..1024 entries each, alike")
-            if i >= n:
-                raise Malformed(f"subunit {i} is not in a frame of {n}")
-            seq = data.get("seq")
-            if type(seq) is not int or not 0 <= seq <= 2**62:
-                seq = _integer(data, "seq", 0, 2**62)  # raises, saying why
-            centre = data.get("centre")
-            if not isinstance(centre, list) or len(centre) != 2:
-                raise Malformed("centre must be [x, y]")
-            # The usual frame: all finite floats, checked at once (a NaN or an
-            # infinity makes the sum non-finite); otherwise one by one, saying which.
-            own = [data.get("t"), x[i], y[i], th[i], centre[0], centre[1]]
-            if not (
-                all(type(v) is float for v in own) and math.isfinite(math.fsum(own))
-            ):
-                own = [_real(v, k) for v, k in zip(own, _OWN_FIELDS, strict=True)]
+            data = _unpack(payload, StateFrame.wire_kind, StateFrame.max_bytes)
+            raw_goal = data.get("goal")
+            data["goal"] = None  # read below, unless it is the goal already known
+            view = self._usual(data)
+            if view is None:
+                frame = _read(StateFrame, data, {"subunit_id": self.subunit_id})
+                view = self._own_part(frame)
             # Last, so the goal remembered is always that of the last frame returned.
-            goal, changed = self._goal_of(data.get("goal"))
-            return DecodeResult(
-                SubunitView(
-                    seq,
-                    own[0],
-                    n,
-                    (own[1], own[2]),
-                    own[3],
-                    (own[4], own[5]),
-                    goal,
-                    changed,
-                )
-            )
+            view["goal"], view["goal_changed"] = self._goal_of(raw_goal)
+            return DecodeResult(_instance(SubunitView, view))
         except Malformed as error:
             return DecodeResult(error=str(error))
 
-    def _goal_of(self, raw: Any) -> "tuple[GoalMessage | None, bool]":
+    def _usual(self, data: dict[str, Any]) -> dict[str, Any] | None:
+        """The view of a frame as the world sends it, or None to ask the codec.
+
+        Accepts only what the codec accepts (``StateFrame``'s checks, in one test).
+        """
+        i = self.subunit_id
+        get: Callable[[str], Any] = data.get
+        x, y, th, centre, failed = (
+            get(k) for k in ("x", "y", "th", "centre", "failed")
+        )
+        if not (
+            type(x) is list
+            and type(y) is list
+            and type(th) is list
+            and type(centre) is list
+            and type(failed) is list
+        ):
+            return None
+        n = len(x)
+        if not (
+            i < n <= MAX_SUBUNITS
+            and len(y) == n
+            and len(th) == n
+            and len(centre) == 2
+            and len(failed) <= n
+        ):
+            return None
+        jam = get("jam")
+        reals = (get("t"), x[i], y[i], th[i], centre[0], centre[1], jam)
+        # All floats with a finite sum means each is finite (built-in sum: fsum raises
+        # on an overflow where sum gives inf).
+        if not (all(type(v) is float for v in reals) and math.isfinite(sum(reals))):
+            return None
+        seq, dropped, episode = get("seq"), get("dropped"), data.get("episode", 0)
+        if not (
+            0.0 <= jam <= 1.0
+            and type(seq) is int
+            and type(dropped) is int
+            and type(episode) is int
+            and 0 <= seq <= SEQUENCE_MAX
+            and 0 <= dropped <= SEQUENCE_MAX
+            and 0 <= episode <= SEQUENCE_MAX
+            and type(get("lockstep")) is bool
+            and all(type(f) is int and 0 <= f < n for f in failed)
+        ):
+            return None
+        return {
+            "seq": seq,
+            "time_s": reals[0],
+            "subunit_count": n,
+            "position_m": (reals[1], reals[2]),
+            "heading_rad": reals[3],
+            "centre_m": (reals[4], reals[5]),
+        }
+
+    def _own_part(self, frame: StateFrame) -> dict[str, Any]:
+        i = self.subunit_id
+        return {
+            "seq": frame.seq,
+            "time_s": frame.time_s,
+            "subunit_count": frame.subunit_count,
+            "position_m": (frame.x_m[i], frame.y_m[i]),
+            "heading_rad": frame.heading_rad[i],
+            "centre_m": frame.centre_m,
+        }
+
+    def _goal_of(self, raw: Any) -> tuple[GoalMessage | None, bool]:
         if raw is None:
             changed = self._goal is not None
             self._goal_content, self._goal = None, None
             return None, changed
-        if (
-            not isinstance(raw, dict)
-            or raw.get("kind") != "goal"
-            or raw.get("v") != PROTOCOL_VERSION
-        ):
-            raise Malformed("goal must be a goal message or nil")
-        _integer(raw, "seq", 0, 2**62)
-        _integer(raw, "state_seq", 0, 2**62)
-        remembered = self._goal_content
-        if remembered is not None:
-            # Same content but for the sequence numbers: compare as whole maps (one
-            # C-level comparison) with the remembered numbers set to these.
-            remembered["seq"], remembered["state_seq"] = raw["seq"], raw["state_seq"]
-            if raw == remembered:
+        content = None
+        if isinstance(raw, dict):
+            # The goal's bytes with its sequence numbers zeroed: equal bytes, equal
+            # content (unlike ==, bytes tell True from 1 and 1 from 1.0).
+            numbers = raw.get("seq"), raw.get("state_seq")
+            raw["seq"] = raw["state_seq"] = 0
+            content = msgpack.packb(raw)
+            raw["seq"], raw["state_seq"] = numbers
+            if content == self._goal_content:
+                _integer(numbers[0], "seq", 0, SEQUENCE_MAX)
+                _integer(numbers[1], "state_seq", 0, SEQUENCE_MAX)
                 return self._goal, False
-        goal = _goal_from(raw)
-        self._goal_content, self._goal = dict(raw), goal
+        goal = nested(GoalMessage).read(raw, "goal", {})
+        self._goal_content, self._goal = content, goal
         return goal, True
 
 
 class CommandEncoder:
-    """Encodes one agent's commands, reusing one map: the agent's hottest write."""
+    """Encodes one agent's commands in one reused map: its hot path, kept as measured.
+
+    The same bytes as ``encode(CommandMessage(subunit_id, ...))`` (every command field
+    is written as it is), without building a message and its map every tick.
+    """
 
     def __init__(self, subunit_id: int) -> None:
         """An encoder for subunit ``subunit_id``'s commands."""
         self._wire = CommandMessage(subunit_id, 0, 0, 0, False).to_wire()
+        # The keys of the fields after the id, in order: seq, state_seq, eta, ...
+        self._keys = tuple(entry.key for entry in _fields_of(CommandMessage)[1:])
         self._pack = msgpack.Packer(use_bin_type=True).pack
 
     def encode(
         self, seq: int, state_seq: int, eta: int, pump_on: bool, safe_stop: bool
     ) -> bytes:
         """The bytes of ``CommandMessage(subunit_id, seq, state_seq, eta, ...)``."""
-        wire = self._wire
-        wire["seq"], wire["state_seq"], wire["eta"] = seq, state_seq, eta
-        wire["pump"], wire["stop"] = pump_on, safe_stop
+        wire, (seq_key, state_seq_key, eta_key, pump_key, stop_key) = (
+            self._wire,
+            self._keys,
+        )
+        wire[seq_key], wire[state_seq_key], wire[eta_key] = seq, state_seq, eta
+        wire[pump_key], wire[stop_key] = pump_on, safe_stop
         return self._pack(wire)
-
-
-def _goal_from(data: dict[str, Any]) -> "GoalMessage":
-    """Validate an unpacked goal map."""
-    task = _choice(data, "task", TASKS)
-    desired = None
-    if task == "shape":
-        raw = data.get("desired")
-        if not isinstance(raw, list) or not 0 < len(raw) <= MAX_SUBUNITS:
-            raise Malformed("a shape goal needs desired positions")
-        desired = [_point(p, "desired") for p in raw]
-    target = data.get("target")
-    if task == "track" and target is None:
-        raise Malformed("a tracking goal needs a target")
-    return GoalMessage(
-        seq=_integer(data, "seq", 0, 2**62),
-        state_seq=_integer(data, "state_seq", 0, 2**62),
-        task=task,
-        jam=_flag(data, "jam"),
-        lifters=_choice(data, "lifters", LIFTER_BEHAVIOURS),
-        cost=_choice(data, "cost", COSTS),
-        target_m=_point(target, "target") if target is not None else None,
-        desired_m=desired,
-        done=_flag(data, "done"),
-    )
-
-
-def decode_goal(payload: bytes) -> DecodeResult:
-    """A ``GoalMessage`` from bytes, or the reason it is malformed."""
-    try:
-        return DecodeResult(_goal_from(_unpack(payload, "goal")))
-    except Malformed as error:
-        return DecodeResult(error=str(error))
-
-
-def decode_command(payload: bytes, subunit_count: int) -> DecodeResult:
-    """A ``CommandMessage`` from bytes, or why it is malformed or out of range."""
-    try:
-        data = _unpack(payload, "command", max_bytes=4096)
-        get = data.get
-        fields = (get("id"), get("seq"), get("state_seq"), get("eta"))
-        flags = (get("pump"), get("stop"))
-        # The world reads every agent's command every tick: check the usual case at
-        # once, and only a failing command field by field, to say why.
-        if not (
-            all(type(v) is int for v in fields)
-            and all(type(v) is bool for v in flags)
-            and 0 <= fields[0] < subunit_count
-            and 0 <= fields[1] <= 2**62
-            and 0 <= fields[2] <= 2**62
-            and -1 <= fields[3] <= 1
-        ):
-            _integer(data, "id", 0, subunit_count - 1)
-            _integer(data, "seq", 0, 2**62)
-            _integer(data, "state_seq", 0, 2**62)
-            _integer(data, "eta", -1, 1)
-            _flag(data, "pump")
-            _flag(data, "stop")
-        return DecodeResult(CommandMessage(*fields, *flags))
-    except Malformed as error:
-        return DecodeResult(error=str(error))
-
-
-def decode_event(payload: bytes) -> DecodeResult:
-    """An ``EventMessage`` from bytes, or the reason it is malformed."""
-    try:
-        data = _unpack(payload, "event")
-        subunit = data.get("id")
-        if subunit is not None:
-            subunit = _integer(data, "id", 0, MAX_SUBUNITS - 1)
-        kind = data.get("event")
-        if not isinstance(kind, str):
-            raise Malformed("event must be a string")
-        detail = data.get("detail", "")
-        return DecodeResult(
-            EventMessage(
-                kind=kind,
-                subunit_id=subunit,
-                time_s=_real(data.get("t"), "t"),
-                wall_time_s=_real(data.get("wall"), "wall"),
-                detail=detail if isinstance(detail, str) else "",
-            )
-        )
-    except Malformed as error:
-        return DecodeResult(error=str(error))
-
-
-def decode_outcome(payload: bytes) -> DecodeResult:
-    """An ``OutcomeMessage`` from bytes, or the reason it is malformed."""
-    try:
-        data = _unpack(payload, "outcome")
-        summary = data.get("summary")
-        if not isinstance(summary, dict):
-            raise Malformed("summary must be a map")
-        return DecodeResult(OutcomeMessage(summary=summary))
-    except Malformed as error:
-        return DecodeResult(error=str(error))
-
-
-def _name(data: dict[str, Any], key: str, default: str) -> str:
-    """An optional short lowercase name (the receiver checks it means something)."""
-    value = data.get(key, default)
-    if not isinstance(value, str) or not re.fullmatch(r"[a-z_]{1,32}", value):
-        raise Malformed(f"{key} must be a short lowercase name, got {value!r}")
-    return value
-
-
-def _positive(data: dict[str, Any], key: str, default: float) -> float:
-    """An optional positive finite number."""
-    value = _real(data.get(key, default), key)
-    if value <= 0.0:
-        raise Malformed(f"{key} must be positive, got {value}")
-    return value
-
-
-def decode_reset(payload: bytes, subunit_count: int) -> DecodeResult:
-    """A ``ResetMessage`` from bytes, or why it is malformed or out of range."""
-    try:
-        data = _unpack(payload, "reset", max_bytes=65536)
-        failed = data.get("failed", [])
-        if not isinstance(failed, list) or len(failed) > subunit_count:
-            raise Malformed("failed must be a list of subunit ids")
-        return DecodeResult(
-            ResetMessage(
-                seq=_integer(data, "seq", 1, 2**62),
-                seed=_integer(data, "seed", 0, 2**62),
-                max_ticks=_integer(data, "max_ticks", 1, 2**62),
-                failed=sorted(
-                    {_integer({"id": i}, "id", 0, subunit_count - 1) for i in failed}
-                ),
-                arena=_name(data, "arena", "open"),
-                corridor_width_m=_positive(data, "corridor_width", 0.4),
-                start=_name(data, "start", "circle"),
-                subunits=_integer(data, "subunits", 0, MAX_SUBUNITS)
-                if "subunits" in data
-                else 0,
-            )
-        )
-    except Malformed as error:
-        return DecodeResult(error=str(error))

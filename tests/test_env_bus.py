@@ -69,16 +69,39 @@ def test_the_corridor_over_the_bus_is_the_in_process_corridor(served):
     assert np.abs(bus_states - local_states).max() <= 1e-9
 
 
+def test_the_reset_brings_the_start_and_the_robot(served):
+    # The world was started soft with the default robot: the reset brings both.
+    options = {
+        "start_jammed": True,
+        "robot_params": {"wheg_traction_n": 1.4, "vibrating_friction_n": 0.9},
+        "max_cycles": 60,
+    }
+    bus_states, _ = _trajectory(bus_env(served, **options), seed=5)
+    local_states, _ = _trajectory(bcsr_v0.parallel_env(**options), seed=5)
+    default_states, _ = _trajectory(bcsr_v0.parallel_env(max_cycles=60), seed=5)
+    assert np.abs(bus_states - local_states).max() <= 1e-9
+    assert bus_states[0, -4] == 1.0  # the jam level: jammed from the start
+    assert np.abs(bus_states - default_states).max() > 1e-3  # and not the default
+
+
 def test_the_world_counts_bad_resets_and_serves_on(served):
     env = bus_env(served, max_cycles=20)
     session = served.open()
     states = Collector(session, served.keys.state, protocol.decode_state)
     bad = [
         b"\x00garbage",
-        msgpack.packb({"v": 1, "kind": "reset", "seq": 0, "seed": 1, "max_ticks": 5}),
         msgpack.packb(
             {
-                "v": 1,
+                "v": protocol.PROTOCOL_VERSION,
+                "kind": "reset",
+                "seq": 0,
+                "seed": 1,
+                "max_ticks": 5,
+            }
+        ),
+        msgpack.packb(
+            {
+                "v": protocol.PROTOCOL_VERSION,
                 "kind": "reset",
                 "seq": 5,
                 "seed": -1,
@@ -88,7 +111,7 @@ def test_the_world_counts_bad_resets_and_serves_on(served):
         ),
         msgpack.packb(
             {
-                "v": 1,
+                "v": protocol.PROTOCOL_VERSION,
                 "kind": "reset",
                 "seq": 5,
                 "seed": 1,
@@ -96,7 +119,15 @@ def test_the_world_counts_bad_resets_and_serves_on(served):
                 "failed": [12],
             }
         ),
-        msgpack.packb({"v": 1, "kind": "reset", "seq": 5, "seed": 1, "max_ticks": "x"}),
+        msgpack.packb(
+            {
+                "v": protocol.PROTOCOL_VERSION,
+                "kind": "reset",
+                "seq": 5,
+                "seed": 1,
+                "max_ticks": "x",
+            }
+        ),
         # Well formed, but not an episode this world can run.
         protocol.encode(
             protocol.ResetMessage(seq=5, seed=1, max_ticks=5, arena="moon")

@@ -1,8 +1,9 @@
 """``bcsr coordinator``: publishes goals only, never a single subunit's η.
 
-For each state frame it runs the task's coordinator rule (``bcsr.world.coordinator.tasks``): Algorithm
-1's mode switch from NA, jamming, the target direction α, or a shape's desired
-positions; detects the stop condition; and at the end publishes the outcome.
+For each state frame it runs the task's coordinator rule
+(``bcsr.world.coordinator.tasks``): Algorithm 1's mode switch from NA, jamming, the
+target direction α, or a shape's desired positions; detects the stop condition; and at
+the end publishes the outcome.
 """
 
 import argparse
@@ -15,17 +16,18 @@ import time
 from collections.abc import Sequence
 
 import zenoh
+
 from bcsr.agents import protocol
 from bcsr.agents.bus import (
     Inbox,
     add_process_arguments,
     bus_options,
     configure_logging,
-    guarded,
     open_session,
+    waiting_notice,
 )
 from bcsr.world.coordinator.tasks import Task
-from bcsr.world.runtime.frames import goal_message, world_state
+from bcsr.world.runtime.frames import world_state
 from bcsr.world.scenario import build_task
 from bcsr.world.scenario_arguments import (
     add_scenario_arguments,
@@ -36,15 +38,17 @@ log = logging.getLogger("bcsr.coordinator")
 
 LINGER_S = 10.0
 """Longest the coordinator stays after its outcome for the world to finish; the world
-lingers at most 5 s for the outcome (``bcsr.world.runtime.tick_loop.OUTCOME_WAIT_S``)."""
+lingers at most 5 s for the outcome
+(``bcsr.world.runtime.tick_loop.OUTCOME_WAIT_S``)."""
 
 
 class Coordinator:
     """Turns state frames into goals until the task ends.
 
-    Each frame is answered inside zenoh's subscriber callback (as the agents do): a
-    lockstep world waits for this goal before it steps, so a thread hand-off here
-    would sit on every tick's critical path. The main thread waits for the end.
+    zenoh's subscriber callback only hands each frame's bytes to an inbox (zenoh-python
+    warns that a zenoh call made inside a callback may deadlock); ``run``, on the main
+    thread, takes the frames in order, publishes the goal for each and, when the task
+    ends, the outcome, then waits for the world to leave.
     """
 
     def __init__(
@@ -64,60 +68,53 @@ class Coordinator:
         self._started = False
         self._last_seq = -1
         self._goals_sent = 0
-        self._lock = threading.Lock()
         self._finished = threading.Event()
         self._stopping = threading.Event()
         # Declare publishers and subscribe before announcing ourselves, so the world's
         # first frame after it sees our token reaches us.
         self.goals = session.declare_publisher(keys.goal, express=True)
         self.outcomes = session.declare_publisher(keys.outcome)
+        self.frames = Inbox(keep_latest=False)  # the task sees every frame, in order
         self.world_presence = Inbox(keep_latest=True)
-        self._declared = [
-            session.declare_subscriber(keys.state, guarded(self.on_state, self._error)),
+        self._declared: list[zenoh.Subscriber[None] | zenoh.LivelinessToken] = [
+            session.declare_subscriber(keys.state, self.frames.callback),
             session.liveliness().declare_subscriber(
                 keys.alive_world, self.world_presence.callback, history=True
             ),
             session.liveliness().declare_token(keys.alive_coordinator),
         ]
 
-    def _error(self, error: Exception) -> None:
-        self.dropped += 1
-        log.exception("state frame not answered: %s", error)
-
-    def on_state(self, sample: zenoh.Sample) -> None:
-        """The state subscriber's callback: publish the goal for this frame."""
-        decoded = protocol.decode_state(sample.payload.to_bytes())
+    def answer(self, payload: bytes) -> None:
+        """Publish the goal for one state frame, and the outcome if the task ends."""
+        decoded = protocol.decode_state(payload)
         frame = decoded.message
         if frame is None:
             self.dropped += 1
             log.debug("dropped state: %s", decoded.error)
             return
-        with self._lock:
-            if frame.seq <= self._last_seq or self._finished.is_set():
-                return
-            self._last_seq = frame.seq
-            state = world_state(frame)
-            if not self._started:
-                self.task.start(state)
-                self._started = True
-            status = self.task.update(state)
-            finished = status.done or frame.seq >= self.max_ticks
-            goal = goal_message(self._goals_sent, frame.seq, status.goal, finished)
-            self.goals.put(protocol.encode(goal))
-            self._goals_sent += 1
-            if finished:
-                self.summary = {
-                    "subunits": frame.subunit_count,
-                    "task": self.task.name,
-                    **self.task.summary(state),
-                    "failed": frame.failed,
-                    "jam_level": frame.jam_level,
-                    "dropped_by_world": frame.dropped,
-                }
-                self.outcomes.put(
-                    protocol.encode(protocol.OutcomeMessage(self.summary))
-                )
-                self._finished.set()
+        if frame.seq <= self._last_seq or self._finished.is_set():
+            return
+        self._last_seq = frame.seq
+        state = world_state(frame)
+        if not self._started:
+            self.task.start(state)
+            self._started = True
+        status = self.task.update(state)
+        finished = status.done or frame.seq >= self.max_ticks
+        goal = protocol.goal_message(self._goals_sent, frame.seq, status.goal, finished)
+        self.goals.put(protocol.encode(goal))
+        self._goals_sent += 1
+        if finished:
+            self.summary = {
+                "subunits": frame.subunit_count,
+                "task": self.task.name,
+                **self.task.summary(state),
+                "failed": frame.failed,
+                "jam_level": frame.jam_level,
+                "dropped_by_world": frame.dropped,
+            }
+            self.outcomes.put(protocol.encode(protocol.OutcomeMessage(self.summary)))
+            self._finished.set()
 
     def run(self) -> dict | None:
         """Publish a goal per new state frame until the task ends or time runs out.
@@ -125,15 +122,24 @@ class Coordinator:
         Returns the run's summary (also published as an outcome), or None if stopped
         first.
         """
-        while not self._finished.wait(0.5):
+        while not self._finished.is_set():
             if self._stopping.is_set():
                 return None
+            item = self.frames.get(0.5)
+            if item is None:
+                continue
+            try:
+                self.answer(item[1])
+            except Exception:  # a bug answering one frame must not end the run
+                self.dropped += 1
+                log.exception("state frame not answered")
         self._await_world_leaving()
         return self.summary
 
     def stop(self) -> None:
         """Make ``run`` return (safe to call from a signal handler)."""
         self._stopping.set()
+        self.frames.wake()
         self.world_presence.wake()
 
     def _await_world_leaving(self) -> None:
@@ -176,7 +182,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         options = scenario_from_arguments(arguments)
         task = build_task(options)
         keys = protocol.Keys(arguments.robot)
-        session = open_session(bus_options(arguments))
+        bus = bus_options(arguments)
+        session = open_session(bus, on_retry=waiting_notice(log, bus))
     except (ValueError, ConnectionError) as error:
         parser.error(str(error))
     with session:

@@ -18,12 +18,13 @@ from typing import Any
 
 import numpy as np
 import zenoh
+
 from bcsr.agents import protocol
 from bcsr.agents.bus import BusOptions, Inbox, guarded, open_session
 from bcsr.agents.policy import Goal
 from bcsr.world.physics.simulation import WorldState
 from bcsr.world.rendering import Scenery, Wall
-from bcsr.world.runtime.frames import goal_message, world_state
+from bcsr.world.runtime.frames import world_state
 from bcsr.world.scenario import ScenarioOptions, build_arena
 
 
@@ -185,8 +186,15 @@ class BusBackend:
                 self.keys.alive_agent(subunit)
             )
 
+    @property
+    def _frame_seq(self) -> int:
+        """The current frame's number (the env resets before it steps)."""
+        if self._frame is None:
+            raise RuntimeError("no frame yet: reset the env first")
+        return self._frame.seq
+
     def _publish(self, eta: np.ndarray, pumps: np.ndarray, safe_stop: bool) -> None:
-        seq = self._frame.seq
+        seq = self._frame_seq
         for subunit in range(self.subunits):
             if subunit in self._failed:
                 continue
@@ -202,7 +210,7 @@ class BusBackend:
         self._ticks_answered += 1
 
     def _publish_goal(self, goal: Goal, done: bool) -> None:
-        message = goal_message(self._goals_sent, self._frame.seq, goal, done)
+        message = protocol.goal_message(self._goals_sent, self._frame_seq, goal, done)
         self._goals.put(protocol.encode(message))
         self._goals_sent += 1
 
@@ -224,6 +232,8 @@ class BusBackend:
             arena=scenario.arena,
             corridor_width_m=scenario.corridor_width_m,
             start=scenario.start,
+            start_jammed=scenario.start_jammed,
+            robot_params=dict(scenario.robot_params),
             subunits=self.subunits,
         )
         self._resets.put(protocol.encode(reset))
@@ -243,7 +253,7 @@ class BusBackend:
         self._publish(eta, pumps, safe_stop=False)
         self._publish_goal(goal, done=False)
         self._last_goal = goal
-        self._frame = self._await_frame(self._frame.seq + 1)
+        self._frame = self._await_frame(self._frame_seq + 1)
         return world_state(self._frame)
 
     def fail(self, subunit_ids: tuple[int, ...]) -> None:

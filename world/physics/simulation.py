@@ -13,6 +13,7 @@ import numpy as np
 import pymunk
 from numpy.typing import ArrayLike, NDArray
 
+from bcsr.agents import protocol
 from bcsr.world.physics import layout as loop_layout
 from bcsr.world.physics.arenas import Arena, make_arena
 from bcsr.world.physics.jamming import next_jam_level
@@ -39,7 +40,7 @@ class WorldState:
     readouts: dict[str, float] = field(default_factory=dict)
 
 
-SEED_MAX = 2**62
+SEED_MAX = protocol.SEED_MAX
 """Seeds are 0 to 2⁶²: numpy's generators take no negative seed, and the wire
 protocol's reset carries no larger one."""
 

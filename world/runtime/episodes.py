@@ -107,6 +107,8 @@ class EpisodeServer(WorldProcess):
             arena=reset.arena,
             corridor_width_m=reset.corridor_width_m,
             start=reset.start,
+            start_jammed=reset.start_jammed,
+            robot_params=dict(reset.robot_params),
         )
 
     def serve(self, join_timeout_s: float = JOIN_TIMEOUT_S) -> None:

@@ -636,6 +636,7 @@ AGENT_MODULES = (
     "bcsr.agents.protocol",
     "bcsr.agents.shape_control",
     "bcsr.agents.tracking",
+    "bcsr.agents.wire",
 )
 """What a subunit runs, and all that ``agents/`` holds: none of it may pull in numpy
 (14 MB a process), pymunk or pettingzoo."""

@@ -22,6 +22,8 @@ from bcsr.agents.bus import BusOptions, open_session
 from bcsr.launch.goals import Goals, report
 from bcsr.launch.launcher import free_loopback_endpoint
 from bcsr.launch.processes import ProcessGroup, agent_command, python_module
+from bcsr.world.scenario import ScenarioOptions
+from bcsr.world.scenario_arguments import TASK_FIELDS, WORLD_FIELDS, scenario_argv
 
 GOALS: Goals = {
     "lockstep_ticks_per_s_12": (">=", 500.0),
@@ -43,14 +45,11 @@ class _Run:
         self.endpoint = free_loopback_endpoint()
         self.subunits = subunits
         self.processes = ProcessGroup(Path(tempfile.mkdtemp(prefix="bcsr-bench-")))
-        common = [
-            "--subunits",
-            str(subunits),
-            "--max-time",
-            str(max_time_s),
-            "--robot",
-            self.robot,
-        ]
+        # The steady work of a moving robot: a target too far to reach in the run.
+        scenario = ScenarioOptions(
+            subunits=subunits, max_time_s=max_time_s, align=True, target_m=(100.0, 0.0)
+        )
+        robot = ["--robot", self.robot]
         self.events: list[protocol.EventMessage] = []
         self._condition = threading.Condition()
         self.session = None
@@ -58,7 +57,8 @@ class _Run:
             "world",
             python_module(
                 "bcsr.world.runtime.world_process",
-                *common,
+                *scenario_argv(scenario, WORLD_FIELDS),
+                *robot,
                 "--clock",
                 clock,
                 "--listen",
@@ -73,10 +73,8 @@ class _Run:
             "coordinator",
             python_module(
                 "bcsr.world.coordinator.process",
-                *common,
-                "--align",
-                "--target",
-                "100,0",
+                *scenario_argv(scenario, WORLD_FIELDS + TASK_FIELDS),
+                *robot,
                 "--connect",
                 self.endpoint,
             ),

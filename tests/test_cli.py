@@ -68,6 +68,9 @@ def test_sim_shape_reports_its_error() -> None:
         (["--max-time", "-1"], "positive"),
         (["--start", "line", "--subunits", "13"], "even number"),
         (["--bogus"], "unrecognized arguments"),
+        (["--na-desired", "2"], "--na-desired: must be within (0, 1]"),
+        (["--jam", "sometimes"], "invalid choice"),
+        (["--robot-params", "/nowhere.toml"], "cannot read /nowhere.toml"),
     ],
 )
 def test_bad_options_exit_2_with_a_message(arguments: list[str], message: str) -> None:

@@ -103,6 +103,14 @@ def integer_in(low: int, high: int):
     return parse
 
 
+def fraction(text: str) -> float:
+    """Parse a number within (0, 1]."""
+    value = _number(float, text)
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be within (0, 1], got {text!r}")
+    return value
+
+
 def robot_params_file(text: str) -> dict[str, float]:
     """Parse ``--robot-params FILE`` (JSON or TOML) into parameter values."""
     try:
@@ -214,7 +222,7 @@ def add_task_arguments(parser: argparse.ArgumentParser) -> None:
     task.add_argument(
         "--na-desired",
         dest="na_desired",
-        type=float,
+        type=fraction,
         default=DEFAULTS.na_desired,
         metavar="NA",
         help="NA_desired of Algorithm 1, within (0, 1] (default: %(default)s, "

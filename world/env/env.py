@@ -115,8 +115,7 @@ from bcsr.world import rendering
 from bcsr.world.coordinator import algorithm1
 from bcsr.world.coordinator.tasks import ShapeTask, Task, TrackingTask
 from bcsr.world.env import observation as local
-from bcsr.world.env.baseline import LIFT_ACTION, baseline_action, baseline_actions
-from bcsr.world.env.options import DEFAULTS, RENDER_MODES, check_options
+from bcsr.world.env.options import RENDER_MODES, check_options
 from bcsr.world.env.window import Window, check_display
 from bcsr.world.physics.simulation import SEED_MAX, WorldState
 from bcsr.world.scenario import build_task
@@ -124,17 +123,6 @@ from bcsr.world.scenario import build_task
 if TYPE_CHECKING:  # each backend is imported only when an env uses it
     from bcsr.world.env.bus_backend import BusBackend
     from bcsr.world.env.local_backend import LocalBackend
-
-__all__ = [
-    "DEFAULTS",
-    "LIFT_ACTION",
-    "BcsrEnv",
-    "baseline_action",
-    "baseline_actions",
-    "env",
-    "parallel_env",
-    "raw_env",
-]
 
 _INTEGER_TYPES = (int, np.integer)
 _PLAIN_INTEGER_TYPES = frozenset(

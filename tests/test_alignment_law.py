@@ -323,6 +323,45 @@ def test_algorithm1_jam_latches():
     assert third.normalised_alignment < 0.8
 
 
+def test_the_tracking_task_keeps_the_jam_latched_tick_after_tick():
+    from bcsr.world.coordinator.tasks import TrackingTask
+    from bcsr.world.physics.simulation import WorldState
+
+    def state(headings, time_s):
+        count = len(headings)
+        angles = np.linspace(0.0, 2.0 * math.pi, count, endpoint=False)
+        return WorldState(
+            time_s=time_s,
+            positions_m=0.3 * np.column_stack([np.cos(angles), np.sin(angles)]),
+            headings_rad=np.asarray(headings, float),
+            failed=np.zeros(count, dtype=bool),
+            jam_level=0.0,
+        )
+
+    options = TrackingOptions(align=True, jam=True, na_desired=0.8)
+    task = TrackingTask((5.0, 0.0), options)
+    side_on = headings_with_alignment(12, 0.25)
+    aligned = headings_with_alignment(12, 1.0)
+    task.start(state(side_on, 0.0))
+    goals = [
+        task.update(state(h, 0.1 * k)).goal
+        for k, h in enumerate(
+            [side_on, side_on, aligned, side_on, side_on, aligned, side_on]
+        )
+    ]
+    assert [g.jam for g in goals] == [False, False, True, True, True, True, True]
+    assert [g.lifters for g in goals] == ["align", "align"] + ["vibrate"] * 5
+    # Without the jam option the same sequence never jams, and aligns while NA is low.
+    plain = TrackingTask((5.0, 0.0), TrackingOptions(align=True, jam=False))
+    plain.start(state(side_on, 0.0))
+    goals = [
+        plain.update(state(h, 0.1 * k)).goal
+        for k, h in enumerate([side_on, aligned, side_on])
+    ]
+    assert [g.jam for g in goals] == [False, False, False]
+    assert [g.lifters for g in goals] == ["align", "vibrate", "align"]
+
+
 @given(
     xs=headings_list,
     alpha=angle,

@@ -375,3 +375,37 @@ def test_registered_with_pettingzoo():
     assert isinstance(env, bcsr_v0.BcsrEnv)
     assert env.max_cycles == 3000 and len(env.possible_agents) == 8
     assert pettingzoo.make("aec", REGISTERED_ID).unwrapped.metadata["name"] == "bcsr_v0"
+
+
+def _centre_distance_m(state: np.ndarray, subunits: int) -> float:
+    rows = state[: 8 * subunits].reshape(subunits, 8)
+    target = state[-2:]
+    return float(np.hypot(*(rows[:, :2].mean(axis=0) - target)))
+
+
+def _shape_rms_m(state: np.ndarray, subunits: int) -> float:
+    rows = state[: 8 * subunits].reshape(subunits, 8)
+    return float(np.sqrt(np.mean(np.sum((rows[:, :2] - rows[:, 6:8]) ** 2, axis=1))))
+
+
+@pytest.mark.parametrize(
+    ("options", "measure"),
+    [({}, _centre_distance_m), ({"shape": "line"}, _shape_rms_m)],
+    ids=["track", "shape"],
+)
+def test_reward_is_the_progress_measured_from_the_state(options, measure):
+    # Random actions move the robot both ways: the reward must follow, sign and all.
+    env = bcsr_v0.parallel_env(max_cycles=200, **options)
+    observations, _ = env.reset(seed=1)
+    rng = np.random.default_rng(3)
+    before = measure(env.state(), 12)
+    rewards, progress = [], []
+    while env.agents:
+        actions = {agent: int(rng.integers(3)) for agent in env.agents}
+        _, reward, *_ = env.step(actions)
+        after = measure(env.state(), 12)
+        rewards.append(next(iter(reward.values())))
+        progress.append(before - after)
+        before = after
+    np.testing.assert_allclose(rewards, progress, atol=1e-12)
+    assert min(progress) < -1e-5 < 1e-5 < max(progress)  # away and toward both seen

@@ -64,6 +64,7 @@ def test_alignment_is_faster_than_none(tracking) -> None:
 
 @pytest.mark.xfail(
     strict=True,
+    raises=AssertionError,
     reason="the model's soft loop keeps its aligned shape unjammed (docs/results.md)",
 )
 def test_jamming_is_faster_still(tracking) -> None:
@@ -113,6 +114,7 @@ def test_failed_sets_are_printed_and_follow_the_paper(failures) -> None:
 
 @pytest.mark.xfail(
     strict=True,
+    raises=AssertionError,
     reason="the model's lifters' friction takes half the drive of a jammed circle",
 )
 def test_velocity_follows_f_active(failures) -> None:
@@ -156,11 +158,39 @@ def test_every_shape_forms_within_five_centimetres(tmp_path_factory) -> None:
         assert max(errors) <= 0.05, shape
 
 
+@pytest.fixture(scope="module")
+def grasp(tmp_path_factory):
+    return _quick("grasp", tmp_path_factory)
+
+
+def test_the_grasp_rig_runs_and_reads_its_load_cell(grasp) -> None:
+    # Outside the claim's xfail: a rig that raised would fail here, not pass as a
+    # "soft loop that does not close".
+    _, outcomes = grasp
+    conditions = {o["trial"]["condition"] for o in outcomes}
+    assert conditions == {
+        "cube, jammed",
+        "cube, unjammed",
+        "cylinder, jammed",
+        "cylinder, unjammed",
+    }
+    for outcome in outcomes:
+        times = outcome["series"]["time_s"]
+        forces = outcome["series"]["load_cell_force_n"]
+        assert len(times) == len(forces) > 10
+        assert all(b > a for a, b in zip(times, times[1:], strict=False))
+        assert all(np.isfinite(forces)) and min(forces) >= 0.0
+        jammed = outcome["trial"]["parameters"]["jammed"]
+        assert outcome["summary"]["jam_level_at_pull"] == (1.0 if jammed else 0.0)
+
+
 @pytest.mark.xfail(
-    strict=True, reason="the model's soft loop does not close behind the object"
+    strict=True,
+    raises=AssertionError,
+    reason="the model's soft loop does not close behind the object",
 )
-def test_jammed_pull_force_is_above_unjammed(tmp_path_factory) -> None:
-    _, outcomes = _quick("grasp", tmp_path_factory)
+def test_jammed_pull_force_is_above_unjammed(grasp) -> None:
+    _, outcomes = grasp
     force = _by(outcomes, "max_pull_force_n")
     assert _mean(force["cube, jammed"]) > _mean(force["cube, unjammed"])
 

@@ -213,6 +213,45 @@ def test_jamming_takes_five_seconds_with_all_pumps_and_longer_with_fewer() -> No
     assert _ramp_time_s(6) == pytest.approx(2 * paper.JAM_TRANSITION_S, abs=0.15)
 
 
+def test_the_membrane_vents_back_to_soft_at_the_documented_rate() -> None:
+    simulation, _ = build(ScenarioOptions(start_jammed=True))
+    rate_per_s = 1.0 / RobotParameters().unjam_transition_s
+    off = np.zeros(12, dtype=bool)
+    levels = [simulation.jam_level]
+    while simulation.jam_level > 0.0:
+        simulation.step(np.zeros(12, dtype=int), off)
+        levels.append(simulation.jam_level)
+        assert simulation.time_s < 60.0
+    period = SimulationParameters().control_period_s
+    # Linear from 1 to 0 at 1 / unjam_transition_s per second, then soft.
+    for tick, level in enumerate(levels):
+        assert level == pytest.approx(max(0.0, 1.0 - rate_per_s * tick * period))
+    assert simulation.time_s == pytest.approx(paper.JAM_TRANSITION_S, abs=0.15)
+
+
+def _drift_m(simulation, ticks: int = 20) -> float:
+    """How far the subunits move while every one commands η = +1."""
+    before = simulation.state().positions_m
+    for _ in range(ticks):
+        simulation.step(np.ones(12, dtype=int), np.zeros(12, dtype=bool))
+    return float(np.abs(simulation.state().positions_m - before).max())
+
+
+def test_failing_stops_drive_and_restoring_brings_it_back() -> None:
+    # A straight line: every wheg drives along the line's normal, so a live line moves.
+    simulation, _ = build(ScenarioOptions(start="line", seed=None))
+    assert _drift_m(simulation) > 0.02
+    simulation.fail(range(12))
+    assert simulation.failed.all()
+    _drift_m(simulation, ticks=10)  # the line's momentum dies out first
+    assert _drift_m(simulation) < 1e-4  # unpowered: no drive, no vibration
+    simulation.restore([0, 1, 2, 3, 4, 5])
+    assert simulation.failed.tolist() == [False] * 6 + [True] * 6
+    assert _drift_m(simulation) > 0.005
+    with pytest.raises(ValueError, match="out of range"):
+        simulation.fail([12])
+
+
 def test_failed_subunits_pumps_do_not_count() -> None:
     simulation, _ = build(ScenarioOptions(failed=(0, 1, 2, 3, 4, 5)))
     simulation.step(np.zeros(12, dtype=int), np.ones(12, dtype=bool))

@@ -8,6 +8,7 @@ subunits failed from the start are step 0 of ``failures``; ``max_cycles`` stands
 the time limit.
 """
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -19,22 +20,13 @@ from bcsr.world.scenario import ScenarioOptions, read_robot_params
 
 SCENARIO_DEFAULTS = ScenarioOptions()
 
-SCENARIO_KEYS = (
-    "subunits",
-    "target_m",
-    "align",
-    "jam",
-    "start_jammed",
-    "rock",
-    "arena",
-    "corridor_width_m",
-    "shape",
-    "start",
-    "cost",
-    "na_desired",
-    "robot_params",
+SCENARIO_KEYS = tuple(
+    f.name
+    for f in dataclasses.fields(ScenarioOptions)
+    if f.name not in ("failed", "seed", "max_time_s", "simulation")
 )
-"""The scenario's options an env takes, under their scenario names."""
+"""The scenario's options an env takes, under their scenario names: all but those
+an env gives otherwise (``failures`` at step 0, the reset's seed, ``max_cycles``)."""
 
 ENV_DEFAULTS: dict[str, Any] = {
     "failures": None,

@@ -153,3 +153,25 @@ def test_jam_flag_alone_means_auto_and_takes_a_mode():
     assert parse(["--jam"]).jam == "auto"
     assert parse(["--jam", "always"]).jam == "always"
     assert parse([]).jam == "never"
+
+
+def test_launch_passes_the_robot_params_to_every_process(tmp_path):
+    # Lockstep through real processes gives the in-process run: with the same file.
+    params = tmp_path / "robot.toml"
+    params.write_text("wheg_traction_n = 1.4\n")
+    flags = ["--max-time", "3", "--robot-params", str(params), "--json"]
+    launched = subprocess.run(
+        [*BCSR, "launch", "--clock", "lockstep", *flags],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert launched.returncode == 0, launched.stderr
+    summary = json.loads(launched.stdout.splitlines()[-1])
+    in_process = json.loads(
+        sim("--robot-params", str(params), "--max-time", "3").stdout
+    )
+    default = json.loads(sim("--max-time", "3").stdout)
+    assert summary["final_distance_m"] == in_process["final_distance_m"]
+    assert summary["final_distance_m"] != default["final_distance_m"]

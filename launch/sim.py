@@ -14,10 +14,11 @@ import numpy as np
 
 from bcsr.agents.policy import TrackingGoal, target_direction_rad
 from bcsr.launch.history import History
+from bcsr.world.coordinator.algorithm1 import centre_of_geometry
 from bcsr.world.coordinator.tasks import ShapeTask, TrackingTask
 from bcsr.world.physics.simulation import Simulation
 from bcsr.world.rendering import scenery_of
-from bcsr.world.runtime.local import TickObserver, centre_m, control_loop
+from bcsr.world.runtime.local import TickObserver, control_loop
 from bcsr.world.scenario import ScenarioOptions, build
 
 
@@ -39,7 +40,9 @@ def _recorder(
 
     def observe(state, status, eta, goal) -> None:
         alpha = (
-            target_direction_rad(centre_m(state), goal.target_m)
+            target_direction_rad(
+                centre_of_geometry(state.positions_m).tolist(), goal.target_m
+            )
             if isinstance(goal, TrackingGoal)
             else None
         )

@@ -5,7 +5,6 @@ import numpy as np
 from bcsr.agents.policy import Goal
 from bcsr.world.physics.simulation import Simulation, WorldState
 from bcsr.world.rendering import Scenery, Wall, scenery_of
-from bcsr.world.runtime.local import step
 from bcsr.world.scenario import ScenarioOptions, build_simulation
 
 
@@ -25,7 +24,7 @@ class LocalBackend:
 
     def step(self, eta: np.ndarray, pumps: np.ndarray, goal: Goal) -> WorldState:
         """One control tick with these η and pumps (``goal`` is for the bus)."""
-        return step(self._simulation, eta, pumps)
+        return self._simulation.step(eta, pumps)
 
     def fail(self, subunit_ids: tuple[int, ...]) -> None:
         """These subunits fail from the next tick on."""

@@ -5,8 +5,9 @@ coordinator's rule turns the tracked state into a goal; every live subunit decid
 η under the goal it holds (the one computed at the previous tick: at the first tick
 none, and every subunit lifts) with ``bcsr.agents.policy``, the function every agent
 process runs; the world applies the η and pumps for one control period. So a run here
-and a lockstep run through real processes give the same trajectory. ``bcsr sim``, the
-experiments' rigs and the PettingZoo env's local backend all step through here.
+and a lockstep run through real processes give the same trajectory. ``bcsr sim`` and
+the experiments' rigs loop here; the PettingZoo env's local backend, whose η comes from
+its policy, steps the same ``Simulation.step``.
 """
 
 from collections.abc import Callable
@@ -14,18 +15,13 @@ from collections.abc import Callable
 import numpy as np
 
 from bcsr.agents.policy import Goal, decide_all
+from bcsr.world.coordinator.algorithm1 import centre_of_geometry
 from bcsr.world.coordinator.tasks import TaskStatus
 from bcsr.world.physics.simulation import Simulation, WorldState
 
 TickObserver = Callable[[WorldState, TaskStatus, np.ndarray, "Goal | None"], None]
 """Called once a tick with the state, the coordinator's status, the η every subunit
 chose and the goal it chose it under, before the physics steps."""
-
-
-def centre_m(state: WorldState) -> list[float]:
-    """The robot's centre of geometry as the tracker's frame carries it."""
-    positions = state.positions_m
-    return (positions.sum(axis=0) / len(positions)).tolist()
 
 
 def agents_answer(
@@ -47,24 +43,11 @@ def agents_answer(
             live.tolist(),
             state.time_s,
             goal,
-            centre_m(state),
+            centre_of_geometry(state.positions_m).tolist(),
         ),
         dtype=np.int8,
     )
     return eta, np.full(n, goal.jam) & live
-
-
-def step(
-    simulation: Simulation,
-    eta: np.ndarray,
-    pumps_on: np.ndarray,
-    stopped: np.ndarray | None = None,
-) -> WorldState:
-    """One control tick of the physics with these commands (the env's local backend).
-
-    ``stopped`` marks subunits told to stop safely for this tick.
-    """
-    return simulation.step(eta, pumps_on, stopped)
 
 
 def control_loop(
@@ -89,7 +72,7 @@ def control_loop(
             on_tick(state, status, eta, goal)
         if status.done or tick == ticks:
             break
-        state = step(simulation, eta, pumps)
+        state = simulation.step(eta, pumps)
         goal = status.goal
     return state
 

@@ -312,8 +312,9 @@ class ResetMessage(Message, kind="reset", max_bytes=65536):
 
     ``seq`` names the episode (its frames carry it as ``episode``; choose one not used
     before, and > 0). The world rebuilds its robot at the initial rotation of ``seed``
-    (as ``bcsr sim --seed``), with the ``failed`` subunits failed and every other one
-    live, in ``arena`` (with a corridor's ``corridor_width_m``) from the ``start``
+    (as ``bcsr sim --seed``), or at ``rotation_deg`` degrees if given (as ``bcsr sim
+    --rotation``), with the ``failed`` subunits failed and every other one live, in
+    ``arena`` (with a corridor's ``corridor_width_m``) from the ``start``
     configuration (jammed if ``start_jammed``), with the ``robot_params`` that differ
     from the defaults (the world checks them), and ends the episode after ``max_ticks``
     ticks, when a goal says done, or when the next reset comes. ``subunits`` is the
@@ -337,6 +338,9 @@ class ResetMessage(Message, kind="reset", max_bytes=65536):
         "robot_params", mapping(), optional=True, default_factory=dict
     )
     subunits: int = wire("subunits", integer(0, MAX_SUBUNITS), optional=True, default=0)
+    rotation_deg: float | None = wire(
+        "rotation_deg", nil_or(real()), optional=True, default=None
+    )
 
 
 def decode_state(payload: bytes) -> DecodeResult:

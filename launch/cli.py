@@ -325,8 +325,9 @@ def build_parser() -> argparse.ArgumentParser:
         type=integer_in(1, MAX_TRIALS),
         default=5,
         metavar="K",
-        help="trials per condition, 1 to 1000, each from another initial rotation "
-        "(default: %(default)s, as the paper)",
+        help="trials per condition, 1 to 1000, each with another seed: from another "
+        "initial rotation, but in failures, placed as the paper's (default: "
+        "%(default)s, as the paper)",
     )
     experiment.add_argument(
         "--seed",

@@ -1,6 +1,7 @@
 """The ``bcsr`` command as a user meets it: real processes, real output files."""
 
 import json
+import math
 import subprocess
 import sys
 
@@ -71,6 +72,9 @@ def test_sim_shape_reports_its_error() -> None:
         (["--na-desired", "2"], "--na-desired: must be within (0, 1]"),
         (["--jam", "sometimes"], "invalid choice"),
         (["--robot-params", "/nowhere.toml"], "cannot read /nowhere.toml"),
+        (["--rotation", "abc"], "--rotation: expected a number, got 'abc'"),
+        (["--rotation", "nan"], "--rotation: must be a finite number"),
+        (["--rotation=-inf"], "--rotation: must be a finite number"),
     ],
 )
 def test_bad_options_exit_2_with_a_message(arguments: list[str], message: str) -> None:
@@ -92,6 +96,7 @@ def test_help_lists_the_options() -> None:
         "--shape",
         "--fail",
         "--seed",
+        "--rotation",
         "--max-time",
         "--out",
         "--json",
@@ -127,6 +132,36 @@ def test_world_serves_episodes_only_in_lockstep() -> None:
     assert result.returncode == 2
     assert "--serve needs --clock lockstep" in result.stderr
     assert "--serve" in bcsr("world", "--help").stdout
+
+
+def test_sim_rotation_places_the_robot() -> None:
+    from bcsr.world.physics.simulation import initial_rotation_rad
+
+    def summary(*flags: str) -> dict:
+        return json.loads(bcsr("sim", "--json", "--max-time", "3", *flags).stdout)
+
+    drawn = summary("--seed", "1")
+    # Placed at the angle the seed draws: the seed's own run.
+    same = summary(
+        "--seed", "1", "--rotation", repr(math.degrees(initial_rotation_rad(1)))
+    )
+    assert same.keys() == drawn.keys()
+    for key, value in drawn.items():
+        assert same[key] == (
+            pytest.approx(value, abs=1e-9) if isinstance(value, float) else value
+        ), key
+    placed = summary("--seed", "1", "--rotation", "30")
+    assert placed["final_distance_m"] != pytest.approx(
+        drawn["final_distance_m"], abs=1e-6
+    )
+
+
+def test_a_serving_world_takes_its_rotation_from_each_reset() -> None:
+    result = bcsr(
+        "world", "--clock", "lockstep", "--serve", "--rotation", "30", check=False
+    )
+    assert result.returncode == 2
+    assert "no --rotation" in result.stderr
 
 
 def test_bench_env_prints_steps_per_second() -> None:

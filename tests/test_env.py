@@ -159,8 +159,9 @@ def test_shape_observation_offsets_to_the_desired_positions():
             {"arena": "corridor", "start": "line", "max_time_s": 30.0},
         ),
         ({"failures": {0: [1, 6]}}, {"failed": (1, 6)}),
+        ({"rotation_deg": -45, "align": True}, {"rotation_deg": -45.0, "align": True}),
     ],
-    ids=["align", "align-jam", "shape", "corridor", "failed"],
+    ids=["align", "align-jam", "shape", "corridor", "failed", "rotation"],
 )
 def test_baseline_reproduces_bcsr_sim(env_options, sim_options):
     seed = 3
@@ -290,6 +291,9 @@ def test_rgb_array_render():
         ({"failures": {3: [2], 5: [2]}}, "failures"),
         ({"failures": [2, 3]}, "failures"),
         ({"backend": "ros"}, "backend"),
+        ({"rotation_deg": "north"}, "rotation_deg"),
+        ({"rotation_deg": math.inf}, "rotation_deg"),
+        ({"rotation_deg": True}, "rotation_deg"),
     ],
 )
 def test_invalid_options_are_named(options, named):
@@ -311,6 +315,22 @@ def test_invalid_actions_are_refused():
         with pytest.raises(ValueError, match="subunit_5"):
             env.step({**actions, "subunit_5": bad})
     env.step({agent: np.int64(2) for agent in env.agents})  # numpy's ints are fine
+
+
+def test_a_rotation_places_every_episode():
+    env = bcsr_v0.parallel_env(rotation_deg=120.0)
+    for seed in (0, 7, 2**62):
+        env.reset(seed=seed)
+        heading = env.state()[2]  # subunit 0's heading
+        assert abs(math.remainder(heading - math.radians(120.0), 2 * math.pi)) < 1e-9
+    assert env._scenario.rotation_deg == 120.0
+    # Without it, each seed turns the robot its own way.
+    drawn = bcsr_v0.parallel_env()
+    headings = set()
+    for seed in (0, 7):
+        drawn.reset(seed=seed)
+        headings.add(round(float(drawn.state()[2]), 6))
+    assert len(headings) == 2
 
 
 def test_seeds_span_what_the_bus_carries():

@@ -1,5 +1,7 @@
 """The env's bus backend against a real ``bcsr world --clock lockstep --serve``."""
 
+import math
+
 import msgpack
 import numpy as np
 import pytest
@@ -70,9 +72,11 @@ def test_the_corridor_over_the_bus_is_the_in_process_corridor(served):
 
 
 def test_the_reset_brings_the_start_and_the_robot(served):
-    # The world was started soft with the default robot: the reset brings both.
+    # The world was started soft, unplaced, with the default robot: the reset brings
+    # all three.
     options = {
         "start_jammed": True,
+        "rotation_deg": -60.0,
         "robot_params": {"wheg_traction_n": 1.4, "vibrating_friction_n": 0.9},
         "max_cycles": 60,
     }
@@ -81,6 +85,8 @@ def test_the_reset_brings_the_start_and_the_robot(served):
     default_states, _ = _trajectory(bcsr_v0.parallel_env(max_cycles=60), seed=5)
     assert np.abs(bus_states - local_states).max() <= 1e-9
     assert bus_states[0, -4] == 1.0  # the jam level: jammed from the start
+    heading = bus_states[0, 2]  # subunit 0's, placed whatever the seed
+    assert abs(math.remainder(heading - math.radians(-60.0), 2 * math.pi)) < 1e-9
     assert np.abs(bus_states - default_states).max() > 1e-3  # and not the default
 
 

@@ -104,12 +104,55 @@ def test_failed_sets_are_printed_and_follow_the_paper(failures) -> None:
 
     for seed in range(3):
         sets = failed_sets(seed)
-        assert set(sets[2]) < set(sets[4]) < set(sets[6])
-        assert len(sets[6]) == 6
-        # The two added for 4 face nearly across the target: f_active barely moves,
-        # by at most what 30° between headings allows.
-        assert abs(f_active(seed, sets[4]) - f_active(seed, sets[2])) < 0.08
+        # Subunit 0 faces the target; 30° steps: 6 away, 3 and 9 across.
+        assert sets[2] == (0, 6) and sets[4] == (0, 3, 6, 9)
+        assert set(sets[4]) < set(sets[6]) and len(sets[6]) == 6
+        # The two added for 4 face exactly across the target: f_active is the same.
+        assert abs(f_active(seed, sets[4]) - f_active(seed, sets[2])) <= 1e-12
         assert f_active(seed, sets[6]) < f_active(seed, sets[4])
+        assert f_active(seed, ()) == 1.0
+
+
+def test_failures_place_a_subunit_facing_the_target() -> None:
+    from bcsr.launch.experiments import failures
+    from bcsr.world.coordinator import algorithm1
+    from bcsr.world.scenario import build_simulation, build_task
+    from bcsr.world.scenario_arguments import (
+        TASK_FIELDS,
+        WORLD_FIELDS,
+        scenario_argv,
+    )
+
+    trials = failures.trials(3, 0, False, "distributed")
+    assert {t.seed for t in trials} == {0, 1, 2}  # the seeds still vary the trials
+    for trial in trials:
+        options = trial.options
+        assert options.rotation_deg is not None
+        state = build_simulation(options).state()
+        alpha = algorithm1.target_direction_rad(
+            state.positions_m, build_task(options).target_m
+        )
+        off = np.abs(
+            np.remainder(state.headings_rad - alpha + np.pi, 2 * np.pi) - np.pi
+        )
+        assert off.min() <= 1e-9
+        # Both runtimes place it: the distributed one through bcsr launch's flags.
+        assert f"--rotation={options.rotation_deg!r}" in scenario_argv(
+            options, WORLD_FIELDS + TASK_FIELDS
+        )
+
+
+def test_failures_report_f_active_equal_for_2_and_4_failed() -> None:
+    from bcsr.launch.experiments import failures
+
+    outcomes = [
+        Outcome(trial, {"mean_speed_mps": 0.01 * (12 - len(trial.options.failed))}, {})
+        for trial in failures.trials(2, 0, False, "local")
+    ]
+    findings = failures.analyse(outcomes, False, "local")
+    claim = next(c for c in findings.claims if c.claim.startswith("f_active is the"))
+    assert claim.reproduced and claim.why_not == ""
+    assert claim.measured == "0.732 and 0.732"
 
 
 @pytest.mark.xfail(

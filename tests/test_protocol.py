@@ -78,6 +78,10 @@ def rewired(message, **overrides) -> bytes:
             ),
             lambda payload: protocol.decode_reset(payload, 12),
         ),
+        (
+            protocol.ResetMessage(seq=8, seed=3, max_ticks=90, rotation_deg=-30.5),
+            lambda payload: protocol.decode_reset(payload, 12),
+        ),
     ],
 )
 def test_every_message_round_trips(message, decode) -> None:
@@ -327,6 +331,7 @@ def test_every_message_has_the_wire_form_of_protocol_version_1() -> None:
                 True,
                 {"wheg_speed_mps": 0.03},
                 12,
+                45.0,
             ),
             {
                 "v": protocol.PROTOCOL_VERSION,
@@ -341,6 +346,7 @@ def test_every_message_has_the_wire_form_of_protocol_version_1() -> None:
                 "start_jammed": True,
                 "robot_params": {"wheg_speed_mps": 0.03},
                 "subunits": 12,
+                "rotation_deg": 45.0,
             },
         ),
     ]
@@ -395,6 +401,7 @@ def test_optional_keys_may_be_left_out_by_older_senders() -> None:
         }
     )
     assert protocol.decode_reset(reset, 12).message == protocol.ResetMessage(1, 0, 9)
+    assert protocol.decode_reset(reset, 12).message.rotation_deg is None
     event = protocol.EventMessage("started", None, 0.0, 1.0).to_wire()
     del event["detail"]
     assert protocol.decode_event(pack(event)).message.detail == ""
@@ -657,3 +664,15 @@ def test_the_agents_decoder_agrees_with_the_codec_at_every_bound(overrides) -> N
         else:
             wire_map[key] = value
     check_the_agents_decoder_agrees([msgpack.packb(wire_map)], subunit=3)
+
+
+def test_a_reset_rotation_is_nil_or_a_finite_number() -> None:
+    reset = protocol.ResetMessage(seq=1, seed=0, max_ticks=1)
+    assert protocol.decode_reset(rewired(reset, rotation_deg=None), 12).message
+    assert (
+        protocol.decode_reset(rewired(reset, rotation_deg=90), 12).message.rotation_deg
+        == 90.0
+    )
+    for bad in (math.nan, math.inf, "north", [1.0]):
+        decoded = protocol.decode_reset(rewired(reset, rotation_deg=bad), 12)
+        assert decoded.message is None and "rotation_deg" in decoded.error, bad

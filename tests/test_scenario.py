@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 
@@ -11,6 +12,7 @@ from hypothesis import strategies as st
 
 from bcsr.world import bcsr_v0
 from bcsr.world.physics.arenas.corridor import DEFAULT_WIDTH_M, Corridor
+from bcsr.world.physics.simulation import initial_rotation_rad
 from bcsr.world.scenario import ScenarioOptions, build_arena, build_simulation
 from bcsr.world.scenario_arguments import (
     TASK_FIELDS,
@@ -48,6 +50,7 @@ def scenarios(draw: st.DrawFn) -> ScenarioOptions:
         shape=draw(st.sampled_from((None, "circle", "line", "c", "triangle"))),
         failed=tuple(draw(st.sets(st.integers(0, subunits - 1), max_size=3))),
         seed=draw(st.integers(0, 2**62)),
+        rotation_deg=draw(st.none() | st.floats(allow_nan=False, allow_infinity=False)),
         start=draw(st.sampled_from(("circle", "line"))),
         cost=draw(st.sampled_from(("linearised", "exact"))),
         na_desired=draw(st.floats(0.01, 1.0)),
@@ -67,6 +70,44 @@ def test_the_world_gets_the_world_part(options):
     world = parse(scenario_argv(options, WORLD_FIELDS), world_only=True)
     for name in WORLD_FIELDS:
         assert getattr(world, name) == getattr(options, name)
+
+
+def test_rotation_round_trips_from_the_command_line():
+    options = parse(["--rotation", "-30.5", "--seed", "4"])
+    assert options.rotation_deg == -30.5 and options.seed == 4
+    argv = scenario_argv(options, WORLD_FIELDS)
+    assert "--rotation=-30.5" in argv  # FLAG=VALUE: a negative angle is no flag
+    assert parse(argv) == options
+    assert parse([]).rotation_deg is None
+    assert not any(flag.startswith("--rotation") for flag in scenario_argv(
+        ScenarioOptions(), WORLD_FIELDS + TASK_FIELDS
+    ))  # fmt: skip
+
+
+def _subunit_0_heading(options: ScenarioOptions) -> float:
+    return float(build_simulation(options).state().headings_rad[0])
+
+
+def _same_angle(a: float, b: float) -> bool:
+    return abs(math.remainder(a - b, 2.0 * math.pi)) <= 1e-9
+
+
+def test_rotation_places_the_robot_whatever_the_seed():
+    for seed in (0, 1, 2**62):
+        placed = ScenarioOptions(seed=seed, rotation_deg=37.5)
+        assert _same_angle(_subunit_0_heading(placed), math.radians(37.5))
+        # Without it, the seed turns the robot, as before.
+        drawn = ScenarioOptions(seed=seed)
+        assert _same_angle(_subunit_0_heading(drawn), initial_rotation_rad(seed))
+    assert _same_angle(
+        _subunit_0_heading(ScenarioOptions(rotation_deg=-90)), -math.pi / 2
+    )
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, "north", True])
+def test_a_rotation_must_be_a_finite_number(bad):
+    with pytest.raises(ValueError, match="rotation must be a finite number"):
+        ScenarioOptions(rotation_deg=bad)
 
 
 def test_the_corridor_owns_its_width():

@@ -65,6 +65,9 @@ class ScenarioOptions:
     shape: ShapeName | None = None
     failed: tuple[int, ...] = ()
     seed: int | None = 0
+    rotation_deg: float | None = None
+    """The robot's initial rotation in degrees (subunit 0 heads along it, the others
+    follow counter-clockwise); None: drawn from the seed (``initial_rotation_rad``)."""
     start: str = "circle"
     cost: TrackingCost = "linearised"
     na_desired: float = paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION
@@ -102,6 +105,15 @@ class ScenarioOptions:
             problems.append(f"failed ids {bad_ids} are outside 0..{self.subunits - 1}")
         if self.seed is not None and not 0 <= self.seed <= SEED_MAX:
             problems.append(f"seed must be from 0 to {SEED_MAX}, got {self.seed}")
+        if self.rotation_deg is not None and not (
+            isinstance(self.rotation_deg, int | float)
+            and not isinstance(self.rotation_deg, bool)
+            and math.isfinite(self.rotation_deg)
+        ):
+            problems.append(
+                "rotation must be a finite number of degrees, "
+                f"got {self.rotation_deg!r}"
+            )
         if self.target_m is not None and not all(map(math.isfinite, self.target_m)):
             problems.append(f"target must be finite, got {self.target_m}")
         if not (math.isfinite(self.max_time_s) and self.max_time_s > 0):
@@ -187,7 +199,9 @@ def build_simulation(options: ScenarioOptions) -> Simulation:
         options.simulation,
         build_arena(options),
         start=options.start,
-        rotation_rad=initial_rotation_rad(options.seed),
+        rotation_rad=initial_rotation_rad(options.seed)
+        if options.rotation_deg is None
+        else math.radians(options.rotation_deg),
         failed=options.failed,
         jam_level=1.0 if options.start_jammed else 0.0,
     )

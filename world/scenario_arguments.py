@@ -3,7 +3,8 @@
 Every command that runs a scenario (``bcsr sim``, ``bcsr world``, ``bcsr coordinator``,
 ``bcsr launch``) takes these flags, so they mean the same everywhere. Each flag is
 its field's name with its unit suffix dropped (``corridor_width_m`` is
-``--corridor-width``, ``max_time_s`` is ``--max-time``); ``failed`` is ``--fail``.
+``--corridor-width``, ``max_time_s`` is ``--max-time``, ``rotation_deg`` is
+``--rotation``); ``failed`` is ``--fail``.
 ``scenario_argv`` is the one place options turn back into argv, for the processes
 ``bcsr launch`` starts.
 """
@@ -30,6 +31,7 @@ WORLD_FIELDS = (
     "start_jammed",
     "failed",
     "seed",
+    "rotation_deg",
     "max_time_s",
     "robot_params",
 )
@@ -75,6 +77,14 @@ def _number(kind: type[int] | type[float], text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"expected a{whole} number, got {text!r}"
         ) from None
+
+
+def finite(text: str) -> float:
+    """Parse a finite number."""
+    value = _number(float, text)
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
 
 
 def positive(kind: type):
@@ -166,7 +176,18 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
         "--seed",
         type=integer_in(0, SEED_MAX),
         default=DEFAULTS.seed,
-        help="seed of the initial rotation, 0 to 2⁶² (default: %(default)s)",
+        help="seed of the initial rotation (unless --rotation gives it), 0 to 2⁶² "
+        "(default: %(default)s)",
+    )
+    world.add_argument(
+        "--rotation",
+        dest="rotation_deg",
+        type=finite,
+        default=DEFAULTS.rotation_deg,
+        metavar="DEG",
+        help="the robot's initial rotation in degrees, counter-clockwise from +x: "
+        "subunit 0 heads along it, the others follow counter-clockwise "
+        "(default: drawn from --seed)",
     )
     world.add_argument(
         "--max-time",
@@ -303,6 +324,7 @@ _FLAGS = {
     "corridor_width_m": "--corridor-width",
     "failed": "--fail",
     "max_time_s": "--max-time",
+    "rotation_deg": "--rotation",
     "target_m": "--target",
 }
 """The flags that are not their field's name (``add_world_arguments`` agrees)."""

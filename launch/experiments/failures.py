@@ -1,11 +1,15 @@
 """``failures`` (Fig 13): 0, 2, 4 and 6 of 12 subunits failed, from a jammed circle.
 
-The failed sets follow the paper's description, chosen from each trial's initial
-headings relative to the target direction α: 2 failed are the subunits facing most
-nearly toward and away from the target; 4 adds the two facing most nearly across it
-(cos(θ − α) ≈ 0, so f_active, eq (12), is the same as for 2); 6 adds the next two
-nearest across. The robot starts jammed and stays jammed (Algorithm 1 never softens
-a jammed robot), and tracks without alignment.
+The robot is placed as the paper placed it by hand (Fig 13, top): one subunit (subunit
+0) faces the target direction α exactly, so every other one heads a whole number of
+360°/12 = 30° steps from it (``ScenarioOptions.rotation_deg``, computed from the
+arena's start and the default target). The failed sets follow the paper: 2 failed are
+the subunits facing toward and away from the target; 4 adds the two facing exactly
+across it (cos(θ − α) = 0, so f_active, eq (12), is the same as for 2 by
+construction); 6 adds the next two nearest across, one on each side of the travel.
+The seeds still vary the trials (everything a seed drives but the rotation). The robot
+starts jammed and stays jammed (Algorithm 1 never softens a jammed robot), and tracks
+without alignment.
 """
 
 import math
@@ -18,7 +22,12 @@ from bcsr.launch.experiments import common
 from bcsr.launch.experiments.report import Claim, Findings, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
 from bcsr.world.coordinator import algorithm1
-from bcsr.world.scenario import ScenarioOptions, build_simulation, build_task
+from bcsr.world.scenario import (
+    ScenarioOptions,
+    build_arena,
+    build_simulation,
+    build_task,
+)
 
 NAME = "failures"
 TITLE = "Subunit failures (Fig 13)"
@@ -32,17 +41,40 @@ QUICK_MAX_TIME_S = 60.0
 F_ACTIVE_TOLERANCE = 0.1
 """v(k)/v(0) within 0.1 of f_active(k) (issue #5)."""
 EQUAL_F_ACTIVE = 0.02
-"""f_active of 2 and 4 failed counts as equal within this (the added two face across
-the target to within a few degrees, never exactly)."""
+"""f_active of 2 and 4 failed counts as equal within this (placed as the paper placed
+its robot, the two added face exactly across the target, so the two are equal to float
+precision)."""
+TIE_DECIMALS = 9
+"""Headings' cosines are compared rounded to this many decimals, so that subunits
+equally near across (by symmetry, up to rounding) are told apart by their ids alone."""
+
+
+def placed(seed: int) -> ScenarioOptions:
+    """The trial's options at ``seed``, turned so that subunit 0 faces the target.
+
+    The circle's subunit 0 heads along the rotation and its centre is at the arena's
+    start, so the rotation is the direction from the start to the target.
+    """
+    options = replace(BASE, seed=seed)
+    start_x, start_y = build_arena(options).start_m
+    target_x, target_y = build_task(options).target_m
+    alpha = math.atan2(target_y - start_y, target_x - start_x)
+    return replace(options, rotation_deg=math.degrees(alpha))
+
+
+def _headings_from_target(seed: int) -> np.ndarray:
+    """Every subunit's initial heading relative to the target direction α."""
+    options = placed(seed)
+    state = build_simulation(options).state()
+    alpha = algorithm1.target_direction_rad(
+        state.positions_m, build_task(options).target_m
+    )
+    return np.asarray(state.headings_rad) - alpha
 
 
 def failed_sets(seed: int) -> dict[int, tuple[int, ...]]:
-    """The failed subunits for 2, 4 and 6 failures at this seed's initial rotation."""
-    options = replace(BASE, seed=seed)
-    state = build_simulation(options).state()
-    target = build_task(options).target_m
-    alpha = algorithm1.target_direction_rad(state.positions_m, target)
-    relative = np.asarray(state.headings_rad) - alpha
+    """The failed subunits for 2, 4 and 6 failures of the placed circle."""
+    relative = _headings_from_target(seed)
     along, across = np.cos(relative), np.sin(relative)
     front, back = int(np.argmax(along)), int(np.argmin(along))
     chosen = [front, back]
@@ -54,21 +86,19 @@ def failed_sets(seed: int) -> dict[int, tuple[int, ...]]:
                 for i in range(len(relative))
                 if i not in chosen and across[i] * side > 0
             ]
-            chosen.append(min(candidates, key=lambda i: abs(along[i])))
+            chosen.append(
+                min(candidates, key=lambda i: (round(abs(along[i]), TIE_DECIMALS), i))
+            )
         sets[count] = tuple(sorted(chosen))
     return sets
 
 
 def f_active(seed: int, failed: tuple[int, ...]) -> float:
-    """f_active, eq (12), of the initial circle with ``failed`` inactive."""
-    options = replace(BASE, seed=seed)
-    state = build_simulation(options).state()
-    alpha = algorithm1.target_direction_rad(
-        state.positions_m, build_task(options).target_m
-    )
-    active = np.ones(len(state.headings_rad), dtype=bool)
+    """f_active, eq (12), of the placed circle with ``failed`` inactive."""
+    relative = _headings_from_target(seed)
+    active = np.ones(len(relative), dtype=bool)
     active[list(failed)] = False
-    return algorithm1.active_driving_fraction(state.headings_rad, alpha, active)
+    return algorithm1.active_driving_fraction(relative, 0.0, active)
 
 
 def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial]:
@@ -77,7 +107,7 @@ def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial
     for seed in common.seeds(count, first_seed):
         sets = failed_sets(seed)
         for k in QUICK_FAILED_COUNTS if quick else FAILED_COUNTS:
-            options = replace(BASE, seed=seed, failed=sets[k])
+            options = replace(placed(seed), failed=sets[k])
             if quick:
                 options = replace(options, max_time_s=QUICK_MAX_TIME_S)
             parameters = {"f_active": f_active(seed, sets[k]), "failed": sets[k]}
@@ -143,7 +173,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "against friction. In the model each lifter drags the paper's 0.76 N "
             "(§II-A) and each failed subunit 1.6 N: for the 12-subunit circle that is "
             "about half of all the drive, so losing the two strongest drivers leaves "
-            "too little to move at all (v ≈ 0 where f_active is 0.74). That the real "
+            "too little to move at all (v ≈ 0 where f_active is 0.73). That the real "
             "robot's velocity follows f_active says its sliding friction is a much "
             "smaller part of the budget; the model lacks whatever makes it so (a "
             "jammed membrane carrying part of the subunits' weight is one candidate) "
@@ -158,21 +188,6 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         ),
     ]
     if 2 in judged and 4 in judged:
-        f_of = {
-            (o.trial.seed, o.condition): o.trial.parameters["f_active"]
-            for o in outcomes
-        }
-        differences = [
-            abs(f_of[seed, "4 failed"] - f_of[seed, "2 failed"])
-            for seed, _ in f_of
-            if (seed, "2 failed") in f_of and (seed, "4 failed") in f_of
-        ]
-        spread = (
-            f"differs between 2 and 4 failed by {np.mean(differences):.3f} on "
-            f"average over the trials (at most {max(differences):.3f})"
-            if differences
-            else "differs between 2 and 4 failed"
-        )
         claims.insert(
             1,
             Claim(
@@ -181,9 +196,6 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
                 f"|f_active(4) − f_active(2)| ≤ {EQUAL_F_ACTIVE}",
                 f"{judged[2][2]:.3f} and {judged[4][2]:.3f}",
                 abs(judged[4][2] - judged[2][2]) <= EQUAL_F_ACTIVE,
-                "Each trial starts from a random rotation, so no subunit faces "
-                "exactly across the target: the nearest is up to 15° off, and f_active "
-                f"{spread}. The paper placed its robot by hand.",
             ),
         )
     sets = {}
@@ -193,7 +205,11 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             sets.setdefault(outcome.trial.seed, []).append(
                 f"{len(failed)}: {list(failed)}"
             )
-    notes = [f"failed sets, seed {seed}: " + "; ".join(s) for seed, s in sets.items()]
+    notes = [
+        "Placed as the paper's Fig 13 (top): subunit 0 faces the target, the others "
+        "30° apart, so the two added for 4 failed face exactly across it."
+    ]
+    notes += [f"failed sets, seed {seed}: " + "; ".join(s) for seed, s in sets.items()]
     if runtime == "distributed":
         notes.append(
             "Claims are judged on the distributed runs: every agent process started, "
@@ -207,7 +223,11 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         rows,
         claims,
         notes=notes + common.errors(outcomes),
-        settings={"subunits": 12, "start": "jammed circle", "runtime": runtime},
+        settings={
+            "subunits": 12,
+            "start": "jammed circle, subunit 0 facing the target",
+            "runtime": runtime,
+        },
     )
 
 
@@ -237,7 +257,7 @@ def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]
         plt.close(figure)
         return []
     seed = min(o.trial.seed for o in finished)
-    state = build_simulation(replace(BASE, seed=seed)).state()
+    state = build_simulation(placed(seed)).state()
     sets = failed_sets(seed)
     for offset, k in enumerate(counts):
         positions = state.positions_m + np.array([offset * 0.9, 0.0])

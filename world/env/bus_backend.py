@@ -235,6 +235,7 @@ class BusBackend:
             start_jammed=scenario.start_jammed,
             robot_params=dict(scenario.robot_params),
             subunits=self.subunits,
+            rotation_deg=scenario.rotation_deg,
         )
         self._resets.put(protocol.encode(reset))
         self._episode_open, self._last_goal = True, None

@@ -73,6 +73,9 @@ flags):
   Algorithm 1 treats the robot as jammed: no alignment); ``start_jammed`` (False):
   start fully jammed, and stay so.
 - ``start`` (``"circle"``): ``"circle"`` or ``"line"``.
+- ``rotation_deg`` (None): the robot's initial rotation in degrees (subunit 0 heads
+  along it, the others follow counter-clockwise), as ``bcsr sim --rotation``; None:
+  drawn from each reset's seed.
 - ``robot_params`` ({}): robot parameters that differ from the defaults
   (``bcsr.world.physics.parameters.RobotParameters``), as a mapping or the path of a
   JSON or TOML file, as ``bcsr sim --robot-params``.
@@ -91,8 +94,9 @@ and the env's own:
   taking the part of every agent and of the coordinator, so a policy developed here runs
   unchanged against the distributed world or a hardware bridge.
 
-``reset(seed=s)`` starts from the robot turned by the angle ``bcsr sim --seed s`` uses;
-``reset()`` without a seed draws the next episode's seed from the last one given.
+``reset(seed=s)`` starts from the robot turned by the angle ``bcsr sim --seed s`` uses
+(unless ``rotation_deg`` fixes it); ``reset()`` without a seed draws the next episode's
+seed from the last one given.
 
 **Version history**
 

@@ -3,9 +3,9 @@
 The scenario options (``bcsr.world.scenario.ScenarioOptions``) keep their names here,
 as on the command line and on the bus: ``subunits``, ``target_m``, ``align``, ``jam``,
 ``start_jammed``, ``rock``, ``arena``, ``corridor_width_m``, ``shape``, ``start``,
-``cost``, ``na_desired`` and ``robot_params``. The seed comes with each ``reset``;
-subunits failed from the start are step 0 of ``failures``; ``max_cycles`` stands for
-the time limit.
+``rotation_deg``, ``cost``, ``na_desired`` and ``robot_params``. The seed comes with
+each ``reset``; subunits failed from the start are step 0 of ``failures``;
+``max_cycles`` stands for the time limit.
 """
 
 import dataclasses
@@ -145,6 +145,11 @@ def check_options(
     for name in ("corridor_width_m", "na_desired"):
         if not _is_number(merged[name]):
             raise ValueError(f"{name} must be a number, got {merged[name]!r}")
+    rotation = merged["rotation_deg"]
+    if rotation is not None and not (_is_number(rotation) and math.isfinite(rotation)):
+        raise ValueError(
+            f"rotation_deg must be None or a finite number of degrees, got {rotation!r}"
+        )
     timeout = merged["timeout_s"]
     if not _is_number(timeout) or not 0 < timeout < math.inf:
         raise ValueError(f"timeout_s must be a positive number, got {timeout!r}")
@@ -159,6 +164,7 @@ def check_options(
                 "start_jammed": bool(merged["start_jammed"]),
                 "corridor_width_m": float(merged["corridor_width_m"]),
                 "na_desired": float(merged["na_desired"]),
+                "rotation_deg": None if rotation is None else float(rotation),
                 "robot_params": _robot_params(merged["robot_params"]),
                 "failed": schedule.get(0, ()),
             }

@@ -1,9 +1,9 @@
 """The episode server: a lockstep world that runs one episode per reset, for the env.
 
 ``bcsr world --clock lockstep --serve`` serves the PettingZoo env's bus backend, which
-speaks for every agent and for the coordinator. Each reset names its seed, failed
-subunits, length and surroundings; the server builds a fresh plant for it and runs it
-as the tick loop runs any run.
+speaks for every agent and for the coordinator. Each reset names its seed (or
+rotation), failed subunits, length and surroundings; the server builds a fresh plant
+for it and runs it as the tick loop runs any run.
 """
 
 import dataclasses
@@ -103,6 +103,7 @@ class EpisodeServer(WorldProcess):
         return dataclasses.replace(
             self.scenario,
             seed=reset.seed,
+            rotation_deg=reset.rotation_deg,
             failed=tuple(reset.failed),
             arena=reset.arena,
             corridor_width_m=reset.corridor_width_m,

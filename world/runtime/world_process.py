@@ -52,8 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="lockstep only: serve episodes to the PettingZoo env "
         "(bcsr_v0.parallel_env(backend='bus')), each started by its reset, until "
-        "stopped; seed, failed subunits, length, arena, corridor width and start "
-        "are then each reset's to choose",
+        "stopped; seed, rotation, failed subunits, length, arena, corridor width, "
+        "start and robot are then each reset's to choose",
     )
     run.add_argument(
         "--join-timeout",
@@ -87,10 +87,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error(f"{flag} must be a positive number of seconds, got {seconds}")
     if arguments.serve and arguments.clock != "lockstep":
         parser.error("--serve needs --clock lockstep")
-    if arguments.serve and arguments.start_jammed:
-        parser.error(
-            "--serve starts every episode as its reset says: no --start-jammed"
-        )
+    for flag, given in (
+        ("--start-jammed", arguments.start_jammed),
+        ("--rotation", arguments.rotation_deg is not None),
+    ):
+        if arguments.serve and given:
+            parser.error(f"--serve starts every episode as its reset says: no {flag}")
     try:
         options = scenario_from_arguments(arguments)
         keys = protocol.Keys(arguments.robot)

@@ -10,12 +10,13 @@ What is checked:
   rocking η for "rock"; all three return plain ``int``.
 - ``bcsr.world.coordinator.algorithm1``: ``algorithm1_mode`` follows Algorithm 1, lines
   8-16 — below NA_desired with alignment on, lifters "align" and no jamming; at or above
-  NA_desired with jamming on, jam and lifters "vibrate"; jamming stays latched once on
-  even if NA drops; the rock option gives "rock". ``target_reached`` is line 7 (within
-  15 cm: 0.149 m stops, 0.151 m does not). ``active_driving_fraction`` is eq (12): 1
-  with all active, 0 with none, and equal for failure sets that differ only by side-on
-  subunits (the paper's two-versus-four failed subunits). ``target_direction_rad``
-  points from the mean position to the target.
+  NA_desired with jamming on, jam and lifters "vibrate" (on 12-subunit loops, where the
+  switch is NA_desired itself; other sizes: ``tests/test_alignment_switch.py``);
+  jamming stays latched once on even if NA drops; the rock option gives "rock".
+  ``target_reached`` is line 7 (within 15 cm: 0.149 m stops, 0.151 m does not).
+  ``active_driving_fraction`` is eq (12): 1 with all active, 0 with none, and equal for
+  failure sets that differ only by side-on subunits (the paper's two-versus-four failed
+  subunits). ``target_direction_rad`` points from the mean position to the target.
 - ``agents.policy.target_direction_rad(centre, target)`` is α, pointing from the
   given centre of geometry to the target (all four quadrants, and at random).
 - ``bcsr.agents.policy.tracking_decision``: pullers keep their tracking η of the heading
@@ -72,6 +73,10 @@ from bcsr.world.coordinator.algorithm1 import (
 
 angle = st.floats(-4 * math.pi, 4 * math.pi, allow_nan=False, allow_infinity=False)
 headings_list = st.lists(angle, min_size=1, max_size=48)
+prototype_loop = st.lists(angle, min_size=12, max_size=12)
+"""The paper's N = 12, where Algorithm 1's switch is NA_desired itself."""
+loop_headings = st.lists(angle, min_size=6, max_size=48)
+"""Any loop the model builds (at least 6 subunits); the switch scales with its N."""
 coordinate = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)
 point = st.tuples(coordinate, coordinate)
 time_s = st.floats(-1000.0, 1000.0, allow_nan=False, allow_infinity=False)
@@ -248,7 +253,7 @@ def headings_with_alignment(count, fraction_aligned, alpha=0.0):
     )
 
 
-@given(xs=headings_list, alpha=angle, margin=st.floats(1e-6, 0.5))
+@given(xs=prototype_loop, alpha=angle, margin=st.floats(1e-6, 0.5))
 def test_algorithm1_below_desired_with_align(xs, alpha, margin):
     na = normalised_alignment_of(np.array(xs), alpha)
     # NA_desired just above the loop's NA (drawn from it, not filtered for it).
@@ -263,7 +268,7 @@ def test_algorithm1_below_desired_with_align(xs, alpha, margin):
         assert mode.jam is False
 
 
-@given(xs=headings_list, alpha=angle, margin=st.floats(0.0, 0.5), align=st.booleans())
+@given(xs=prototype_loop, alpha=angle, margin=st.floats(0.0, 0.5), align=st.booleans())
 def test_algorithm1_at_or_above_desired_with_jam(xs, alpha, margin, align):
     na = normalised_alignment_of(np.array(xs), alpha)
     # NA_desired at or just below the loop's NA (drawn from it, not filtered for it).
@@ -275,7 +280,7 @@ def test_algorithm1_at_or_above_desired_with_jam(xs, alpha, margin, align):
     assert mode.lifters == "vibrate"
 
 
-@given(xs=headings_list, alpha=angle)
+@given(xs=prototype_loop, alpha=angle)
 def test_algorithm1_exactly_at_desired_counts_as_aligned(xs, alpha):
     na = normalised_alignment_of(np.array(xs), alpha)
     options = TrackingOptions(align=True, jam=True, na_desired=na)
@@ -284,7 +289,7 @@ def test_algorithm1_exactly_at_desired_counts_as_aligned(xs, alpha):
     assert mode.lifters == "vibrate"
 
 
-@given(xs=headings_list, alpha=angle, margin=st.floats(0.0, 0.5), align=st.booleans())
+@given(xs=prototype_loop, alpha=angle, margin=st.floats(0.0, 0.5), align=st.booleans())
 def test_algorithm1_above_desired_without_jam(xs, alpha, margin, align):
     na = normalised_alignment_of(np.array(xs), alpha)
     desired = na - margin  # at or below the loop's NA, drawn rather than filtered
@@ -295,7 +300,7 @@ def test_algorithm1_above_desired_without_jam(xs, alpha, margin, align):
     assert mode.lifters == "vibrate"
 
 
-@given(xs=headings_list, alpha=angle, margin=st.floats(1e-6, 0.5))
+@given(xs=prototype_loop, alpha=angle, margin=st.floats(1e-6, 0.5))
 def test_algorithm1_below_desired_without_align_vibrates(xs, alpha, margin):
     na = normalised_alignment_of(np.array(xs), alpha)
     desired = na + margin  # above the loop's NA, drawn rather than filtered
@@ -363,7 +368,7 @@ def test_the_tracking_task_keeps_the_jam_latched_tick_after_tick():
 
 
 @given(
-    xs=headings_list,
+    xs=loop_headings,
     alpha=angle,
     options=st.builds(
         TrackingOptions,
@@ -377,7 +382,7 @@ def test_algorithm1_jam_latched_for_any_na(xs, alpha, options):
 
 
 @given(
-    xs=headings_list,
+    xs=loop_headings,
     alpha=angle,
     align=st.booleans(),
     jam=st.booleans(),

@@ -222,7 +222,7 @@ def add_task_arguments(parser: argparse.ArgumentParser) -> None:
     task.add_argument(
         "--align",
         action="store_true",
-        help="lifters drive forward while NA < NA_desired (Algorithm 1)",
+        help="lifters drive forward while NA < NA_desired scaled to N (Algorithm 1)",
     )
     task.add_argument(
         "--jam",
@@ -231,7 +231,8 @@ def add_task_arguments(parser: argparse.ArgumentParser) -> None:
         choices=JAM_MODES,
         default=DEFAULTS.jam,
         metavar="MODE",
-        help="auto (the flag alone): jam once NA ≥ NA_desired, as Algorithm 1; "
+        help="auto (the flag alone): jam once NA ≥ NA_desired scaled to N, as "
+        "Algorithm 1; "
         "always: every pump on from the first goal; never (default)",
     )
     task.add_argument(
@@ -246,9 +247,10 @@ def add_task_arguments(parser: argparse.ArgumentParser) -> None:
         type=fraction,
         default=DEFAULTS.na_desired,
         metavar="NA",
-        help="NA_desired of Algorithm 1, within (0, 1] (default: %(default)s, "
-        "the paper's simulation; its experiments used "
-        f"{paper.NORMALISED_ALIGNMENT_DESIRED_EXPERIMENT})",
+        help="NA_desired of Algorithm 1 at the paper's 12 subunits, within (0, 1] "
+        "(default: %(default)s, the paper's simulation; its experiments used "
+        f"{paper.NORMALISED_ALIGNMENT_DESIRED_EXPERIMENT}); a loop of N subunits "
+        "switches at it scaled to N, between 2/π and NA_desired (docs/physics.md)",
     )
     task.add_argument(
         "--cost",

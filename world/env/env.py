@@ -65,13 +65,13 @@ flags):
 - ``target_m`` (None): the target (x, y) in metres; None is the arena's (1.5 m
   beyond the starting circle on the open floor, past the exit in the corridor); for
   shapes, the shape's centre (None: where the robot starts).
-- ``align`` (False): Algorithm 1 broadcasts "align" to lifters while NA < NA_desired
-  (``na_desired``, 0.8); ``cost`` (``"linearised"``): the role rule, eq (5), or
-  ``"exact"``, eq (4).
-- ``jam`` (``"never"``): ``"auto"`` jams by Algorithm 1's rule (once NA ≥ NA_desired,
-  then stays jammed), ``"never"``, or ``"always"`` (every pump on from the start, and
-  Algorithm 1 treats the robot as jammed: no alignment); ``start_jammed`` (False):
-  start fully jammed, and stay so.
+- ``align`` (False): Algorithm 1 broadcasts "align" to lifters while NA <
+  NA_desired scaled to N (``na_desired``, 0.8 at N = 12); ``cost``
+  (``"linearised"``): the role rule, eq (5), or ``"exact"``, eq (4).
+- ``jam`` (``"never"``): ``"auto"`` jams by Algorithm 1's rule (once NA ≥ NA_desired
+  scaled to N, then stays jammed), ``"never"``, or ``"always"`` (every pump on from
+  the start, and Algorithm 1 treats the robot as jammed: no alignment);
+  ``start_jammed`` (False): start fully jammed, and stay so.
 - ``start`` (``"circle"``): ``"circle"`` or ``"line"``.
 - ``rotation_deg`` (None): the robot's initial rotation in degrees (subunit 0 heads
   along it, the others follow counter-clockwise), as ``bcsr sim --rotation``; None:

@@ -2,7 +2,10 @@
 
 ``bench physics`` runs the paper's controller (tracking with alignment) in one process
 for N = 12, 24, 48 and 96 and reports the real-time factor, simulated seconds per wall
-second on one core, of the whole loop and of the physics alone.
+second on one core, of the whole loop and of the physics alone, and the physics' rate
+in body-steps per second (dynamic bodies × physics steps, per second spent in
+``Simulation.step``): pymunk's own rate on this kind of machine is 0.6-0.8 M, whatever
+the model, so the figure says how close the model's own Python work lets it come.
 """
 
 import json
@@ -13,8 +16,10 @@ from bcsr.world.runtime.local import control_loop
 from bcsr.world.scenario import ScenarioOptions, build
 
 PHYSICS_SUBUNIT_COUNTS = (12, 24, 48, 96)
-PHYSICS_GOALS = {12: 300.0, 96: 30.0}
-"""Real-time factors issue #2 asks for."""
+PHYSICS_GOALS = {12: 150.0, 96: 20.0}
+"""Real-time factors issue #12 asks for."""
+BODY_STEPS_GOAL = {96: 0.5e6}
+"""Body-steps per second of the physics that issue #12 asks for at N = 96."""
 
 
 def measure_physics(
@@ -49,7 +54,13 @@ def measure_physics(
     start = time.perf_counter()
     control_loop(simulation, task.update, ticks)
     wall_s = time.perf_counter() - start
+    bodies = sum(
+        1 for body in simulation.space.bodies if body.body_type == body.DYNAMIC
+    )
+    physics_steps = ticks * options.simulation.physics_substeps
     return {
+        "bodies": bodies,
+        "body_steps_per_s": bodies * physics_steps / physics_s,
         "subunits": subunits,
         "simulated_s": simulation.time_s,
         "wall_s": wall_s,
@@ -75,10 +86,16 @@ def bench_physics(simulated_s: float = 60.0, emit_json: bool = False) -> int:
             if goal is not None:
                 met = "met" if row["real_time_factor"] >= goal else "MISSED"
                 verdict = f"  goal ≥ {goal:g}×: {met}"
+            rate_goal = BODY_STEPS_GOAL.get(subunits)
+            if rate_goal is not None:
+                met = "met" if row["body_steps_per_s"] >= rate_goal else "MISSED"
+                verdict += f"; ≥ {rate_goal / 1e6:g} M body-steps/s: {met}"
             print(
                 f"N = {subunits:3d}: {row['real_time_factor']:7.1f}× real time "
                 f"(physics alone {row['physics_real_time_factor']:7.1f}×, "
-                f"{row['wall_ms_per_tick']:.2f} ms per 0.1 s tick){verdict}",
+                f"{row['wall_ms_per_tick']:.2f} ms per 0.1 s tick; "
+                f"{row['bodies']} bodies, "
+                f"{row['body_steps_per_s'] / 1e6:.2f} M body-steps/s){verdict}",
                 flush=True,
             )
     cost_per_subunit = [row["wall_ms_per_tick"] / row["subunits"] for row in rows]
@@ -87,6 +104,10 @@ def bench_physics(simulated_s: float = 60.0, emit_json: bool = False) -> int:
         row["real_time_factor"] >= PHYSICS_GOALS[row["subunits"]]
         for row in rows
         if row["subunits"] in PHYSICS_GOALS
+    ) and all(
+        row["body_steps_per_s"] >= BODY_STEPS_GOAL[row["subunits"]]
+        for row in rows
+        if row["subunits"] in BODY_STEPS_GOAL
     )
     if emit_json:
         print(

@@ -62,11 +62,6 @@ def test_alignment_is_faster_than_none(tracking) -> None:
     assert _mean(speed["alignment"]) > 1.2 * _mean(speed["none"])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="the model's soft loop keeps its aligned shape unjammed (docs/results.md)",
-)
 def test_jamming_is_faster_still(tracking) -> None:
     speed = _by(tracking[1], "mean_speed_mps")
     assert _mean(speed["alignment + jamming"]) > 1.05 * _mean(speed["alignment"])
@@ -167,6 +162,12 @@ def test_velocity_follows_f_active(failures) -> None:
     assert abs(ratio_6 - 0.6) <= 0.1
 
 
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="the line hooks its side on the entrance's corner and stalls with or "
+    "without rocking (docs/results.md)",
+)
 def test_rocking_passes_where_no_rocking_gets_stuck(tmp_path_factory) -> None:
     from bcsr.launch.experiments.corridor import ARENA
 

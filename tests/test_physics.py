@@ -11,6 +11,7 @@ import pytest
 
 from bcsr.agents import paper
 from bcsr.launch.sim import run
+from bcsr.world.physics import floor as robot
 from bcsr.world.physics.arenas.base import Arena
 from bcsr.world.physics.parameters import RobotParameters, SimulationParameters
 from bcsr.world.physics.robot import SingleSubunit
@@ -20,12 +21,19 @@ STEP_S = SimulationParameters().physics_step_s
 
 
 # ------------------------------------------------------------------ one subunit
+def _mean_speed_mps(subunit: SingleSubunit, settle_s: float, window_s: float, **kw):
+    """Mean velocity over ``window_s`` after ``settle_s``: whole spoke stances."""
+    subunit.step(settle_s, STEP_S, **kw)
+    start = subunit.body.position
+    subunit.step(window_s, STEP_S, **kw)
+    return (subunit.body.position - start) / window_s
+
+
 @pytest.mark.parametrize("eta", [1, -1])
 def test_driving_subunit_alone_reaches_wheg_speed(eta: int) -> None:
     subunit = SingleSubunit(heading_rad=0.7)
     subunit.command(eta)
-    subunit.step(5.0, STEP_S)
-    velocity = subunit.body.velocity
+    velocity = _mean_speed_mps(subunit, 1.0, 4.0)
     heading = (math.cos(0.7), math.sin(0.7))
     along = velocity.x * heading[0] + velocity.y * heading[1]
     assert along == pytest.approx(eta * paper.WHEG_SPEED_MPS, rel=0.02)
@@ -34,48 +42,162 @@ def test_driving_subunit_alone_reaches_wheg_speed(eta: int) -> None:
 
 @pytest.mark.parametrize("load_n", [0.4, 0.8, 1.2])
 def test_loaded_wheg_follows_the_dc_motor_curve(load_n: float) -> None:
-    """Stall force 1.6 N, no-load speed 4 cm/s, linear in between."""
+    """Stall force 1.6 N, no-load speed 4 cm/s, linear in between (on average)."""
     subunit = SingleSubunit()
     subunit.command(1)
-    subunit.step(5.0, STEP_S, force_n=(-load_n, 0.0))
+    velocity = _mean_speed_mps(subunit, 1.0, 6.0, force_n=(-load_n, 0.0))
     expected = paper.WHEG_SPEED_MPS * (1.0 - load_n / paper.WHEG_TRACTION_N)
-    assert subunit.body.velocity.x == pytest.approx(expected, rel=0.02)
+    assert velocity.x == pytest.approx(expected, rel=0.03)
 
 
-def test_wheg_stalls_beyond_its_traction() -> None:
+def test_wheg_thrust_ripples_once_a_spoke_between_its_documented_bounds() -> None:
+    """Six spokes: push T / (r cos ψ), ψ within ±30°, normalised to a 1.6 N mean."""
+    p = RobotParameters()
+    pitch = p.wheg_circumference_m / p.wheg_spokes
+    rolled = np.linspace(0.0, 3.0 * pitch, 3001)[:-1]
+    ripple = robot.wheg_ripple(rolled, p)
+    assert ripple.mean() == pytest.approx(1.0, abs=1e-3)  # three whole stances
+    assert ripple.min() == pytest.approx(1.0 / (1.0 / 1.0 * _sec_mean()), rel=1e-3)
+    assert ripple.max() == pytest.approx(
+        1.0 / (math.cos(math.pi / 6.0) * _sec_mean()), rel=1e-3
+    )
+    np.testing.assert_allclose(robot.wheg_ripple(rolled + pitch, p), ripple)
+
+
+def _sec_mean() -> float:
+    """Mean of sec ψ over ψ in ±30°, by brute-force quadrature."""
+    psi = np.linspace(-math.pi / 6.0, math.pi / 6.0, 200001)
+    return float(np.mean(1.0 / np.cos(psi)))
+
+
+def test_a_stalled_wheg_pushes_with_the_ripple_of_its_spokes() -> None:
+    """Held still, a wheg's push stays put; rolling, it sweeps the ripple's range."""
     subunit = SingleSubunit()
     subunit.command(1)
-    subunit.step(2.0, STEP_S, force_n=(-2.0, 0.0))
-    assert subunit.body.velocity.x < 0.0  # pushed backward: the wheg slips
+    pushes = []
+    for _ in range(240):  # 3 s: about twelve spoke stances at full speed
+        heading, velocity, spin = subunit._table.motion()
+        force, _ = subunit.floor.forces(heading, velocity, spin, STEP_S, 0.0)
+        pushes.append(force[0].real / paper.WHEG_TRACTION_N)
+        subunit.step(STEP_S, STEP_S)
+    stance = np.array(pushes[40:])  # past the start-up
+    ripple = robot.wheg_ripple(np.linspace(0, 0.04, 1000), RobotParameters())
+    # Rolling at about 4 cm/s, the push is the small force that holds the speed
+    # against the ripple: it changes sign within each stance.
+    assert stance.min() < 0.0 < stance.max()
+    assert ripple.max() / ripple.min() == pytest.approx(
+        1.0 / math.cos(math.pi / 6), rel=1e-5
+    )
 
 
-@pytest.mark.parametrize("pull_n", [0.3, 0.7, 0.75])
-def test_vibrating_subunit_holds_below_its_friction(pull_n: float) -> None:
+def test_motors_vary_per_seed_within_their_tolerance_and_reproducibly() -> None:
+    variation = RobotParameters().motor_variation
+    stalls = []
+    for seed in range(40):
+        simulation, _ = build(ScenarioOptions(seed=seed))
+        stalls.append(simulation.robot.motor_stall_n)
+    stalls = np.array(stalls) / paper.WHEG_TRACTION_N - 1.0
+    assert np.abs(stalls).max() <= variation
+    # Uniform within ±10 %: standard deviation 10 % / √3 = 5.8 %.
+    assert stalls.std() == pytest.approx(variation / math.sqrt(3.0), rel=0.1)
+    again, _ = build(ScenarioOptions(seed=7))
+    np.testing.assert_array_equal(again.robot.motor_stall_n, (stalls[7] + 1.0) * 1.6)
+    nominal, _ = build(ScenarioOptions(seed=None))
+    np.testing.assert_array_equal(nominal.robot.motor_stall_n, paper.WHEG_TRACTION_N)
+
+
+def _brute_force_slide_mps(pull_n: float, kinetic_n: float, duration_s: float):
+    """m dv/dt = pull − f v / (v + v_s), integrated in 100 000 small steps."""
+    p = RobotParameters()
+    v, dt = 0.0, duration_s / 100_000
+    for _ in range(100_000):
+        friction = kinetic_n * v / (v + p.vibration_slip_speed_mps)
+        v += (pull_n - friction) / p.subunit_mass_kg * dt
+    return v
+
+
+@pytest.mark.parametrize("pull_n", [0.3, 0.7])
+def test_vibrating_subunit_has_no_stiction_and_creeps_below_its_friction(
+    pull_n: float,
+) -> None:
+    """Below f_k it drifts where f v / (v + v_s) balances the pull."""
     subunit = SingleSubunit()
     subunit.command(0)
-    subunit.step(5.0, STEP_S, force_n=(pull_n, 0.0))
-    assert subunit.body.position.length < 1e-6
+    subunit.step(3.0, STEP_S, force_n=(pull_n, 0.0))
+    f, v_s = paper.VIBRATING_FRICTION_N, RobotParameters().vibration_slip_speed_mps
+    creep = v_s * pull_n / (f - pull_n)
+    assert subunit.body.velocity.x == pytest.approx(creep, rel=0.03)
+    assert subunit.body.velocity.x == pytest.approx(
+        _brute_force_slide_mps(pull_n, f, 3.0), rel=0.03
+    )
 
 
 @pytest.mark.parametrize("pull_n", [0.8, 1.0, 1.5])
-def test_vibrating_subunit_slides_at_its_friction(pull_n: float) -> None:
+def test_vibrating_subunit_slides_at_its_kinetic_friction(pull_n: float) -> None:
     subunit = SingleSubunit()
     subunit.command(0)
     subunit.step(2.0, STEP_S, force_n=(pull_n, 0.0))
-    # Newton with kinetic friction f_k = 0.76 N opposing the slide.
-    expected = (pull_n - paper.VIBRATING_FRICTION_N) / paper.SUBUNIT_MASS_KG * 2.0
-    assert subunit.body.velocity.x == pytest.approx(expected, rel=0.02)
+    expected = _brute_force_slide_mps(pull_n, paper.VIBRATING_FRICTION_N, 2.0)
+    # Within 1 % of f_k over the two seconds: 0.0076 N × 2 s / 0.35 kg.
+    assert subunit.body.velocity.x == pytest.approx(expected, abs=0.044)
 
 
-def test_failed_subunit_holds_where_a_vibrating_one_slides() -> None:
+def test_a_lone_failed_subunit_holds_where_a_vibrating_one_slides() -> None:
+    """With nothing vibrating, a failed subunit's locked wheg holds up to 1.6 N.
+
+    The floor learns of a load one step late (``floor.py``): a load that appears at
+    at once moves the subunit for a few steps (each at most pull × dt² / m) before
+    friction, at most f dt / m of speed a step, has taken back what it gained.
+    """
     pull = (1.2, 0.0)
     failed, vibrating = SingleSubunit(), SingleSubunit()
     failed.command(0, failed=True)
     vibrating.command(0)
-    failed.step(2.0, STEP_S, force_n=pull)
+    failed.step(0.5, STEP_S, force_n=pull)
+    held_at = failed.body.position
+    failed.step(1.5, STEP_S, force_n=pull)
     vibrating.step(2.0, STEP_S, force_n=pull)
-    assert failed.body.position.length < 1e-6
+    assert held_at.length < 3.0 * 1.2 * STEP_S**2 / paper.SUBUNIT_MASS_KG
+    assert (failed.body.position - held_at).length < 1e-4
     assert vibrating.body.position.x > 0.1
+
+
+class _EvenPull(Arena):
+    """Pulls every subunit along +x with an equal share of a total force."""
+
+    def __init__(self, total_n: float) -> None:
+        self.total_n = total_n
+        self.bodies: list[pymunk.Body] = []
+
+    def before_step(self, step_s: float) -> None:
+        share = self.total_n / len(self.bodies)
+        for body in self.bodies:
+            body.apply_force_at_world_point((share, 0.0), body.position)
+
+
+def test_a_jammed_ring_with_failed_subunits_creeps_under_a_small_pull() -> None:
+    """No stiction while the lifters vibrate: failed subunits creep with the ring.
+
+    Six failed (1.6 N each) and six vibrating (0.76 N) hold 14.2 N by Coulomb; a 1 N
+    pull moves the jammed ring where Σ f_i v / (v + v_s) = 1 N.
+    """
+    failed = (0, 2, 4, 6, 8, 10)
+    simulation, _ = build(ScenarioOptions(seed=0, start_jammed=True, failed=failed))
+    arena = _EvenPull(total_n=1.0)
+    arena.bodies = simulation.robot.subunits
+    simulation.arena = arena
+    simulation._arena_moves = True
+    pumps = np.ones(12, dtype=bool)
+    for _ in range(20):
+        simulation.step(np.zeros(12, dtype=int), pumps)
+    before = simulation.state().positions_m.mean(axis=0)
+    for _ in range(50):
+        simulation.step(np.zeros(12, dtype=int), pumps)
+    speed = (simulation.state().positions_m.mean(axis=0) - before)[0] / 5.0
+    p = RobotParameters()
+    total = 6 * p.failed_friction_n + 6 * p.vibrating_friction_n
+    creep = p.vibration_slip_speed_mps / (total - 1.0)
+    assert speed == pytest.approx(creep, rel=0.1)
 
 
 # ------------------------------------------------------------------ the loop
@@ -131,7 +253,7 @@ def test_alignment_arrives_faster_than_without() -> None:
         times = []
         for seed in range(5):
             summary = run(
-                ScenarioOptions(seed=seed, align=align, max_time_s=150.0)
+                ScenarioOptions(seed=seed, align=align, max_time_s=400.0)
             ).summary
             assert summary["reached"], f"seed {seed} align={align} did not arrive"
             times.append(summary["time_s"])

@@ -37,8 +37,8 @@ from bcsr.world.physics.simulation import (
 
 JamMode = Literal["never", "auto", "always"]
 JAM_MODES: tuple[JamMode, ...] = ("never", "auto", "always")
-"""``never``; ``auto``: Algorithm 1's rule (jam once NA ≥ NA_desired, then stay
-jammed); ``always``: the coordinator holds every pump on from its first goal."""
+"""``never``; ``auto``: Algorithm 1's rule (jam once NA ≥ NA_desired scaled to N, then
+stay jammed); ``always``: the coordinator holds every pump on from its first goal."""
 
 TUNABLE_ROBOT_PARAMETERS = tuple(
     f.name for f in dataclasses.fields(RobotParameters) if f.name != "subunit_count"
@@ -203,6 +203,7 @@ def build_simulation(options: ScenarioOptions) -> Simulation:
         if options.rotation_deg is None
         else math.radians(options.rotation_deg),
         failed=options.failed,
+        seed=options.seed,
         jam_level=1.0 if options.start_jammed else 0.0,
     )
 

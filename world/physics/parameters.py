@@ -13,6 +13,10 @@ from bcsr.agents import paper
 STANDARD_GRAVITY_MPS2 = 9.81
 
 
+ZERO_ALLOWED = frozenset({"motor_variation", "soft_membrane_floor_friction"})
+"""Parameters that may be zero: identical motors, a membrane that never drags."""
+
+
 @dataclass(frozen=True)
 class RobotParameters:
     """The robot: subunits, whegs, membrane and jamming. SI units throughout."""
@@ -33,9 +37,40 @@ class RobotParameters:
 
     failed_friction_n: float = paper.WHEG_TRACTION_N
     """A failed subunit (battery off) neither drives nor vibrates. Its geared motor is
-    not back-drivable, so its wheg locks and the subunit slides only when a load
-    overcomes the grip the paper measured as 1.6 N: higher than the 0.76 N of
-    vibrating."""
+    not back-drivable, so its wheg stays where it stopped, locked, and its kinetic
+    friction is the grip the paper measured as 1.6 N: higher than the 0.76 N of
+    vibrating ("the inactive vibration motors of the failed subunits ... lead to higher
+    sliding friction", §V-F). It sits in a ring whose other subunits still vibrate, and
+    the ring carries their shaking to it, so its friction is regularised like theirs
+    (``vibration_slip_speed_mps``)."""
+
+    vibration_slip_speed_mps: float = 0.005
+    """The slip speed below which a vibrating contact's friction falls in proportion to
+    the drift (``robot.regularised_friction_n``). The paper measured only the kinetic
+    0.76 N. Estimated from the vibration: two coin vibration motors (§II-A) of the
+    usual 10 mm class shake at about 200 Hz with about 0.8 N each; on a 0.39 kg subunit
+    that is a velocity amplitude of about 1.6 N / (0.39 kg × 1260 s⁻¹) ≈ 3.3 mm/s, and
+    the smooth law's v_s is π/2 of it. An estimate to within a factor of about two."""
+
+    soft_membrane_floor_friction: float = 0.3
+    """Coefficient of friction of the soft membrane's polypropylene on the paper-
+    covered floor (PP on paper, a textbook 0.2-0.4). Soft, the band sags onto the floor
+    with its own weight (granules included) and drags; jammed, the subunits carry it
+    as a rigid beam (§II-B: a soft membrane "increas[es] the robot/surface friction";
+    §V-D: jamming helps "due to eliminating the robot's deformation")."""
+
+    wheg_spokes: float = 6
+    """A wheg is a six-spoke wheel-leg (§IV models it as six cylinders)."""
+
+    wheg_circumference_m: float = 0.04
+    """One wheg turn rolls 4 cm: the paper's "wheg periphery (4 cm)" at 60 r/min gives
+    its 4 cm/s (§III-A)."""
+
+    motor_variation: float = 0.1
+    """Unit-to-unit spread of the geared DC motors: each unit's stall force and no-load
+    speed are drawn, per seed, uniformly within ±10 % of nominal, the usual tolerance
+    of small brushed gearmotors. The paper's cost function assumes identical
+    motors."""
 
     subunit_radius_m: float = 0.04
     """Contact radius of a subunit seen from above. The paper gives no diameter; the
@@ -91,12 +126,22 @@ class RobotParameters:
             value = getattr(self, field.name)
             if field.name == "subunit_count":
                 continue
+            may_be_zero = field.name in ZERO_ALLOWED
             if not (
-                isinstance(value, int | float) and math.isfinite(value) and value > 0
+                isinstance(value, int | float)
+                and math.isfinite(value)
+                and (value >= 0 if may_be_zero else value > 0)
             ):
-                raise ValueError(
-                    f"{field.name} must be a positive number, got {value!r}"
-                )
+                kind = "a non-negative" if may_be_zero else "a positive"
+                raise ValueError(f"{field.name} must be {kind} number, got {value!r}")
+        if self.motor_variation >= 0.5:
+            raise ValueError(
+                f"motor_variation must stay below 0.5, got {self.motor_variation}"
+            )
+        if self.wheg_spokes < 3 or self.wheg_spokes != int(self.wheg_spokes):
+            raise ValueError(
+                f"wheg_spokes must be a whole number >= 3, got {self.wheg_spokes}"
+            )
         if 2 * self.subunit_radius_m >= self.subunit_spacing_m:
             raise ValueError("subunits are wider than their spacing")
 
@@ -118,13 +163,17 @@ class SimulationParameters:
     """Subunits decide and poses are tracked at 10 Hz: an overhead webcam's tracking
     rate, and fast against the 1 s step of the shape law (§III-B)."""
 
-    physics_substeps: int = 6
-    """pymunk steps per control period: 16.7 ms steps.
+    physics_substeps: int = 4
+    """pymunk steps per control period: 25 ms steps.
 
-    The wheg's motor force is explicit in time, stable while (f_w / v_max) × step /
-    mass < 2: 1.7 here (``Simulation`` refuses a step that breaks it). A 30 s tracking
-    run's end point moves by under 3 mm against steps of a sixteenth of the period
-    (``tests/test_physics.py`` checks the convergence)."""
+    The floor's laws are applied velocity-implicitly (``floor.py``), so the step is
+    not bound by their steepness; only the driving subunits' soft-membrane drag is
+    explicit, stable while its slope × step / mass < 2 (1.5 here; ``check_stable``
+    refuses a step that breaks it). A 30 s tracking run's end point moves by
+    millimetres against steps of a sixteenth of the period (``tests/test_physics.py``
+    checks the convergence). A six-spoke wheg's ripple at full speed lasts 6.7
+    steps.
+    """
 
     solver_iterations: int = 10
     """Chipmunk's default; enough for the loop's chain of hinges to stay closed."""
@@ -142,19 +191,23 @@ class SimulationParameters:
 
 
 def check_stable(robot: RobotParameters, simulation: SimulationParameters) -> None:
-    """Refuse a physics step too long for the wheg's motor force (ValueError).
+    """Refuse a physics step too long for the explicit membrane drag (ValueError).
 
-    The motor force is explicit in time: stable while (f_w / v_max) × step / mass < 2.
+    A driving subunit's soft-membrane drag is applied explicitly: stable while its
+    slope at rest, drag / v_s, × step / mass stays below 2.
     """
-    stiffness = (
-        robot.wheg_traction_n
-        / robot.wheg_speed_mps
+    mass = robot.subunit_mass_kg + robot.membrane_mass_per_subunit_kg
+    drag = (
+        robot.soft_membrane_floor_friction
+        * robot.membrane_mass_per_subunit_kg
+        * STANDARD_GRAVITY_MPS2
+        / robot.vibration_slip_speed_mps
         * simulation.physics_step_s
-        / (robot.subunit_mass_kg + robot.membrane_mass_per_subunit_kg)
+        / mass
     )
-    if stiffness >= 2.0:
+    if drag >= 2.0:
         raise ValueError(
-            f"physics step {simulation.physics_step_s:.4f} s is too long for the "
-            f"wheg's motor force (stability {stiffness:.2f} must stay below 2): use "
-            "more physics_substeps, or a smaller wheg_traction_n / wheg_speed_mps"
+            f"physics step {simulation.physics_step_s:.4f} s is too long for the soft "
+            f"membrane's floor drag (stability {drag:.2f} must stay below 2): use more "
+            "physics_substeps, or a larger vibration_slip_speed_mps"
         )

@@ -30,12 +30,14 @@ angle until the bending moment exceeds the yield torque.
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pymunk
 import pymunk.batch
 from numpy.typing import NDArray
 
+from bcsr.world.physics.floor import DRIVING, FAILED, VIBRATING, FloorForces
 from bcsr.world.physics.layout import LoopLayout
 from bcsr.world.physics.parameters import RobotParameters
 
@@ -57,62 +59,26 @@ CONTACT_FRICTION = 0.5
 """Coulomb coefficient between the robot and scenery (walls, objects, plates): polymer
 on paper-covered surfaces, as on the paper's test stage (§II-C, §V-B)."""
 
-DRIVING, VIBRATING, FAILED = 0, 1, 2
-"""A subunit's floor contact, from its η and whether it failed."""
-
-
-class _SubunitFloor:
-    """The constraints between one subunit and the floor, switched by its mode.
-
-    A driving subunit has only its spin friction here; its wheg acts through forces
-    (``_BodyTable.wheg_forces``).
-    """
-
-    def __init__(self, space: pymunk.Space, body: pymunk.Body, p: RobotParameters):
-        self.space = space
-        self.parameters = p
-        floor = space.static_body
-        # Sliding (vibrating or failed): Coulomb friction in every direction.
-        # With max_bias = 0 the anchors' positions never matter: only the subunit's
-        # velocity at its centre, held against the floor's zero.
-        self.slide = pymunk.PivotJoint(floor, body, (0, 0), (0, 0))
-        self.slide.max_bias = 0.0  # velocity only, never position: this is friction
-        self.spin = pymunk.GearJoint(floor, body, 0.0, 1.0)
-        self.spin.max_bias = 0.0
-        space.add(self.spin, self.slide)
-        self._friction_n = {
-            DRIVING: p.wheg_lateral_grip_n,
-            VIBRATING: p.vibrating_friction_n,
-            FAILED: p.failed_friction_n,
-        }
-        self.mode = VIBRATING
-        self._set_friction(p.vibrating_friction_n)
-
-    def _set_friction(self, force_n: float) -> None:
-        self.slide.max_force = force_n
-        self.spin.max_force = force_n * self.parameters.friction_torque_arm_m
-
-    def set_mode(self, mode: int) -> None:
-        """Switch between driving, vibrating and failed contact with the floor."""
-        if mode == DRIVING and self.mode != DRIVING:
-            self.space.remove(self.slide)
-        elif mode != DRIVING and self.mode == DRIVING:
-            self.space.add(self.slide)
-        self._set_friction(self._friction_n[mode])
-        self.mode = mode
-
 
 class Robot:
-    """The loop of subunits and membrane hinges, built into ``space`` at ``layout``."""
+    """The loop of subunits and membrane hinges, built into ``space`` at ``layout``.
+
+    ``seed`` draws each unit's motor (its stall force and no-load speed within
+    ``motor_variation``) and each wheg's starting spoke; ``None`` gives nominal
+    motors with every wheg at the start of a stance.
+    """
 
     def __init__(
-        self, space: pymunk.Space, parameters: RobotParameters, layout: LoopLayout
+        self,
+        space: pymunk.Space,
+        parameters: RobotParameters,
+        layout: LoopLayout,
+        seed: int | None = None,
     ) -> None:
         self.parameters = p = parameters
         n = p.subunit_count
         half_side = p.subunit_spacing_m / 2.0
         self.subunits: list[pymunk.Body] = []
-        self._floors: list[_SubunitFloor] = []
         for i in range(n):
             body = pymunk.Body()
             body.position = tuple(layout.subunit_positions_m[i])
@@ -130,7 +96,6 @@ class Robot:
             membrane.filter = MEMBRANE_FILTER
             space.add(body, subunit, membrane)
             self.subunits.append(body)
-        self._floors = [_SubunitFloor(space, body, p) for body in self.subunits]
 
         limit = p.hinge_bend_limit_rad
         rest = 2.0 * math.pi / n  # the membrane's natural shape is the circle
@@ -166,6 +131,12 @@ class Robot:
         self._jam_level = 0.0
         self._clutches_in_space = False
         self._table = _BodyTable(space, self.subunits)
+        self._floor = FloorForces(
+            p,
+            np.array([body.mass for body in self.subunits]),
+            np.array([body.moment for body in self.subunits]),
+            seed,
+        )
 
     def set_commands(self, eta: NDArray[np.integer], failed: NDArray[np.bool_]) -> None:
         """Apply each subunit's η (−1, 0, +1); failed subunits ignore theirs."""
@@ -177,16 +148,16 @@ class Robot:
         modes = np.full(len(eta), VIBRATING, dtype=np.int8)
         modes[eta != 0] = DRIVING
         modes[failed] = FAILED
-        changed = np.flatnonzero(modes != self._modes)
-        for i in changed:
-            self._floors[i].set_mode(int(modes[i]))
+        self._floor.set_modes(modes, eta)
         self._modes = modes
-        driving = (modes == DRIVING).view(np.int8)  # as int8: no mixed-type call
-        self._table.set_drive(eta * driving, self.parameters)
 
-    def drive(self) -> None:
-        """Apply every driving wheg's force for the next physics step."""
-        self._table.wheg_forces()
+    def drive(self, step_s: float) -> None:
+        """Set every floor force for the next physics step of ``step_s``."""
+        heading, velocity, spin = self._table.motion()
+        force, torque = self._floor.forces(
+            heading, velocity, spin, step_s, self._jam_level
+        )
+        self._table.set_forces(force, torque)
 
     def set_jam_level(self, level: float) -> None:
         """Set how rigid the membrane is, 0 (soft) to 1 (fully jammed).
@@ -207,6 +178,16 @@ class Robot:
             clutch.max_force = torque
         self._jam_level = level
 
+    @property
+    def motor_stall_n(self) -> NDArray[np.float64]:
+        """Each unit's own wheg stall force (its motor's draw of the variation)."""
+        return self._floor.stall_n.copy()
+
+    @property
+    def motor_speed_mps(self) -> NDArray[np.float64]:
+        """Each unit's own no-load speed."""
+        return self._floor.speed_mps.copy()
+
     def subunit_poses(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Positions (N, 2) in metres, headings (N,) in radians wrapped to (−π, π]."""
         positions, angles = self._table.subunit_poses()
@@ -222,7 +203,14 @@ def _float_offsets(fields: pymunk.batch.BodyFields) -> dict[str, int]:
     flags = pymunk.batch.BodyFields
     get_layout = getattr(pymunk.batch, "get_body_layout", None)
     if get_layout is None:
-        legacy = [("POSITION", 2), ("ANGLE", 1), ("VELOCITY", 2), ("FORCE", 2)]
+        legacy = [
+            ("POSITION", 2),
+            ("ANGLE", 1),
+            ("VELOCITY", 2),
+            ("ANGULAR_VELOCITY", 1),
+            ("FORCE", 2),
+            ("TORQUE", 1),
+        ]
         offsets, offset = {}, 0
         for name, size in legacy:
             if fields & getattr(flags, name):
@@ -232,7 +220,14 @@ def _float_offsets(fields: pymunk.batch.BodyFields) -> dict[str, int]:
     layout = get_layout(fields)
     return {
         name: layout[getattr(flags, name)][0]
-        for name in ("POSITION", "ANGLE", "VELOCITY", "FORCE")
+        for name in (
+            "POSITION",
+            "ANGLE",
+            "VELOCITY",
+            "ANGULAR_VELOCITY",
+            "FORCE",
+            "TORQUE",
+        )
         if fields & getattr(flags, name)
     }
 
@@ -245,10 +240,12 @@ class _BodyTable:
     """
 
     _POSE = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.ANGLE
-    _HEADING_AND_VELOCITY = (
-        pymunk.batch.BodyFields.ANGLE | pymunk.batch.BodyFields.VELOCITY
+    _MOTION = (
+        pymunk.batch.BodyFields.ANGLE
+        | pymunk.batch.BodyFields.VELOCITY
+        | pymunk.batch.BodyFields.ANGULAR_VELOCITY
     )
-    _FORCE = pymunk.batch.BodyFields.FORCE
+    _FORCE = pymunk.batch.BodyFields.FORCE | pymunk.batch.BodyFields.TORQUE
 
     def __init__(self, space: pymunk.Space, subunits: list[pymunk.Body]) -> None:
         self._space = space
@@ -256,26 +253,21 @@ class _BodyTable:
         pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, buffer)
         ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
         row = {int(body_id): index for index, body_id in enumerate(ids)}
-        rows = np.array([row[b.id] for b in subunits], dtype=np.intp)
-        contiguous = np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows)))
-        # A slice is a view, a row list a copy: the hot path prefers the slice.
-        self._subunit_rows = slice(rows[0], rows[0] + len(rows)) if contiguous else rows
-        self._rows_contiguous = contiguous
+        self._subunit_rows = np.array([row[b.id] for b in subunits], dtype=np.intp)
         self._body_count = len(ids)
         self._read = pymunk.batch.Buffer()
-        self._forces = np.zeros((self._body_count, 2))
-        self._complex_forces = self._forces.view(np.complex128).reshape(-1)
-        self._force_rows = self._complex_forces[self._subunit_rows]  # a view if a slice
+        self._forces = np.zeros((self._body_count, 3))
+        force = _float_offsets(self._FORCE)
+        self._force_columns = slice(force["FORCE"], force["FORCE"] + 2)
+        self._torque_column = force["TORQUE"]
         self._force_write = pymunk.batch.Buffer()
-        self._force_write.set_float_buf(self._forces.reshape(-1))
-        self._driving = False
         pose = _float_offsets(self._POSE)
         self._position_columns = slice(pose["POSITION"], pose["POSITION"] + 2)
         self._pose_angle_column = pose["ANGLE"]
-        self._drive_memory = None
-        drive = _float_offsets(self._HEADING_AND_VELOCITY)
-        self._drive_angle_column = drive["ANGLE"]
-        self._velocity_columns = slice(drive["VELOCITY"], drive["VELOCITY"] + 2)
+        motion = _float_offsets(self._MOTION)
+        self._motion_angle_column = motion["ANGLE"]
+        self._velocity_columns = slice(motion["VELOCITY"], motion["VELOCITY"] + 2)
+        self._spin_column = motion["ANGULAR_VELOCITY"]
 
     def _get(self, fields: pymunk.batch.BodyFields, width: int) -> NDArray[np.float64]:
         self._read.clear()
@@ -292,80 +284,39 @@ class _BodyTable:
             table[:, self._pose_angle_column].copy(),
         )
 
-    def set_drive(self, eta: NDArray[np.int8], p: RobotParameters) -> None:
-        """Take each subunit's η (0 for any not driving) until the next call."""
-        self._driving = bool(eta.any())
-        self._stall_n = p.wheg_traction_n
-        # Complex like the velocities they meet: a mixed-type numpy call casts
-        # through buffers, which at a dozen elements costs more than the arithmetic.
-        self._drive_n = p.wheg_traction_n * eta.astype(np.complex128)
-        drives = (eta != 0).astype(np.complex128)
-        # The force-speed slopes along and across the heading, as one complex
-        # multiplier of the local velocity z and one of its conjugate:
-        # along·Re z + i·across·Im z = ½(along + across) z + ½(along − across) z̄.
-        along = -p.wheg_traction_n / p.wheg_speed_mps
-        across = -p.wheg_lateral_grip_n / p.wheg_speed_mps
-        self._slope = 0.5 * (along + across) * drives
-        self._mirror_slope = (
-            None if along == across else 0.5 * (along - across) * drives
+    def motion(
+        self,
+    ) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.float64]]:
+        """Every subunit's heading, velocity (as x + iy) and angular velocity."""
+        table = self._get(self._MOTION, 4)[self._subunit_rows]  # a copy: rows by list
+        velocity = np.ascontiguousarray(table[:, self._velocity_columns])
+        return (
+            table[:, self._motion_angle_column],
+            velocity.view(np.complex128)[:, 0],
+            table[:, self._spin_column],
         )
 
-    def wheg_forces(self) -> None:
-        """Set each driving subunit's wheg force (see the module docstring).
+    def set_forces(
+        self, force: NDArray[np.complex128], torque: NDArray[np.float64]
+    ) -> None:
+        """Set each subunit's force (x + iy) and torque for the next step.
 
-        Runs before every physics step, so it is written for few numpy calls: at a dozen
-        subunits each call's overhead, not the arithmetic, is the cost, and what
-        depends only on η is computed once per tick in ``set_drive``. Velocities are
-        taken as complex numbers, turned into the subunit's frame by the conjugate of
-        its heading's unit vector, and the force turned back. Chipmunk clears forces
-        after every step, so with no wheg driving there is nothing to write.
+        Chipmunk clears both after every step.
         """
-        if not self._driving:
-            return
-        read = self._read
-        read.clear()
-        pymunk.batch.get_space_bodies(self._space, self._HEADING_AND_VELOCITY, read)
-        # pymunk refills the same memory while the bodies stay the same, so the
-        # views onto it are made again only when it moved.
-        records = read._float_arr
-        if records.num != 3 * self._body_count:
-            raise RuntimeError("bodies were added to the space after the robot")
-        memory = records.arr
-        if memory != self._drive_memory:
-            self._drive_views(read)
-            # Rows picked out of the table by a list are a copy: read them every time.
-            self._drive_memory = memory if self._rows_contiguous else None
-        turn_back = np.exp(self._heading_view * -1j)  # the heading's conjugate
-        local = self._velocity_view * turn_back
-        # In the subunit's frame (real part along, imaginary across):
-        # F = f_w (η − v_h / v_max) − i (grip / v_max) v_across, the along part within
-        # ±f_w where the wheg slips. Slopes and η are zero for a subunit not driving.
-        force = local * self._slope
-        if self._mirror_slope is not None:
-            force += local.conj() * self._mirror_slope
-        force += self._drive_n
-        along = force.real
-        np.minimum(along, self._stall_n, out=along)
-        np.maximum(along, -self._stall_n, out=along)
-        if self._rows_contiguous:
-            np.divide(force, turn_back, out=self._force_rows)  # straight into place
-        else:
-            self._complex_forces[self._subunit_rows] = force / turn_back
+        rows = self._subunit_rows
+        self._forces[rows, self._force_columns.start] = force.real
+        self._forces[rows, self._force_columns.start + 1] = force.imag
+        self._forces[rows, self._torque_column] = torque
+        self._force_write.clear()
+        self._force_write.set_float_buf(self._forces.reshape(-1))
         pymunk.batch.set_space_bodies(self._space, self._FORCE, self._force_write)
-
-    def _drive_views(self, read: pymunk.batch.Buffer) -> None:
-        """Views of headings and velocities (complex) in the last batch read."""
-        table = np.frombuffer(read.float_buf(), dtype=np.float64)
-        table = table.reshape(self._body_count, 3)[self._subunit_rows]
-        self._heading_view = table[:, self._drive_angle_column]
-        self._velocity_view = table[:, self._velocity_columns].view(np.complex128)[:, 0]
 
 
 class SingleSubunit:
     """One subunit on its own, with the loop's floor contact and drive.
 
     For calibration, as the paper measured a lone subunit on a load cell (§II-A): push
-    or pull it with ``apply_force`` and step its space.
+    or pull it with ``apply_force`` and step its space. It carries no membrane.
     """
 
     def __init__(
@@ -382,23 +333,26 @@ class SingleSubunit:
         shape = pymunk.Circle(self.body, p.subunit_radius_m)
         shape.mass = p.subunit_mass_kg
         self.space.add(self.body, shape)
-        self._floor = _SubunitFloor(self.space, self.body, p)
+        self.floor = FloorForces(
+            replace(p, soft_membrane_floor_friction=0.0),  # no membrane to drag
+            np.array([self.body.mass]),
+            np.array([self.body.moment]),
+            None,
+        )
         self._table = _BodyTable(self.space, [self.body])
-        self._table.set_drive(np.zeros(1, dtype=np.int8), p)
 
     def command(self, eta: int, failed: bool = False) -> None:
         """Drive (η = ±1), vibrate (η = 0), or fail."""
         mode = FAILED if failed else (DRIVING if eta else VIBRATING)
-        if mode != self._floor.mode:
-            self._floor.set_mode(mode)
-        drive = np.array([eta if mode == DRIVING else 0], dtype=np.int8)
-        self._table.set_drive(drive, self.parameters)
+        self.floor.set_modes(np.array([mode], np.int8), np.array([eta], np.int8))
 
     def step(
         self, duration_s: float, step_s: float, force_n: tuple[float, float] = (0, 0)
     ):
         """Advance ``duration_s`` with a constant external force on the subunit."""
         for _ in range(round(duration_s / step_s)):
-            self._table.wheg_forces()
+            heading, velocity, spin = self._table.motion()
+            force, torque = self.floor.forces(heading, velocity, spin, step_s, 0.0)
+            self._table.set_forces(force, torque)
             self.body.apply_force_at_world_point(force_n, self.body.position)
             self.space.step(step_s)

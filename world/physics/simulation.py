@@ -70,6 +70,7 @@ class Simulation:
         rotation_rad: float = 0.0,
         failed: Iterable[int] = (),
         jam_level: float = 0.0,
+        seed: int | None = None,
     ) -> None:
         self.robot_parameters = robot or RobotParameters()
         self.parameters = simulation or SimulationParameters()
@@ -91,7 +92,7 @@ class Simulation:
         self.layout = loop_layout.build_layout(
             self.robot_parameters, turning, self.arena.start_m, rotation_rad
         )
-        self.robot = Robot(self.space, self.robot_parameters, self.layout)
+        self.robot = Robot(self.space, self.robot_parameters, self.layout, seed)
         self.failed = np.zeros(n, dtype=bool)
         self.fail(failed)
         self.ticks = 0
@@ -195,7 +196,7 @@ class Simulation:
                     rp.unjam_transition_s,
                 )
                 self.robot.set_jam_level(self.jam_level)
-            self.robot.drive()
+            self.robot.drive(step_s)
             if self._arena_moves:
                 self.arena.before_step(step_s)
             self.space.step(step_s)

@@ -1,0 +1,274 @@
+"""The floor under the subunits: wheg drive, sliding friction, the soft membrane's drag.
+
+All of it acts as a force and a torque on each subunit body, set before every physics
+step. Each law is steep somewhere (the motor's curve, 40 N per m/s; friction at creep
+speeds, f / v_s, 150 N per m/s), far steeper than one 17 ms step of a 0.39 kg body
+can follow explicitly. So every law is applied *velocity-implicitly*: the force is the
+law evaluated at the velocity the body will have at the end of the step. That end
+velocity is what the step brings without the floor (the body's velocity now plus the
+load it felt over the last step: its change of velocity minus the floor force it was
+given) plus the floor force's own share, solved in closed form for each law. In steady
+motion under a steady load this is exact (the law balances the load), and it is stable
+for any step: backward Euler, with the load from the last step.
+
+The laws, in the subunit's frame (along its heading, across it):
+
+- **Driving (η = ±1).** The wheg's geared DC motor: F = f_i s (η − s v_h / v_i) along
+  the heading, the wheg slipping beyond ±f_i s; across, grip −(f_w / v_max) v_across.
+  f_i, v_i are the unit's own motor (``motor_variation``), s the spoke ripple
+  (``wheg_ripple``). Its spin is resisted by the rubber as Coulomb friction.
+- **Vibrating (η = 0).** No stiction: the friction grows with the drift speed and
+  tends to the kinetic f_k = 0.76 N (``regularised_friction_n``), in every direction
+  and in spin.
+- **Failed.** The locked wheg's 1.6 N, regularised like a vibrating contact while
+  the ring around it is shaken by any vibrating subunit, plain Coulomb otherwise.
+- **Soft membrane.** While soft, the band drags on the floor with its own weight
+  (``soft_membrane_floor_friction``); jamming lifts it, in proportion to the jam
+  level.
+"""
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from bcsr.world.physics.parameters import STANDARD_GRAVITY_MPS2, RobotParameters
+
+DRIVING, VIBRATING, FAILED = 0, 1, 2
+"""A subunit's floor contact, from its η and whether it failed."""
+
+COULOMB_SLIP_SPEED_MPS = 1e-5
+"""The slip speed that stands in for plain Coulomb friction (no vibration): a contact
+under a load below its friction creeps at 10 µm/s times load / (friction − load),
+a millimetre in a minute and a half at most loads; well below what a tracker sees."""
+
+MOTOR_STREAM = 1
+"""The seed's stream for the motors and whegs (``numpy.random.default_rng``)."""
+
+
+def regularised_friction_n(
+    kinetic_n: NDArray[np.float64] | float,
+    speed_mps: NDArray[np.float64] | float,
+    slip_speed_mps: NDArray[np.float64] | float,
+) -> NDArray[np.float64]:
+    """Sliding friction of a vibrating contact: f · v / (v + v_s).
+
+    A contact that vibrates has no stiction: the vibration makes it slip to and fro
+    faster than a slow drift, so the mean friction grows from zero in proportion to
+    the drift, with slope f / v_s, and reaches the kinetic value f once the drift is
+    well above the vibration's own slip speed v_s (friction under tangential dither:
+    Popov et al. 2010 give (2/π) f arcsin(v / v_d) below the dither speed v_d). This
+    rational form has that slope and limit, and a closed-form implicit step
+    (``end_slide_speed``).
+    """
+    speed = np.asarray(speed_mps, dtype=float)
+    return np.asarray(kinetic_n) * speed / (speed + slip_speed_mps)
+
+
+def end_slide_speed(
+    free_speed_mps: NDArray[np.float64],
+    friction_step_mps: NDArray[np.float64],
+    slip_speed_mps: NDArray[np.float64] | float,
+) -> NDArray[np.float64]:
+    """The speed w ≥ 0 at the end of a step that friction f v / (v + v_s) slows.
+
+    w = u − a w / (w + v_s), with u the speed without friction and a = f dt / m the
+    most the friction can take off in one step: the positive root of
+    w² + (v_s − u + a) w − u v_s = 0.
+    """
+    b = slip_speed_mps - free_speed_mps + friction_step_mps
+    return 0.5 * (np.sqrt(b * b + 4.0 * free_speed_mps * slip_speed_mps) - b)
+
+
+def wheg_ripple(
+    rolled_m: NDArray[np.float64], p: RobotParameters
+) -> NDArray[np.float64]:
+    """The thrust of a spoked wheg relative to its mean, at a rolled distance.
+
+    A wheg is a rimless wheel: it stands on one spoke at a time, from −π/k to π/k about
+    the vertical for k spokes. Under a constant motor torque T the push on the floor
+    is T / (r cos ψ), so it rises toward the end of each spoke's stance. Normalised by
+    its mean over a stance (the paper's 1.6 N is a mean), it runs from 0.95 to 1.10 for
+    six spokes, once per 1/k of the wheg's circumference.
+    """
+    half = math.pi / p.wheg_spokes
+    stance = np.mod(rolled_m / (p.wheg_circumference_m / p.wheg_spokes), 1.0)
+    spoke_angle = (stance - 0.5) * 2.0 * half
+    return 1.0 / (np.cos(spoke_angle) * _mean_secant(half))
+
+
+def _mean_secant(half_rad: float) -> float:
+    """Mean of sec ψ over ψ in (−half, half): ln(tan(π/4 + half/2)) / half."""
+    return math.log(math.tan(math.pi / 4.0 + half_rad / 2.0)) / half_rad
+
+
+def peak_ripple(p: RobotParameters) -> float:
+    """The largest value of ``wheg_ripple``: the end of a stance."""
+    half = math.pi / p.wheg_spokes
+    return 1.0 / (math.cos(half) * _mean_secant(half))
+
+
+class FloorForces:
+    """Every subunit's floor force and torque, one physics step at a time.
+
+    ``seed`` draws each unit's motor (stall force and no-load speed within
+    ``motor_variation``) and each wheg's starting spoke; ``None`` gives nominal motors
+    with every wheg at the start of a stance.
+    """
+
+    def __init__(
+        self,
+        p: RobotParameters,
+        mass_kg: NDArray[np.float64],
+        moment_kgm2: NDArray[np.float64],
+        seed: int | None,
+    ) -> None:
+        self.parameters = p
+        n = len(mass_kg)
+        self._mass_kg = np.asarray(mass_kg, dtype=float)
+        self._moment_kgm2 = np.asarray(moment_kgm2, dtype=float)
+        if seed is None:
+            spread = np.zeros((2, n))
+            self.rolled_m = np.zeros(n)
+        else:
+            # Its own stream of the seed: the initial rotation draws from the seed too.
+            rng = np.random.default_rng([int(seed), MOTOR_STREAM])
+            spread = rng.uniform(-p.motor_variation, p.motor_variation, size=(2, n))
+            self.rolled_m = rng.uniform(0.0, p.wheg_circumference_m, size=n)
+        self.stall_n = p.wheg_traction_n * (1.0 + spread[0])
+        self.speed_mps = p.wheg_speed_mps * (1.0 + spread[1])
+        self._grip_slope = p.wheg_lateral_grip_n / p.wheg_speed_mps
+        weight_n = p.membrane_mass_per_subunit_kg * STANDARD_GRAVITY_MPS2
+        self._membrane_drag_n = p.soft_membrane_floor_friction * weight_n
+        # Each body's velocity at the end of the last step as the floor alone would
+        # have left it; the difference from its actual velocity is the load it felt.
+        self._unloaded_velocity: NDArray[np.complex128] | None = None
+        self._unloaded_spin = np.zeros(n)
+        self._modes_version = 0
+        self._prepared: tuple[float, float, int] | None = None
+        self.set_modes(np.full(n, VIBRATING, dtype=np.int8), np.zeros(n, np.int8))
+
+    def set_modes(self, modes: NDArray[np.int8], eta: NDArray[np.integer]) -> None:
+        """Each subunit's contact (DRIVING, VIBRATING, FAILED) and η, until changed."""
+        p = self.parameters
+        self._driving = modes == DRIVING
+        self._any_driving = bool(self._driving.any())
+        self._eta = np.where(self._driving, eta, 0).astype(float)
+        # The vibration reaches failed subunits through the membrane only while some
+        # subunit vibrates.
+        shaken = bool(np.any(modes == VIBRATING))
+        failed_slip = p.vibration_slip_speed_mps if shaken else COULOMB_SLIP_SPEED_MPS
+        self._slide_n = np.select(
+            [modes == VIBRATING, modes == FAILED],
+            [p.vibrating_friction_n, p.failed_friction_n],
+            0.0,
+        )
+        self._slip_mps = np.select(
+            [modes == VIBRATING, modes == FAILED],
+            [p.vibration_slip_speed_mps, failed_slip],
+            COULOMB_SLIP_SPEED_MPS,
+        )
+        self._spin_n = np.where(self._driving, p.wheg_traction_n, self._slide_n)
+        self._driving_mask = self._driving.astype(float)
+        self._modes_version += 1
+
+    def _prepare(self, step_s: float, jam_level: float) -> None:
+        """What depends only on the step, the modes and the jam level: once each."""
+        p = self.parameters
+        key = (step_s, jam_level, self._modes_version)
+        if key == self._prepared:
+            return
+        self._prepared = key
+        self._per_mass = step_s / self._mass_kg
+        self._spin_gain = step_s / self._moment_kgm2
+        drag_n = (1.0 - jam_level) * self._membrane_drag_n
+        self._drag_n = drag_n
+        self._driving_drag_n = np.where(self._driving, drag_n, 0.0)
+        # Sliding friction and the drag, along the velocity, as one law.
+        self._level_n = self._slide_n + np.where(self._driving, 0.0, drag_n)
+        self._level_step = self._level_n * self._per_mass
+        arm = p.friction_torque_arm_m
+        self._spin_nm = self._spin_n * arm
+        self._spin_step = self._spin_nm * arm * self._spin_gain  # contact m/s
+        self._across_gain = (-self._grip_slope * self._driving_mask) / (
+            1.0 + self._grip_slope * self._per_mass
+        )
+        self._roll_step = self._driving_mask * step_s
+        self._stall_drive_n = self.stall_n * self._driving_mask
+        self._arm_m = arm
+
+    def forces(
+        self,
+        heading_rad: NDArray[np.float64],
+        velocity: NDArray[np.complex128],
+        spin_rad_s: NDArray[np.float64],
+        step_s: float,
+        jam_level: float,
+    ) -> tuple[NDArray[np.complex128], NDArray[np.float64]]:
+        """The floor's force (x + iy, newtons) and torque (N·m) on every subunit.
+
+        Runs before every physics step, so it is written for few numpy calls: at a
+        dozen subunits each call's overhead, not the arithmetic, is the cost.
+        """
+        self._prepare(step_s, jam_level)
+        if self._unloaded_velocity is None:  # the first step: no load felt yet
+            self._unloaded_velocity, self._unloaded_spin = velocity, spin_rad_s
+        # Where the step would bring each body without the floor: now plus the last
+        # step's load, the change of velocity that the floor's force does not explain.
+        free = 2.0 * velocity - self._unloaded_velocity
+        free_spin = 2.0 * spin_rad_s - self._unloaded_spin
+
+        force = self._slide(free)
+        if self._any_driving:
+            if self._drag_n > 0.0:
+                # The driving subunits' share of the drag, explicit (gentle: drag /
+                # v_s × dt / m is 1.0, below 2) and folded into the wheg's implicit
+                # solve as a known force, so that their sum balances the load exactly
+                # in steady motion. (Two implicit solves one after the other would
+                # not: each would ignore the other's force, an error of drag × dt / m.)
+                drag = velocity * (
+                    self._driving_drag_n
+                    / (-np.abs(velocity) - self.parameters.vibration_slip_speed_mps)
+                )
+                force += drag
+                free = free + drag * self._per_mass
+            force += self._wheg_forces(heading_rad, velocity, free, step_s)
+
+        # Spin: the same friction law at the contact's mean lever arm.
+        contact = np.abs(free_spin) * self._arm_m
+        end = end_slide_speed(contact, self._spin_step, self._slip_mps)
+        torque = np.copysign(self._spin_nm * end / (end + self._slip_mps), -free_spin)
+        self._unloaded_velocity = velocity + force * self._per_mass
+        self._unloaded_spin = spin_rad_s + torque * self._spin_gain
+        return force, torque
+
+    def _slide(self, free: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        """Sliding friction and the membrane's drag, implicit, against ``free``."""
+        speed = np.abs(free)
+        end = end_slide_speed(speed, self._level_step, self._slip_mps)
+        return free * (
+            self._level_n * end / ((end + self._slip_mps) * -(speed + 1e-15))
+        )
+
+    def _wheg_forces(
+        self,
+        heading_rad: NDArray[np.float64],
+        velocity: NDArray[np.complex128],
+        free: NDArray[np.complex128],
+        step_s: float,
+    ) -> NDArray[np.complex128]:
+        """The driving whegs' forces, in the world frame (zero where not driving)."""
+        turn_back = np.exp(heading_rad * -1j)  # the heading's conjugate
+        local_free = free * turn_back
+        ripple = wheg_ripple(self.rolled_m, self.parameters)
+        stall = self._stall_drive_n * ripple  # zero where not driving
+        slope = stall * ripple / self.speed_mps
+        # Along: F = stall η − slope v_end, v_end = u + F dt / m, within ±stall.
+        along = (stall * self._eta - slope * local_free.real) / (
+            1.0 + slope * self._per_mass
+        )
+        np.minimum(along, stall, out=along)
+        np.maximum(along, -stall, out=along)
+        # A driving wheg rolls with its hub; a stowed one keeps its spoke.
+        self.rolled_m += (velocity * turn_back).real * self._roll_step
+        return (along + 1j * self._across_gain * local_free.imag) / turn_back

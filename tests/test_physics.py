@@ -420,3 +420,52 @@ def test_jammed_loop_keeps_its_shape_under_a_load_that_deforms_it_soft() -> None
 def test_a_physics_step_too_long_for_the_motor_force_is_refused() -> None:
     with pytest.raises(ValueError, match="physics_substeps"):
         build(ScenarioOptions(simulation=SimulationParameters(physics_substeps=3)))
+
+
+# ------------------------------------------------------------------ strain-stiffening
+def test_a_jammed_hinge_holds_more_the_further_it_has_bent_since_it_jammed() -> None:
+    """Holding torque = jam level × yield torque × (1 + |bend − jammed bend| / 0.2 rad)."""
+    simulation, _ = build(ScenarioOptions(seed=None, start_jammed=True))
+    robot = simulation.robot
+    p = RobotParameters()
+    headings = simulation.state().headings_rad.copy()
+    robot.update_packing(headings)  # the shape it jammed in: no strain yet
+    np.testing.assert_allclose(
+        [c.max_force for c in robot.clutches], p.jam_yield_torque_nm
+    )
+    bent = headings.copy()
+    bent[3] += 0.1  # hinge 3 bends by +0.1 rad, hinge 4 by −0.1 rad
+    robot.update_packing(bent)
+    expected = np.full(12, p.jam_yield_torque_nm)
+    expected[[3, 4]] *= 1.0 + 0.1 / p.jam_packing_bend_rad
+    np.testing.assert_allclose([c.max_force for c in robot.clutches], expected)
+    robot.set_jam_level(0.5)
+    np.testing.assert_allclose([c.max_force for c in robot.clutches], 0.5 * expected)
+    robot.set_jam_level(0.0)
+    robot.update_packing(bent)
+    assert not any(c in simulation.space.constraints for c in robot.clutches)
+
+
+def test_a_jammed_c_stiffens_as_the_plates_close() -> None:
+    """Fig 7b: the slope of force against displacement rises over the compression."""
+    from bcsr.launch.experiments.procedures import compression
+    from bcsr.launch.experiments.trials import Trial
+
+    trial = Trial(
+        "compression",
+        "jammed",
+        0,
+        ScenarioOptions(arena="plates", shape="c", seed=0),
+        "compression",
+        {"jammed": True},
+    )
+    _, series = compression(trial)
+    displacement = np.array(series["displacement_m"])
+    force = np.array(series["force_n"])
+    third = displacement[-1] / 3.0
+    first = force[displacement <= third]
+    last = force[displacement >= 2.0 * third]
+    assert (
+        np.polyfit(displacement[displacement >= 2.0 * third], last, 1)[0]
+        > np.polyfit(displacement[displacement <= third], first, 1)[0]
+    )

@@ -117,6 +117,14 @@ class RobotParameters:
     0.18, 0.36 and 0.54 m pulling 1.6 N each: about 1.7 N·m), so a jammed robot keeps
     its shape while it drives, as in the paper, and yields to larger external loads."""
 
+    jam_packing_bend_rad: float = 0.2
+    """How far a jammed hinge bends past its jammed angle before its holding torque
+    has doubled: the granules pack as the band bends (Fig 7b's strain-stiffening,
+    §V-A). Bending a hinge by θ shortens the band's inner side by (W/2)·θ; at 0.2 rad
+    that is 1 cm, one granule's diameter (the prototype's 1 cm particles) of
+    compaction. An estimate from the geometry; the paper gives the curve's shape, not
+    its numbers."""
+
     def __post_init__(self) -> None:
         if self.subunit_count < 6:
             raise ValueError(

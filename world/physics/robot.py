@@ -130,6 +130,11 @@ class Robot:
         self._last_commands: tuple[bytes, bytes] | None = None
         self._jam_level = 0.0
         self._clutches_in_space = False
+        # Per hinge: the bend it jammed at (NaN: not jammed) and the factor its
+        # granules' packing has raised its holding torque by.
+        self._jammed_bend_rad = np.full(n, np.nan)
+        self._packing = np.ones(n)
+        self._packing_known = False
         self._table = _BodyTable(space, self.subunits)
         self._floor = FloorForces(
             p,
@@ -160,23 +165,48 @@ class Robot:
         self._table.set_forces(force, torque)
 
     def set_jam_level(self, level: float) -> None:
-        """Set how rigid the membrane is, 0 (soft) to 1 (fully jammed).
+        """Set how rigid the membrane is by vacuum, 0 (soft) to 1 (fully jammed)."""
+        if level != self._jam_level:
+            self._jam_level = level
+            self._apply_clutches()
 
-        The clutches join the space only while the level is above zero: a soft
-        membrane costs the solver nothing for them.
+    def update_packing(self, headings_rad: NDArray[np.float64]) -> None:
+        """Take each hinge's bending, once a control period, for its granules' packing.
+
+        A jammed hinge's holding torque rises as it bends past the angle it jammed at,
+        doubling every ``jam_packing_bend_rad`` (Fig 7b's strain-stiffening).
         """
-        if level == self._jam_level:
+        if self._jam_level == 0.0:
+            if self._packing_known:
+                self._jammed_bend_rad[:] = np.nan
+                self._packing[:] = 1.0
+                self._packing_known = False
             return
+        bend = np.angle(np.exp(1j * (headings_rad - np.roll(headings_rad, 1))))
+        if not self._packing_known:
+            self._jammed_bend_rad = bend
+            self._packing_known = True
+        strain = np.abs(bend - self._jammed_bend_rad)
+        self._packing = 1.0 + strain / self.parameters.jam_packing_bend_rad
+        self._apply_clutches()
+
+    def _apply_clutches(self) -> None:
+        """Each clutch's torque limit: the jam level × yield torque × packing.
+
+        The clutches join the space only while the membrane is jammed: a soft membrane
+        costs the solver nothing for them.
+        """
+        level = self._jam_level
         if level > 0.0 and not self._clutches_in_space:
             self._space.add(*self.clutches)
             self._clutches_in_space = True
         elif level == 0.0 and self._clutches_in_space:
             self._space.remove(*self.clutches)
             self._clutches_in_space = False
-        torque = level * self.parameters.jam_yield_torque_nm
-        for clutch in self.clutches:
-            clutch.max_force = torque
-        self._jam_level = level
+        if level > 0.0:
+            torque = (level * self.parameters.jam_yield_torque_nm) * self._packing
+            for clutch, limit in zip(self.clutches, torque.tolist(), strict=True):
+                clutch.max_force = limit
 
     @property
     def motor_stall_n(self) -> NDArray[np.float64]:

@@ -100,6 +100,7 @@ class Simulation:
         self._arena_moves = type(self.arena).before_step is not Arena.before_step
         self.jam_level = float(jam_level)
         self.robot.set_jam_level(self.jam_level)
+        self.robot.update_packing(self.robot.subunit_poses()[1])
         self.robot.set_commands(np.zeros(n, dtype=np.int8), self.failed)
         self._readouts: dict[str, float] = self.arena.readouts(
             self.parameters.physics_step_s
@@ -204,4 +205,6 @@ class Simulation:
         # Counted in ticks, so the clock does not drift by rounding over long runs.
         self.time_s = self.ticks * self.parameters.control_period_s
         self._readouts = self.arena.readouts(step_s)
-        return self.state()
+        state = self.state()
+        self.robot.update_packing(state.headings_rad)  # for the next period
+        return state

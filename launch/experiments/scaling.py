@@ -2,7 +2,8 @@
 
 Every size gets the same task: a target 1.5 m beyond the edge of its starting circle
 (a larger loop starts with its edge nearer any fixed point), with alignment, as in the
-paper's simulation.
+paper's simulation; and the same again with jamming (Algorithm 1's switch, scaled to
+N), which §V-D says "can be employed to increase the robot's speed" when scaled up.
 """
 
 from pathlib import Path
@@ -25,51 +26,68 @@ MAX_TIME_S = 600.0
 """Long enough for the largest loop to arrive at a third of the smallest one's speed."""
 
 
+JAMMED_SIZES = (48, 96)
+"""Where the new claim asks jamming to pay: the scaled-up robots."""
+
+
+def _condition(subunits: int, jammed: bool) -> str:
+    return f"N = {subunits}, jammed" if jammed else f"N = {subunits}"
+
+
 def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial]:
-    """Each size, each seed, with alignment; the target 1.5 m beyond the circle."""
+    """Each size, each seed, with alignment, soft and with jamming."""
     return [
         Trial(
             NAME,
-            f"N = {n}",
+            _condition(n, jammed),
             seed,
             ScenarioOptions(
                 subunits=n,
                 align=True,
+                jam="auto" if jammed else "never",
                 seed=seed,
                 max_time_s=MAX_TIME_S,
             ),
         )
+        for jammed in (False, True)
         for n in (QUICK_SIZES if quick else SIZES)
         for seed in common.seeds(count, first_seed)
     ]
 
 
-def _velocities(outcomes: list[Outcome]) -> dict[int, tuple[float, float]]:
+def _velocities(
+    outcomes: list[Outcome], jammed: bool = False
+) -> dict[int, tuple[float, float]]:
     groups = common.by_condition(outcomes)
     return {
         group[0].trial.options.subunits: mean_std(
             common.figure_values(group, "mean_speed_mps")
         )
         for group in groups.values()
+        if (group[0].trial.options.jam == "auto") == jammed
     }
 
 
 def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     """Velocity against N, its fall from the smallest to the largest loop."""
     velocity = _velocities(outcomes)
+    jammed = _velocities(outcomes, jammed=True)
     groups = common.by_condition(outcomes)
     sizes = sorted(velocity)
     rows = [
         [
-            f"N = {n}",
-            len(groups[f"N = {n}"]),
-            sum(bool(o.summary.get("reached")) for o in groups[f"N = {n}"]),
-            100 * velocity[n][0],
-            100 * velocity[n][1],
-            velocity[n][0] / velocity[sizes[0]][0],
+            _condition(n, state),
+            len(groups[_condition(n, state)]),
+            sum(bool(o.summary.get("reached")) for o in groups[_condition(n, state)]),
+            100 * speeds[n][0],
+            100 * speeds[n][1],
+            speeds[n][0] / velocity[sizes[0]][0],
         ]
-        for n in sizes
+        for state, speeds in ((False, velocity), (True, jammed))
+        for n in sorted(speeds)
     ]
+    compared = [n for n in JAMMED_SIZES if n in velocity and n in jammed]
+    faster = bool(compared) and all(jammed[n][0] > velocity[n][0] for n in compared)
     means = [velocity[n][0] for n in sizes]
     falling = (
         len(means) > 1
@@ -106,6 +124,23 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "bending stiffness the same per hinge at every size, so how much it "
             "deforms with N follows the hinge count only.",
         ),
+        Claim(
+            "jamming speeds up the scaled-up robot",
+            "jamming can increase the speed (§V-D)",
+            "v(jammed) > v(soft) at N = 48 and 96",
+            ", ".join(
+                f"N = {n}: {100 * jammed[n][0]:.2f} vs {100 * velocity[n][0]:.2f} cm/s"
+                for n in compared
+            )
+            or NO_DATA,
+            faster and len(compared) == len(JAMMED_SIZES),
+            "With --quick only N = 48 is compared."
+            if len(compared) < len(JAMMED_SIZES)
+            else "Jammed, the loop keeps the shape it had at the switch and its "
+            "membrane stops dragging on the floor; where that shape is a poor one "
+            "(the switch comes early in a large loop, 1-3 s in), keeping it costs "
+            "more than the drag saved.",
+        ),
     ]
     return Findings(
         NAME,
@@ -115,7 +150,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         claims,
         notes=common.errors(outcomes),
         settings={
-            "task": "tracking with alignment",
+            "task": "tracking with alignment, soft and with jamming",
             "target": "1.5 m beyond the starting circle",
         },
     )
@@ -124,16 +159,19 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
 def figures(outcomes: list[Outcome], findings: Findings, out: Path) -> list[str]:
     """Mean velocity against N with its spread over trials."""
     plt = common.pyplot()
-    velocity = _velocities(outcomes)
-    sizes = sorted(velocity)
     figure, axes = plt.subplots(figsize=(5, 4))
-    axes.errorbar(
-        sizes,
-        [100 * velocity[n][0] for n in sizes],
-        yerr=[100 * velocity[n][1] for n in sizes],
-        marker="o",
-        capsize=4,
-    )
+    for jammed, label in ((False, "soft"), (True, "with jamming")):
+        velocity = _velocities(outcomes, jammed)
+        sizes = sorted(velocity)
+        axes.errorbar(
+            sizes,
+            [100 * velocity[n][0] for n in sizes],
+            yerr=[100 * velocity[n][1] for n in sizes],
+            marker="o",
+            capsize=4,
+            label=label,
+        )
+    axes.legend()
     axes.set_xscale("log", base=2)
     axes.set_xticks(sizes, [str(n) for n in sizes])
     axes.set_xlabel("number of subunits N")

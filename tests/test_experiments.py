@@ -226,6 +226,9 @@ def test_the_grasp_rig_runs_and_reads_its_load_cell(grasp) -> None:
         assert all(np.isfinite(forces)) and min(forces) >= 0.0
         jammed = outcome["trial"]["parameters"]["jammed"]
         assert outcome["summary"]["jam_level_at_pull"] == (1.0 if jammed else 0.0)
+        # It approached in a C (Fig 9c): within 8 cm RMS of the outline (a circle
+        # would be 20 cm off).
+        assert outcome["summary"]["c_shape_rms_m"] <= 0.08
 
 
 @pytest.mark.xfail(
@@ -234,9 +237,14 @@ def test_the_grasp_rig_runs_and_reads_its_load_cell(grasp) -> None:
     reason="the model's soft loop does not close behind the object",
 )
 def test_jammed_pull_force_is_above_unjammed(grasp) -> None:
+    from bcsr.launch.experiments.grasp import GRIP_N, JAMMED_OVER_SOFT
+
     _, outcomes = grasp
     force = _by(outcomes, "max_pull_force_n")
-    assert _mean(force["cube, jammed"]) > _mean(force["cube, unjammed"])
+    assert _mean(force["cube, jammed"]) > GRIP_N
+    assert _mean(force["cube, jammed"]) >= JAMMED_OVER_SOFT * _mean(
+        force["cube, unjammed"]
+    )
 
 
 def test_jammed_stiffness_is_above_unjammed(tmp_path_factory) -> None:

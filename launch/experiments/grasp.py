@@ -1,7 +1,7 @@
-"""``grasp`` (Fig 8): engulf an object on a load cell, jam (or not), pull it away.
+"""``grasp`` (Fig 8): approach an object on a load cell in a C, conform, jam, pull.
 
 The objects are the paper's 0.5 kg cube and cylinder; the load cell's maximum reading
-is the pull force.
+during the pull is the pull force, and its whole reading the force curve.
 """
 
 from pathlib import Path
@@ -12,6 +12,8 @@ from bcsr.agents import paper
 from bcsr.launch.experiments import common
 from bcsr.launch.experiments.report import Claim, Findings, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
+from bcsr.world.physics.arenas.load_cell import OBJECT_FLOOR_FRICTION, OBJECT_MASS_KG
+from bcsr.world.physics.parameters import STANDARD_GRAVITY_MPS2
 from bcsr.world.scenario import ScenarioOptions
 
 NAME = "grasp"
@@ -22,9 +24,13 @@ OBJECTS = ("cube", "cylinder")
 QUICK_TIME_SCALE = 0.5
 """--quick halves the approach and the pull."""
 JAMMED_OVER_SOFT = 2.0
-GRIP_N = 0.1
-"""The least load-cell force that counts as a pull: far above the solver's residue
-(1e-14 N with nothing held), far below the 0.76 N a single vibrating subunit drags."""
+GRIP_N = OBJECT_FLOOR_FRICTION * OBJECT_MASS_KG * STANDARD_GRAVITY_MPS2
+"""The least load-cell force that shows a grip: the object's own floor friction,
+1.47 N. An object brushed and left behind comes to rest wherever the tether's pull is
+below its friction, so only a reading above it says the robot holds the object."""
+PULL_RANGE_N = (8.0, 12 * paper.WHEG_TRACTION_N)
+"""The largest pull the paper's claim asks for (issue #12): from about half the
+paper's 17 N up to what twelve whegs can pull, 19.2 N."""
 
 
 def _condition(shape: str, jammed: bool) -> str:
@@ -73,20 +79,26 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         force.get("cylinder, unjammed", nan)[0],
     )
     no_grip = (
-        "The model's membrane cannot conform to a 5 cm object. It is a chain of "
-        "rigid 18 cm pieces, 10 cm wide, bending at most 90° at each hinge (§IV), "
-        "so its tightest pocket has parallel sides 8 cm apart: the object sits "
-        "loose in it, nothing closes behind it, and backing away leaves it where it "
-        "is (measured: the pocket's sides stay 19–35 cm apart). The real membrane "
-        "is continuous and granule-filled, and wraps the object on its own scale "
-        "before jamming locks that wrap."
+        "The model's membrane cannot get behind a 5 cm object. Approached in a C "
+        "(the shape law's C, its mouth toward the object) and closed on it by "
+        "tracking, the C touches only the object's near side: the subunits either "
+        "side of it stay a span apart, 18 cm pieces that bend only at their hinges, "
+        "so nothing closes behind it and pulling away leaves it where it is (the "
+        "load cell reads a brief brush, then the object's own friction holding it "
+        "at rest). A prototype of finer membranes (several links per span, a free "
+        "edge, granular fill springs; docs/physics.md) wrapped the near side, up to "
+        "half the perimeter, and still pulled nothing: vacuum jamming also contracts "
+        "the tube onto its grains and the object, and granules pushed aside bulge "
+        "the tube's flanks around it, as in the universal gripper; a model of rigid "
+        "links has neither force."
     )
     largest = max((t for _, _, t in force.values()), default=float("nan"))
     claims = [
         Claim(
             "jammed pull force well above unjammed",
             "jammed ≫ unjammed",
-            f"jammed ≥ {JAMMED_OVER_SOFT:.0f}× unjammed, both objects",
+            f"jammed ≥ {JAMMED_OVER_SOFT:.0f}× unjammed and above {GRIP_N:.2f} N, "
+            "both objects",
             f"cube {cube_j:.2f} vs {cube_s:.2f} N, "
             f"cylinder {cyl_j:.2f} vs {cyl_s:.2f} N",
             cube_j > GRIP_N
@@ -98,7 +110,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         Claim(
             "cube at least the cylinder",
             "cube ≥ cylinder",
-            f"jammed cube ≥ jammed cylinder, and above {GRIP_N} N",
+            f"jammed cube ≥ jammed cylinder, and above {GRIP_N:.2f} N",
             f"{cube_j:.2f} vs {cyl_j:.2f} N",
             cube_j > GRIP_N and cube_j >= cyl_j,
             no_grip,
@@ -106,9 +118,9 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         Claim(
             "limited by traction",
             "≈ 17 N at best",
-            f"a pull above {GRIP_N} N, never above N × f_w = {limit_n:.1f} N",
+            f"largest pull in [{PULL_RANGE_N[0]:g}, N × f_w = {limit_n:.1f}] N",
             f"largest {largest:.2f} N",
-            GRIP_N < largest <= limit_n,
+            PULL_RANGE_N[0] <= largest <= limit_n,
             no_grip,
         ),
     ]

@@ -23,6 +23,7 @@ import numpy as np
 from bcsr.agents.policy import TrackingGoal
 from bcsr.launch.experiments.trials import Trial, thin
 from bcsr.launch.sim import run
+from bcsr.world.coordinator.tasks.shape import ShapeTask
 from bcsr.world.runtime.local import control_loop, holding
 from bcsr.world.scenario import build, build_simulation
 from bcsr.world.scenario_arguments import (
@@ -113,9 +114,12 @@ def distributed(trial: Trial) -> Result:
 
 # --- grasp and pull (Fig 8) ---------------------------------------------------------
 
+C_SHAPE_S = 120.0
+"""Longest time to form the C the robot approaches in (the shape experiment's C settles
+within 80 s); the approach starts from wherever it got to."""
 APPROACH_S = 40.0
-"""Driving into the object: long enough for the soft front to wrap it (a 0.4 m gap at
-the loop's 3 cm/s, then pressing)."""
+"""Driving into the object: long enough for the soft C to reach it and conform (a gap of
+about 0.4 m at the loop's 2-3 cm/s, then pressing)."""
 JAM_HOLD_S = 8.0
 """Pumps on while still pressing: the 5 s transition (§II-A) and settling."""
 PULL_S = 30.0
@@ -140,18 +144,22 @@ def _drive(simulation, goal, seconds: float, on_tick: Callable) -> None:
 
 
 def grasp(trial: Trial) -> Result:
-    """Engulf the object, jam (or not), then pull it away from the load cell (Fig 8).
+    """Approach in a C, conform, jam (or not), then pull the object away (Fig 8, §V-B).
 
-    The subunits run the paper's target tracking throughout (lifters vibrating): first
-    toward the object, so the soft loop presses onto it and wraps it; then, in the
-    jammed condition, the pumps run while it keeps pressing; then the target moves
-    behind the robot and the load cell reads how hard the grip pulls the object. The
-    maximum reading is the trial's pull force.
+    The paper's sequence: "approach an object, conform to it, secure the grasp by
+    jamming, and pull". The robot first forms a C where it starts, its mouth toward the
+    object (the shape law, Fig 9c: "forming a C-shape is useful for grasping"). Then its
+    subunits run the paper's target tracking toward the object, lifters vibrating, so
+    the soft C closes on it and presses; in the jammed condition the pumps then run
+    while it keeps pressing; then the target moves behind the robot and the whegs pull.
+    The load cell's maximum reading during the pull is the trial's pull force; its
+    whole reading is the force curve.
     """
     jammed = bool(trial.parameters["jammed"])
     scale = float(trial.parameters.get("time_scale", 1.0))
     simulation = build_simulation(trial.options)
     object_m = simulation.arena.default_target_m
+    period_s = simulation.parameters.control_period_s
     times, forces = [], []
 
     def record(state) -> None:
@@ -160,6 +168,23 @@ def grasp(trial: Trial) -> Result:
             times.append(state.time_s)
             forces.append(state.readouts["load_cell_force_n"])
 
+    start = simulation.state()
+    centre = start.positions_m.mean(axis=0)
+    mouth_rad = math.atan2(object_m[1] - centre[1], object_m[0] - centre[0])
+    c_shape = ShapeTask(
+        "c",
+        simulation.robot_parameters.subunit_spacing_m,
+        (float(centre[0]), float(centre[1])),
+        orientation_rad=mouth_rad,  # the C's mouth (its outline's +x) to the object
+    )
+    c_shape.start(start)
+    formed = control_loop(
+        simulation,
+        c_shape.update,
+        round(C_SHAPE_S / period_s),  # not shortened by --quick: cheap, and needed
+        lambda state, status, eta, goal: record(state),
+    )
+    shape_rms_m = c_shape.update(formed).metrics["shape_rms_m"]
     toward = TrackingGoal(target_m=object_m, lifters="vibrate", jam=False)
     _drive(simulation, toward, APPROACH_S * scale, record)
     pull_starts_s = simulation.time_s
@@ -171,6 +196,8 @@ def grasp(trial: Trial) -> Result:
     pulling = [f for t, f in zip(times, forces, strict=True) if t > pull_starts_s]
     summary = {
         "max_pull_force_n": max(pulling),
+        "c_shape_rms_m": shape_rms_m,
+        "pull_starts_s": pull_starts_s,
         "jam_level_at_pull": simulation.jam_level,
         "final_positions_m": simulation.state().positions_m.tolist(),
     }

@@ -469,3 +469,36 @@ def test_a_jammed_c_stiffens_as_the_plates_close() -> None:
         np.polyfit(displacement[displacement >= 2.0 * third], last, 1)[0]
         > np.polyfit(displacement[displacement <= third], first, 1)[0]
     )
+
+
+# ------------------------------------------------------------------ energy loss
+def _line_speed_mps(jammed: bool) -> float:
+    """Speed of a line driven along +x: one row pulls, the other pushes, tips lift."""
+    simulation, _ = build(ScenarioOptions(start="line", seed=None, start_jammed=jammed))
+    pumps = np.full(12, jammed)
+    drive = np.rint(np.cos(simulation.state().headings_rad)).astype(np.int8)
+    assert sorted(drive.tolist()) == [-1] * 5 + [0] * 2 + [1] * 5
+    for _ in range(20):
+        simulation.step(drive, pumps)
+    before = simulation.state().positions_m.mean(axis=0)
+    for _ in range(50):
+        simulation.step(drive, pumps)
+    return float(
+        np.linalg.norm(simulation.state().positions_m.mean(axis=0) - before) / 5
+    )
+
+
+def test_the_soft_membrane_costs_its_floor_drag_and_jamming_removes_it() -> None:
+    """Soft, the band's 12 × μ_m m_m g of drag slows the driven line; jammed, it is gone.
+
+    The line's ten row subunits drive along its normal (five pull, five push), each on
+    its motor curve, slope f_w / v_max; the two tips lift. In steady motion the drag
+    costs Δv = drag / Σ slope.
+    """
+    p = RobotParameters()
+    soft, jammed = _line_speed_mps(False), _line_speed_mps(True)
+    drag_n = 12 * p.soft_membrane_floor_friction * p.membrane_mass_per_subunit_kg * 9.81
+    rows = 10  # the two tips face along the line and only slide sideways
+    expected = drag_n / (rows * p.wheg_traction_n / p.wheg_speed_mps)
+    assert jammed > soft
+    assert jammed - soft == pytest.approx(expected, rel=0.25)

@@ -131,14 +131,15 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         and any(with_ > without for with_, without in rates)
     )
     stuck_why = (
-        "From a circle, the loop flattens against the barrier with its front row "
-        "spanning the entrance. Flattened, nearly every subunit faces along the "
-        "travel (NA 0.82), so none is a lifter and rocking has nobody to rock; the "
-        "subunits in front of the opening could advance only if the chain stretches "
-        "or its ends slide inward along the wall against the whole robot's push. "
-        "From a line, the rocking lifters inch it in, but some trials stall part "
-        "way. The real membrane is elastic (the paper's abstract: an elastic "
-        "toroidal membrane) and stretches into an opening; the model's hinged "
+        "The robot reaches the barrier and its front enters the opening, then it "
+        "stalls with one side hooked on the entrance's corner: the part in the "
+        "corridor pulls, the part outside presses on the barrier beside the "
+        "opening, and the chain can follow only by bending round the corner one "
+        "rigid 18 cm piece at a time, each hinge within its 90°. From a circle the "
+        "loop first flattens against the barrier with nearly every subunit facing "
+        "along the travel, so few are lifters and rocking has few to rock. The "
+        "real membrane is elastic (the paper's abstract: an elastic toroidal "
+        "membrane) and stretches and wraps into an opening; the model's hinged "
         "links are inextensible."
     )
     claims = [
@@ -172,11 +173,12 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         rows,
         claims,
         notes=[
-            "Without rocking a line does not move at all, in the corridor or before "
-            "it: only its two tips face along the travel (2 × 1.6 N of drive) and its "
-            "ten lifters, vibrating, hold it with their sliding friction "
-            "(10 × 0.76 N). Rocking lifters drive forward and back in phase at "
-            "0.2 Hz (§III-A-b), and that is what carries the line."
+            "Without rocking a line still creeps: only its two tips face along the "
+            "travel (2 × 1.6 N of drive) against its ten vibrating lifters (10 × "
+            "0.76 N kinetic), but a vibrating contact has no stiction, so it moves "
+            "at the speed where their friction, regularised by the vibration, "
+            "balances the tips' drive. Rocking lifters drive forward and back in "
+            "phase at 0.2 Hz (§III-A-b)."
         ]
         + common.errors(outcomes),
         settings={

@@ -169,15 +169,21 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
                 f"k={k}: {ratios[k]:.2f} vs {judged[k][2]:.2f}" for k in judged if k > 0
             ),
             bool(follows) and all(follows),
-            "A jammed loop moves as one rigid body, so its speed is set by drive "
-            "against friction. In the model each lifter drags the paper's 0.76 N "
-            "(§II-A) and each failed subunit 1.6 N: for the 12-subunit circle that is "
-            "about half of all the drive, so losing the two strongest drivers leaves "
-            "too little to move at all (v ≈ 0 where f_active is 0.73). That the real "
-            "robot's velocity follows f_active says its sliding friction is a much "
-            "smaller part of the budget; the model lacks whatever makes it so (a "
-            "jammed membrane carrying part of the subunits' weight is one candidate) "
-            "and we do not tune friction for this experiment.",
+            "A jammed loop moves as one rigid body, its speed set by drive against "
+            "friction. Placed as in Fig 13, six subunits drive (those within 30° of "
+            "the travel, either way: 8.7 N of stall force) and six lift (6 × 0.76 N, "
+            "§II-A). Failing the two that face straight along the travel takes away "
+            "3.2 N of drive and adds their locked whegs' 2 × 1.6 N of friction: the "
+            "5.5 N left is below the 7.8 N of friction, and the loop only creeps, at "
+            "the speed where that friction, regularised by the vibration (no "
+            "stiction), balances the drive. That the real robot keeps about f_active "
+            "of its speed says friction is a far smaller part of its budget. What the "
+            "model likely lacks: a jammed ring is a rigid frame standing on its "
+            "drivers' protruding whegs, which takes weight off its stowed lifters and "
+            "failed subunits (a soft ring lets each rest on its own contacts); the "
+            "model gives every subunit its own weight, as the paper gives neither the "
+            "wheg's protrusion nor the jammed ring's stiffness out of the plane. "
+            "Friction is not tuned to this experiment.",
         ),
         Claim(
             "6 failed: about 40 % slower",

@@ -122,11 +122,13 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "v(align + jam) / v(align) in [1.1, 1.35]",
             f"{jam_ratio:.2f}",
             common.within(jam_ratio, 1.1, 1.35),
-            "Jamming freezes the aligned shape, but the model's soft loop already "
-            "keeps it: with the lifters vibrating, nothing in the plane deforms the "
-            "loop out of its aligned shape, so jamming has nothing to preserve. The "
-            "model lacks the real membrane's losses when soft: out-of-plane buckling "
-            "that lifts whegs off the floor (§II-B) and granules flowing as it bends.",
+            "Jamming lifts the soft membrane off the floor (12 × 0.12 N of drag, "
+            "its own weight's friction) and keeps the aligned shape; in the model "
+            "that is worth the few per cent measured. The paper's +20 % says a soft "
+            "membrane loses more: it buckles out of the plane, lifting whegs off the "
+            "floor (§II-B), and its granules shear as it bends. The model's band is "
+            "one rigid capsule per span, with no height to buckle and no granules "
+            "to shear, so it has neither loss.",
         ),
         Claim(
             "NA settles at NA_desired with alignment",

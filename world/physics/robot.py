@@ -283,10 +283,17 @@ class _BodyTable:
         pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, buffer)
         ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
         row = {int(body_id): index for index, body_id in enumerate(ids)}
-        self._subunit_rows = np.array([row[b.id] for b in subunits], dtype=np.intp)
+        rows = np.array([row[b.id] for b in subunits], dtype=np.intp)
+        contiguous = np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows)))
+        # A slice is a view, a row list a copy: the hot path prefers the slice (the
+        # robot's bodies are added first, so in practice they are contiguous).
+        self._subunit_rows: slice | NDArray[np.intp] = (
+            slice(int(rows[0]), int(rows[0]) + len(rows)) if contiguous else rows
+        )
         self._body_count = len(ids)
         self._read = pymunk.batch.Buffer()
         self._forces = np.zeros((self._body_count, 3))
+        self._force_write_buffer = self._forces.reshape(-1)
         force = _float_offsets(self._FORCE)
         self._force_columns = slice(force["FORCE"], force["FORCE"] + 2)
         self._torque_column = force["TORQUE"]
@@ -318,11 +325,12 @@ class _BodyTable:
         self,
     ) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.float64]]:
         """Every subunit's heading, velocity (as x + iy) and angular velocity."""
-        table = self._get(self._MOTION, 4)[self._subunit_rows]  # a copy: rows by list
-        velocity = np.ascontiguousarray(table[:, self._velocity_columns])
+        # Views into the batch buffer, valid until the next read: the floor uses them
+        # at once and keeps nothing of them.
+        table = self._get(self._MOTION, 4)[self._subunit_rows]
         return (
             table[:, self._motion_angle_column],
-            velocity.view(np.complex128)[:, 0],
+            table[:, self._velocity_columns].view(np.complex128)[:, 0],
             table[:, self._spin_column],
         )
 
@@ -338,7 +346,7 @@ class _BodyTable:
         self._forces[rows, self._force_columns.start + 1] = force.imag
         self._forces[rows, self._torque_column] = torque
         self._force_write.clear()
-        self._force_write.set_float_buf(self._forces.reshape(-1))
+        self._force_write.set_float_buf(self._force_write_buffer)
         pymunk.batch.set_space_bodies(self._space, self._FORCE, self._force_write)
 
 

@@ -158,17 +158,14 @@ class FloorForces:
         # subunit vibrates.
         shaken = bool(np.any(modes == VIBRATING))
         failed_slip = p.vibration_slip_speed_mps if shaken else COULOMB_SLIP_SPEED_MPS
-        self._slide_n = np.select(
-            [modes == VIBRATING, modes == FAILED],
-            [p.vibrating_friction_n, p.failed_friction_n],
-            0.0,
+        # By mode (DRIVING, VIBRATING, FAILED): sliding and spin friction, slip.
+        slide = np.array([0.0, p.vibrating_friction_n, p.failed_friction_n])
+        spin = np.array([p.wheg_traction_n, p.vibrating_friction_n, p.failed_friction_n])
+        slip = np.array(
+            [COULOMB_SLIP_SPEED_MPS, p.vibration_slip_speed_mps, failed_slip]
         )
-        self._slip_mps = np.select(
-            [modes == VIBRATING, modes == FAILED],
-            [p.vibration_slip_speed_mps, failed_slip],
-            COULOMB_SLIP_SPEED_MPS,
-        )
-        self._spin_n = np.where(self._driving, p.wheg_traction_n, self._slide_n)
+        self._slide_n, self._spin_n = slide[modes], spin[modes]
+        self._slip_mps = np.tile(slip[modes], (2, 1))  # sliding, then spin
         self._driving_mask = self._driving.astype(float)
         self._modes_version += 1
 
@@ -183,19 +180,25 @@ class FloorForces:
         self._spin_gain = step_s / self._moment_kgm2
         drag_n = (1.0 - jam_level) * self._membrane_drag_n
         self._drag_n = drag_n
-        self._driving_drag_n = np.where(self._driving, drag_n, 0.0)
-        # Sliding friction and the drag, along the velocity, as one law.
-        self._level_n = self._slide_n + np.where(self._driving, 0.0, drag_n)
-        self._level_step = self._level_n * self._per_mass
+        self._driving_drag_n = self._driving_mask * drag_n
         arm = p.friction_torque_arm_m
-        self._spin_nm = self._spin_n * arm
-        self._spin_step = self._spin_nm * arm * self._spin_gain  # contact m/s
+        # Sliding friction with the drag (one law along the velocity), and spin
+        # friction as a force at the contact's mean lever arm: rows of one array, so
+        # that one set of numpy calls solves both.
+        self._level_n = np.stack(
+            [self._slide_n + (1.0 - self._driving_mask) * drag_n, self._spin_n]
+        )
+        self._level_step = self._level_n * np.stack(
+            [self._per_mass, arm * arm * self._spin_gain]
+        )
+        self._arm_m = arm
+        self._speeds = np.empty((2, len(self._mass_kg)))
         self._across_gain = (-self._grip_slope * self._driving_mask) / (
             1.0 + self._grip_slope * self._per_mass
         )
         self._roll_step = self._driving_mask * step_s
         self._stall_drive_n = self.stall_n * self._driving_mask
-        self._arm_m = arm
+        self._slope_per_ripple2 = self._stall_drive_n / self.speed_mps
 
     def forces(
         self,
@@ -218,11 +221,20 @@ class FloorForces:
         free = 2.0 * velocity - self._unloaded_velocity
         free_spin = 2.0 * spin_rad_s - self._unloaded_spin
 
-        force = self._slide(free)
+        # Sliding friction (with the drag) and spin friction, implicit, together.
+        speeds = self._speeds
+        np.abs(free, out=speeds[0])
+        np.abs(free_spin, out=speeds[1])
+        speeds[1] *= self._arm_m  # the contact's speed at its lever arm
+        end = end_slide_speed(speeds, self._level_step, self._slip_mps)
+        friction = self._level_n * end / (end + self._slip_mps)
+        force = free * (friction[0] / -(speeds[0] + 1e-15))
+        torque = np.copysign(friction[1] * self._arm_m, -free_spin)
+
         if self._any_driving:
             if self._drag_n > 0.0:
                 # The driving subunits' share of the drag, explicit (gentle: drag /
-                # v_s × dt / m is 1.0, below 2) and folded into the wheg's implicit
+                # v_s × dt / m is 1.5, below 2) and folded into the wheg's implicit
                 # solve as a known force, so that their sum balances the load exactly
                 # in steady motion. (Two implicit solves one after the other would
                 # not: each would ignore the other's force, an error of drag × dt / m.)
@@ -232,37 +244,24 @@ class FloorForces:
                 )
                 force += drag
                 free = free + drag * self._per_mass
-            force += self._wheg_forces(heading_rad, velocity, free, step_s)
+            force += self._wheg_forces(heading_rad, velocity, free)
 
-        # Spin: the same friction law at the contact's mean lever arm.
-        contact = np.abs(free_spin) * self._arm_m
-        end = end_slide_speed(contact, self._spin_step, self._slip_mps)
-        torque = np.copysign(self._spin_nm * end / (end + self._slip_mps), -free_spin)
         self._unloaded_velocity = velocity + force * self._per_mass
         self._unloaded_spin = spin_rad_s + torque * self._spin_gain
         return force, torque
-
-    def _slide(self, free: NDArray[np.complex128]) -> NDArray[np.complex128]:
-        """Sliding friction and the membrane's drag, implicit, against ``free``."""
-        speed = np.abs(free)
-        end = end_slide_speed(speed, self._level_step, self._slip_mps)
-        return free * (
-            self._level_n * end / ((end + self._slip_mps) * -(speed + 1e-15))
-        )
 
     def _wheg_forces(
         self,
         heading_rad: NDArray[np.float64],
         velocity: NDArray[np.complex128],
         free: NDArray[np.complex128],
-        step_s: float,
     ) -> NDArray[np.complex128]:
         """The driving whegs' forces, in the world frame (zero where not driving)."""
         turn_back = np.exp(heading_rad * -1j)  # the heading's conjugate
         local_free = free * turn_back
         ripple = wheg_ripple(self.rolled_m, self.parameters)
         stall = self._stall_drive_n * ripple  # zero where not driving
-        slope = stall * ripple / self.speed_mps
+        slope = self._slope_per_ripple2 * (ripple * ripple)
         # Along: F = stall η − slope v_end, v_end = u + F dt / m, within ±stall.
         along = (stall * self._eta - slope * local_free.real) / (
             1.0 + slope * self._per_mass

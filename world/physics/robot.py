@@ -1,32 +1,17 @@
-"""The robot in a pymunk space: subunits, membrane hinges, floor friction and jamming.
+"""The robot in a pymunk space: subunits, membrane hinges and jamming.
 
-Top view, no gravity in the plane. Floor friction follows pymunk's top-down tank
-example: a PivotJoint and a GearJoint from each subunit to the floor with
-``max_bias = 0`` act on velocity only, up to ``max_force``, so Chipmunk resolves Coulomb
-friction inside its solver. The tank example's kinematic control body carries the
-drive; here the drive is a force, so the floor is the space's static body.
+Top view, no gravity in the plane. Each subunit is one body: the subunit's disc and the
+halves of the two membrane links beside it (a subunit is fixed to the membrane), and
+neighbouring links meet at a hinge (§IV: two rigid links between two subunits,
+jointed). Each hinge has a RotaryLimitJoint at ±90° (§IV), a weak DampedRotarySpring
+toward the natural loop shape, and, while the membrane is jammed, a GearJoint "clutch"
+whose torque limit is the jam level times the yield torque times the granules'
+packing: jammed, each hinge holds its current angle until the bending moment exceeds
+that limit, which rises as the hinge is forced further (strain-stiffening).
 
-- Driving (η = ±1): the wheg's geared DC motor has a DC motor's linear force-speed
-  curve, from the stall force f_w = 1.6 N at rest to zero at the 4 cm/s no-load speed:
-  F = f_w (η − v_h / v_max) along the heading, v_h the subunit's speed along it, with
-  the wheg slipping beyond ±f_w. Across the heading the wheg resists sideways slip at
-  the same rate, 1.6 N at 4 cm/s of slip. Both are applied as forces before each physics
-  step (explicit in time: stable while f_w / v_max · step / mass < 2, and exact in
-  steady state under any load). Chipmunk's dampers were tried and rejected: within its
-  iterations they act as stiff velocity constraints, so a loaded wheg ran far faster
-  than its motor curve allows. A Coulomb law sideways (a capped GrooveJoint) was tried
-  too and left the soft loop stuck in most trials, where the real robot moves (Fig 10).
-- Vibrating (η = 0, a lifter): wheg stowed; a PivotJoint holds the subunit still up to
-  f_k = 0.76 N in any direction and lets it slide at f_k beyond (Coulomb friction).
-- Failed: the same with the higher friction of a subunit that does not vibrate.
-- Spin: a GearJoint resists rotation with the friction force times a lever arm.
-
-The membrane: each subunit carries the halves of the two links beside it (a subunit is
-fixed to the membrane), and neighbouring links meet at a hinge (§IV: two rigid links
-between two subunits, jointed). Each hinge has a RotaryLimitJoint at ±90° (§IV), a weak
-DampedRotarySpring toward the natural loop shape, and a GearJoint "clutch" whose torque
-limit is the jam level times the yield torque: jammed, each hinge holds its current
-angle until the bending moment exceeds the yield torque.
+Nothing ties the robot to the floor: the whegs, the sliding friction and the soft
+membrane's drag are forces set before every physics step by ``floor.FloorForces``,
+read and written for every body at once through ``pymunk.batch``.
 """
 
 import math

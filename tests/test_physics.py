@@ -424,7 +424,10 @@ def test_a_physics_step_too_long_for_the_motor_force_is_refused() -> None:
 
 # ------------------------------------------------------------------ strain-stiffening
 def test_a_jammed_hinge_holds_more_the_further_it_has_bent_since_it_jammed() -> None:
-    """Holding torque = jam level × yield torque × (1 + |bend − jammed bend| / 0.2 rad)."""
+    """Holding torque = jam level × yield torque × (1 + |bend − its jammed bend| / θ_p).
+
+    θ_p is ``jam_packing_bend_rad``, 0.2 rad.
+    """
     simulation, _ = build(ScenarioOptions(seed=None, start_jammed=True))
     robot = simulation.robot
     p = RobotParameters()
@@ -489,7 +492,7 @@ def _line_speed_mps(jammed: bool) -> float:
 
 
 def test_the_soft_membrane_costs_its_floor_drag_and_jamming_removes_it() -> None:
-    """Soft, the band's 12 × μ_m m_m g of drag slows the driven line; jammed, it is gone.
+    """Soft, the band's 12 × μ_m m_m g of drag slows a driven line; jammed, it is gone.
 
     The line's ten row subunits drive along its normal (five pull, five push), each on
     its motor curve, slope f_w / v_max; the two tips lift. In steady motion the drag

@@ -160,7 +160,9 @@ class FloorForces:
         failed_slip = p.vibration_slip_speed_mps if shaken else COULOMB_SLIP_SPEED_MPS
         # By mode (DRIVING, VIBRATING, FAILED): sliding and spin friction, slip.
         slide = np.array([0.0, p.vibrating_friction_n, p.failed_friction_n])
-        spin = np.array([p.wheg_traction_n, p.vibrating_friction_n, p.failed_friction_n])
+        spin = np.array(
+            [p.wheg_traction_n, p.vibrating_friction_n, p.failed_friction_n]
+        )
         slip = np.array(
             [COULOMB_SLIP_SPEED_MPS, p.vibration_slip_speed_mps, failed_slip]
         )

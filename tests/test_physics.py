@@ -505,3 +505,76 @@ def test_the_soft_membrane_costs_its_floor_drag_and_jamming_removes_it() -> None
     expected = drag_n / (rows * p.wheg_traction_n / p.wheg_speed_mps)
     assert jammed > soft
     assert jammed - soft == pytest.approx(expected, rel=0.25)
+
+
+# ------------------------------------------------------------------ conformity
+class _PressedObject(Arena):
+    """A free 0.5 kg object pressed with 2 N against the loop's side (Fig 2b's test)."""
+
+    def __init__(
+        self, shape: str, position_m: tuple[float, float], push: tuple
+    ) -> None:
+        self.shape, self.position_m, self.push = shape, position_m, push
+        self.body: pymunk.Body | None = None
+
+    def build(self, space: pymunk.Space) -> None:
+        from bcsr.world.physics.robot import SCENERY_FILTER
+
+        self.body = pymunk.Body()
+        self.body.position = self.position_m
+        if self.shape == "cube":
+            shape = pymunk.Poly.create_box(self.body, (0.05, 0.05))
+        else:
+            shape = pymunk.Circle(self.body, 0.025)
+        shape.mass, shape.friction, shape.filter = 0.5, 0.5, SCENERY_FILTER
+        space.add(self.body, shape)
+
+    def before_step(self, step_s: float) -> None:
+        assert self.body is not None
+        self.body.apply_force_at_world_point(self.push, self.body.position)
+
+
+def _contact_share(simulation, body: pymunk.Body, shape: str) -> float:
+    """Share of the object's perimeter within 1 mm of the membrane."""
+    from bcsr.world.physics.robot import MEMBRANE_CATEGORY
+
+    angles = np.linspace(0.0, 2.0 * math.pi, 240, endpoint=False)
+    if shape == "cube":  # points on the square, by angle from its centre
+        edge = 0.025 / np.maximum(np.abs(np.cos(angles)), np.abs(np.sin(angles)))
+    else:
+        edge = np.full_like(angles, 0.025)
+    near = pymunk.ShapeFilter(mask=MEMBRANE_CATEGORY)
+    touching = 0
+    for angle, radius in zip(angles, edge, strict=True):
+        point = body.local_to_world(
+            (radius * math.cos(angle), radius * math.sin(angle))
+        )
+        hit = simulation.space.point_query_nearest(point, 0.001, near)
+        touching += hit is not None
+    return touching / len(angles)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="the model's membrane is one rigid 18 cm capsule per span: it cannot wrap "
+    "a 5 cm object (docs/physics.md, What the model leaves out)",
+)
+@pytest.mark.parametrize("shape", ["cylinder", "cube"])
+def test_the_soft_membrane_wraps_an_object_pressed_into_it(shape: str) -> None:
+    """Issue #12: pressed in with jamming off, contact over a third of the perimeter."""
+    from bcsr.world.physics.simulation import Simulation
+
+    state = Simulation().state()
+    # Press at the middle of subunit 0's side of the loop, from outside.
+    outward = np.array(
+        [math.cos(state.headings_rad[0]), math.sin(state.headings_rad[0])]
+    )
+    start = state.positions_m[0] + outward * (0.05 + 0.025 + 0.002)
+    arena = _PressedObject(shape, tuple(start), tuple(-2.0 * outward))
+    simulation = Simulation(arena=arena)
+    vibrate = np.zeros(12, dtype=np.int8)
+    for _ in range(80):
+        simulation.step(vibrate, np.zeros(12, dtype=bool))
+    assert arena.body is not None
+    assert _contact_share(simulation, arena.body, shape) >= 1.0 / 3.0

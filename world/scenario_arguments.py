@@ -176,7 +176,8 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
         "--seed",
         type=integer_in(0, SEED_MAX),
         default=DEFAULTS.seed,
-        help="seed of the initial rotation (unless --rotation gives it), 0 to 2⁶² "
+        help="seed of the trial: the initial rotation (unless --rotation gives it), "
+        "each unit's motor and each wheg's starting spoke, 0 to 2⁶² "
         "(default: %(default)s)",
     )
     world.add_argument(

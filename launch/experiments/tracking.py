@@ -125,10 +125,10 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "Jamming lifts the soft membrane off the floor (12 × 0.12 N of drag, "
             "its own weight's friction) and keeps the aligned shape; in the model "
             "that is worth the few per cent measured. The paper's +20 % says a soft "
-            "membrane loses more: it buckles out of the plane, lifting whegs off the "
-            "floor (§II-B), and its granules shear as it bends. The model's band is "
-            "one rigid capsule per span, with no height to buckle and no granules "
-            "to shear, so it has neither loss.",
+            "membrane loses more: it buckles out of the plane and lifts whegs off "
+            "the floor (§II-B). The model's band is one rigid capsule per span, with "
+            "no height to buckle. (Its granules' shear while soft is negligible: "
+            "docs/physics.md.)",
         ),
         Claim(
             "NA settles at NA_desired with alignment",

@@ -102,12 +102,6 @@ def _mean_secant(half_rad: float) -> float:
     return math.log(math.tan(math.pi / 4.0 + half_rad / 2.0)) / half_rad
 
 
-def peak_ripple(p: RobotParameters) -> float:
-    """The largest value of ``wheg_ripple``: the end of a stance."""
-    half = math.pi / p.wheg_spokes
-    return 1.0 / (math.cos(half) * _mean_secant(half))
-
-
 class FloorForces:
     """Every subunit's floor force and torque, one physics step at a time.
 
@@ -229,7 +223,7 @@ class FloorForces:
         np.abs(free_spin, out=speeds[1])
         speeds[1] *= self._arm_m  # the contact's speed at its lever arm
         end = end_slide_speed(speeds, self._level_step, self._slip_mps)
-        friction = self._level_n * end / (end + self._slip_mps)
+        friction = regularised_friction_n(self._level_n, end, self._slip_mps)
         force = free * (friction[0] / -(speeds[0] + 1e-15))
         torque = np.copysign(friction[1] * self._arm_m, -free_spin)
 
@@ -240,6 +234,7 @@ class FloorForces:
                 # solve as a known force, so that their sum balances the load exactly
                 # in steady motion. (Two implicit solves one after the other would
                 # not: each would ignore the other's force, an error of drag × dt / m.)
+                # The same law, f v / (v + v_s), along −v̂: f v̂ v / (v + v_s).
                 drag = velocity * (
                     self._driving_drag_n
                     / (-np.abs(velocity) - self.parameters.vibration_slip_speed_mps)

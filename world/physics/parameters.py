@@ -46,7 +46,7 @@ class RobotParameters:
 
     vibration_slip_speed_mps: float = 0.005
     """The slip speed below which a vibrating contact's friction falls in proportion to
-    the drift (``robot.regularised_friction_n``). The paper measured only the kinetic
+    the drift (``floor.regularised_friction_n``). The paper measured only the kinetic
     0.76 N. Estimated from the vibration: two coin vibration motors (§II-A) of the
     usual 10 mm class shake at about 200 Hz with about 0.8 N each; on a 0.39 kg subunit
     that is a velocity amplitude of about 1.6 N / (0.39 kg × 1260 s⁻¹) ≈ 3.3 mm/s, and

@@ -388,6 +388,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                         launch.outcome = decoded.summary
                         break
                 if not processes.children["world"].running():
+                    # The world waits for the outcome before it leaves, so it may
+                    # have arrived here just now.
+                    outcome = outcomes.get(0.5)
+                    if outcome is not None:
+                        decoded = protocol.decode_outcome(outcome[1]).message
+                        if decoded is not None:
+                            launch.outcome = decoded.summary
                     break
             # Failures the world reported just before the end.
             time.sleep(0.05) if launch.outcome else None

@@ -60,6 +60,16 @@ def test_lockstep_run_reproduces_bcsr_sim_at_every_tick(tmp_path) -> None:
     assert summary["time_s"] == pytest.approx(history.times_s[-1])
 
 
+def test_a_run_that_ends_by_time_reports_the_coordinators_outcome(tmp_path) -> None:
+    # The coordinator ends its task on the world's last frame; the world must wait
+    # for that outcome before it leaves (it routes it on to the launcher).
+    summary = run_launch("--clock", "lockstep", "--max-time", "3", out=tmp_path)
+    assert summary["reached"] is False
+    assert summary["time_s"] == pytest.approx(3.0)
+    assert summary["mean_speed_mps"] is not None and summary["mean_speed_mps"] > 0
+    assert summary["final_na"] is not None
+
+
 def test_recording_survives_a_crash_up_to_its_last_complete_frame(tmp_path) -> None:
     run_launch("--clock", "lockstep", "--max-time", "5", out=tmp_path)
     whole = (tmp_path / "run.msgpack").read_bytes()

@@ -94,6 +94,7 @@ class WorldProcess:
         self.lockstep_timeouts = 0
         self.running = True
         self.outcome: dict | None = None
+        self.ran_out_of_time = False
         self.goal: protocol.GoalMessage | None = None
         self.latest: list[protocol.CommandMessage | None] = [None] * n
         self.latencies_s: collections.deque[float] = collections.deque(
@@ -412,6 +413,7 @@ class WorldProcess:
         next_tick = time.monotonic()
         started = time.monotonic()
         self.frames_published = 0
+        self.ran_out_of_time = False
         while self.running and self._reset_pending is None:
             with self._condition:
                 frame = self.frame(seq)
@@ -431,6 +433,9 @@ class WorldProcess:
             eta, pumps, stopped = self._apply(seq)
             self._record(frame, eta)
             if self._out_of_time(frame):
+                # The coordinator ends its task on this same frame and sends its
+                # outcome: ``_await_outcome`` waits for it.
+                self.ran_out_of_time = True
                 break
             self.plant.step(eta, pumps, stopped)
             if self.lockstep:
@@ -470,13 +475,16 @@ class WorldProcess:
         }
 
     def _await_outcome(self) -> None:
-        """After the coordinator's final goal, wait briefly for its outcome.
+        """After the coordinator's last goal or the run's last frame, await its outcome.
 
         Clients reach each other through this process, so leaving at once could drop
         the outcome on its way to the launcher. Once it has arrived here it has also
-        been routed on.
+        been routed on. A run that ends by time ends the coordinator's task on the
+        same frame, so its outcome is due then too.
         """
-        if self.outcome is not None or self.goal is None or not self.goal.done:
+        ended_by_task = self.goal is not None and self.goal.done
+        ended_by_time = self.ran_out_of_time and self.coordinator_alive
+        if self.outcome is not None or not (ended_by_task or ended_by_time):
             return
         deadline = time.monotonic() + OUTCOME_WAIT_S
         while self.outcome is None and time.monotonic() < deadline and self.running:

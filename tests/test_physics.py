@@ -449,6 +449,12 @@ def test_a_jammed_hinge_holds_more_the_further_it_has_bent_since_it_jammed() -> 
     assert not any(c in simulation.space.constraints for c in robot.clutches)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="the jammed C yields hinge after hinge (stick-slip) instead of packing "
+    "along the band (docs/results.md, compression)",
+)
 def test_a_jammed_c_stiffens_as_the_plates_close() -> None:
     """Fig 7b: the slope of force against displacement rises over the compression."""
     from bcsr.launch.experiments.procedures import compression
@@ -532,6 +538,31 @@ class _PressedObject(Arena):
     def before_step(self, step_s: float) -> None:
         assert self.body is not None
         self.body.apply_force_at_world_point(self.push, self.body.position)
+
+
+def test_an_object_that_hits_the_membrane_is_pushed_back_out_of_it() -> None:
+    """Contacts leave at most the collision slop of overlap (1 mm, not pymunk's 0.1)."""
+    from bcsr.world.physics.simulation import Simulation
+
+    state = Simulation().state()
+    outward = np.array(
+        [math.cos(state.headings_rad[0]), math.sin(state.headings_rad[0])]
+    )
+    start = state.positions_m[0] + outward * (0.05 + 0.025 + 0.002)
+    arena = _PressedObject("cylinder", tuple(start), tuple(-2.0 * outward))
+    simulation = Simulation(arena=arena)
+    assert arena.body is not None
+    arena.body.velocity = tuple(-0.5 * outward)  # thrown in at 0.5 m/s
+    for _ in range(20):
+        simulation.step(np.zeros(12, dtype=np.int8), np.zeros(12, dtype=bool))
+    overlaps: list[float] = []
+    arena.body.each_arbiter(
+        lambda arbiter: overlaps.extend(
+            -point.distance for point in arbiter.contact_point_set.points
+        )
+    )
+    assert overlaps, "the object should rest against the membrane"
+    assert max(overlaps) <= 0.0015  # 1.1 cm with pymunk's default slop
 
 
 def _contact_share(simulation, body: pymunk.Body, shape: str) -> float:

@@ -186,11 +186,20 @@ class SimulationParameters:
     solver_iterations: int = 10
     """Chipmunk's default; enough for the loop's chain of hinges to stay closed."""
 
+    collision_slop_m: float = 0.001
+    """How far two shapes may overlap before the solver pushes them apart. Chipmunk's
+    default, 0.1, is meant for worlds measured in pixels: in metres it leaves whatever
+    overlap an impact or the solver's error makes, up to 10 cm, for good (an object that
+    hits the membrane at 0.5 m/s stays 1.1 cm inside it). 1 mm is small against every
+    shape here (the 10 cm band, 1 cm granules, 5 cm objects)."""
+
     def __post_init__(self) -> None:
         if not (math.isfinite(self.control_period_s) and self.control_period_s > 0):
             raise ValueError("control_period_s must be positive")
         if self.physics_substeps < 1 or self.solver_iterations < 1:
             raise ValueError("physics_substeps and solver_iterations must be >= 1")
+        if not (math.isfinite(self.collision_slop_m) and self.collision_slop_m >= 0):
+            raise ValueError("collision_slop_m must be >= 0")
 
     @property
     def physics_step_s(self) -> float:

@@ -88,6 +88,7 @@ class Simulation:
         check_stable(self.robot_parameters, self.parameters)
         self.space = pymunk.Space()
         self.space.iterations = self.parameters.solver_iterations
+        self.space.collision_slop = self.parameters.collision_slop_m
         self.arena.build(self.space)
         self.layout = loop_layout.build_layout(
             self.robot_parameters, turning, self.arena.start_m, rotation_rad

@@ -77,6 +77,18 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     ratio = common.ratio(stiffness["jammed"], stiffness["unjammed"])
     jammed = groups.get("jammed", [])
     stiffening = sum(_stiffening(o) for o in jammed)
+    # Why the model's jammed C misses, if it does (docs/physics.md, Jamming).
+    yields = (
+        "The model's jammed C is a chain of rigid 18 cm capsules whose hinges hold "
+        "until their yield torque and then slip; packing raises a slipping hinge's "
+        "limit, but the plates make one hinge after another yield, so the reading "
+        "jumps up and down (stick-slip) instead of rising, and a hinge that gives "
+        "way sheds the load the others held. The real band packs along its whole "
+        "length as it buckles (§V-A), which one capsule per span cannot. The "
+        "reading is not converged in the contact tolerance either: over 5 trials "
+        "the stiffness ratio is 2.7, 1.9, 3.7 and 5.5× at a collision slop of 0.5, "
+        "1, 3 and 10 mm (docs/physics.md)."
+    )
     claims = [
         Claim(
             "jammed stiffness far above unjammed",
@@ -84,6 +96,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             f"jammed ≥ {JAMMED_OVER_SOFT:.0f}× unjammed",
             f"{ratio:.1f}×",
             stiffness["unjammed"] > 0 and ratio >= JAMMED_OVER_SOFT,
+            yields,
         ),
         Claim(
             "strain-stiffening force–displacement curve",
@@ -91,9 +104,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "jammed: slope over the last third above the first, in most trials",
             f"{stiffening} of {len(jammed)} trials" if jammed else NO_DATA,
             stiffening * 2 > len(jammed),
-            "The model's jammed hinges hold until the yield torque and then slip "
-            "at it, a plastic law; the real membrane stiffens as it buckles and its "
-            "granules pack (§V-A), which the model does not represent.",
+            yields,
         ),
     ]
     return Findings(

@@ -53,3 +53,13 @@ MAX_BENDING_RAD = math.radians(90.0)
 
 MEMBRANE_WIDTH_M = 0.10
 """Membrane width seen from above (§II-B)."""
+
+MEMBRANE_HEIGHT_M = 0.027
+"""The prototype membrane's height: an 8 cm tube flattened to about 10 × 2.7 cm
+(§II-B)."""
+
+GRANULE_DIAMETER_M = 0.01
+"""The smallest granules, the ones of the best grasp and stiffness (§V-A, Fig 8)."""
+
+JAM_VACUUM_PA = 44e3
+"""The vacuum that jams the membrane (§V-A: 0 kPa soft, 44 kPa jammed)."""

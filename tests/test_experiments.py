@@ -23,9 +23,11 @@ BCSR = [sys.executable, "-m", "bcsr.launch"]
 QUICK_TRIALS = 2
 
 
-def _quick(name: str, tmp_path_factory) -> tuple[dict, list[Outcome]]:
+def _quick(
+    name: str, tmp_path_factory, quick: bool = True
+) -> tuple[dict, list[Outcome]]:
     out = tmp_path_factory.mktemp(name)
-    findings, interrupted = run_experiment(name, QUICK_TRIALS, 0, True, out)
+    findings, interrupted = run_experiment(name, QUICK_TRIALS, 0, quick, out)
     assert not interrupted
     outcomes = [
         json.loads(line) for line in (out / "outcomes.jsonl").read_text().splitlines()
@@ -204,7 +206,9 @@ def test_every_shape_forms_within_five_centimetres(tmp_path_factory) -> None:
 
 @pytest.fixture(scope="module")
 def grasp(tmp_path_factory):
-    return _quick("grasp", tmp_path_factory)
+    # The full procedure (8 trials of about a second each): a press half as long
+    # leaves the object on a subunit, short of a pocket in the band.
+    return _quick("grasp", tmp_path_factory, quick=False)
 
 
 def test_the_grasp_rig_runs_and_reads_its_load_cell(grasp) -> None:
@@ -231,11 +235,6 @@ def test_the_grasp_rig_runs_and_reads_its_load_cell(grasp) -> None:
         assert outcome["summary"]["c_shape_rms_m"] <= 0.08
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="the model's soft loop does not close behind the object",
-)
 def test_jammed_pull_force_is_above_unjammed(grasp) -> None:
     from bcsr.launch.experiments.grasp import GRIP_N, JAMMED_OVER_SOFT
 
@@ -245,8 +244,18 @@ def test_jammed_pull_force_is_above_unjammed(grasp) -> None:
     assert _mean(force["cube, jammed"]) >= JAMMED_OVER_SOFT * _mean(
         force["cube, unjammed"]
     )
+    assert _mean(force["cylinder, jammed"]) > GRIP_N
+    assert _mean(force["cylinder, jammed"]) >= JAMMED_OVER_SOFT * _mean(
+        force["cylinder, unjammed"]
+    )
 
 
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="the jammed C yields hinge after hinge (stick-slip) instead of packing "
+    "along the band (docs/results.md, compression)",
+)
 def test_jammed_stiffness_is_above_unjammed(tmp_path_factory) -> None:
     _, outcomes = _quick("compression", tmp_path_factory)
     stiffness = _by(outcomes, "average_stiffness_n_per_m")

@@ -585,15 +585,8 @@ def _contact_share(simulation, body: pymunk.Body, shape: str) -> float:
     return touching / len(angles)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="the model's membrane is one rigid 18 cm capsule per span: it cannot wrap "
-    "a 5 cm object (docs/physics.md, What the model leaves out)",
-)
-@pytest.mark.parametrize("shape", ["cylinder", "cube"])
-def test_the_soft_membrane_wraps_an_object_pressed_into_it(shape: str) -> None:
-    """Issue #12: pressed in with jamming off, contact over a third of the perimeter."""
+def _pressed_into_the_band(shape: str):
+    """A soft loop with ``shape`` pressed into subunit 0's side for 8 s; and outward."""
     from bcsr.world.physics.simulation import Simulation
 
     state = Simulation().state()
@@ -608,4 +601,49 @@ def test_the_soft_membrane_wraps_an_object_pressed_into_it(shape: str) -> None:
     for _ in range(80):
         simulation.step(vibrate, np.zeros(12, dtype=bool))
     assert arena.body is not None
+    return simulation, arena, outward
+
+
+@pytest.mark.parametrize("shape", ["cylinder", "cube"])
+def test_the_soft_membrane_wraps_an_object_pressed_into_it(shape: str) -> None:
+    """Issue #12: pressed in with jamming off, contact over a third of the perimeter.
+
+    The band's width gives way: what sinks into its outline is wrapped by its skin.
+    """
+    simulation, arena, _ = _pressed_into_the_band(shape)
     assert _contact_share(simulation, arena.body, shape) >= 1.0 / 3.0
+
+
+def _from_band_centreline_m(body: pymunk.Body, point, parameters) -> float:
+    """Distance from ``point`` to ``body``'s stretch of band centreline."""
+    local = body.world_to_local(point)
+    half = parameters.subunit_spacing_m / 2.0
+    return math.hypot(local.x, max(0.0, abs(local.y) - half))
+
+
+@pytest.mark.parametrize("shape", ["cylinder", "cube"])
+def test_the_jammed_membrane_holds_its_wrap_and_the_soft_one_lets_go(shape) -> None:
+    """Issue #12: jammed on the object, the band holds it against a 3 N pull; soft,
+    the same pull takes it away."""
+    moved_m = {}
+    for jammed in (True, False):
+        simulation, arena, outward = _pressed_into_the_band(shape)
+        pumps = np.full(12, jammed)
+        vibrate = np.zeros(12, dtype=np.int8)
+        for _ in range(60):  # the full 5 s transition, still pressing
+            simulation.step(vibrate, pumps)
+        # Measured in the frame of the band segment it sits deepest in.
+        subunit = min(
+            simulation.robot.subunits,
+            key=lambda body: _from_band_centreline_m(
+                body, arena.body.position, simulation.robot_parameters
+            ),
+        )
+        before = np.array(subunit.world_to_local(arena.body.position))
+        arena.push = tuple(3.0 * outward)
+        for _ in range(30):
+            simulation.step(vibrate, pumps)
+        after = np.array(subunit.world_to_local(arena.body.position))
+        moved_m[jammed] = float(np.linalg.norm(after - before))
+    assert moved_m[True] < 0.005
+    assert moved_m[False] > 0.05

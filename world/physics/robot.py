@@ -22,22 +22,29 @@ import pymunk
 import pymunk.batch
 from numpy.typing import NDArray
 
+from bcsr.world.physics.band import CORE_RADIUS_M, Band
 from bcsr.world.physics.floor import DRIVING, FAILED, VIBRATING, FloorForces
 from bcsr.world.physics.layout import LoopLayout
 from bcsr.world.physics.parameters import RobotParameters
 
-SUBUNIT_CATEGORY = 0b001
-MEMBRANE_CATEGORY = 0b010
-SCENERY_CATEGORY = 0b100
-"""Collision categories. The membrane touches itself and the scenery: the loop cannot
-fold through itself, and two subunits' membrane pieces meeting is what limits bending
-in the paper's model (§IV). Neighbours are hinged and never collide. The subunit's own
-body, inside the membrane's width, touches only scenery."""
+SUBUNIT_CATEGORY = 0b00001
+MEMBRANE_CATEGORY = 0b00010
+SCENERY_CATEGORY = 0b00100
+CORE_CATEGORY = 0b01000
+SHELL_CATEGORY = 0b10000
+"""Collision categories. The membrane's full outline touches only itself: the loop
+cannot fold through itself, and two subunits' membrane pieces meeting is what limits
+bending in the paper's model (§IV). Neighbours are hinged and never collide. Scenery
+meets the band's core (its width gives way while soft), the jammed band's shell while
+jammed (``band.py``), and the subunit's own body, which sits in the band at its
+centreline (§II-B)."""
 
 SUBUNIT_FILTER = pymunk.ShapeFilter(categories=SUBUNIT_CATEGORY, mask=SCENERY_CATEGORY)
 MEMBRANE_FILTER = pymunk.ShapeFilter(
-    categories=MEMBRANE_CATEGORY, mask=MEMBRANE_CATEGORY | SCENERY_CATEGORY
+    categories=MEMBRANE_CATEGORY, mask=MEMBRANE_CATEGORY
 )
+CORE_FILTER = pymunk.ShapeFilter(categories=CORE_CATEGORY, mask=SCENERY_CATEGORY)
+SHELL_FILTER = pymunk.ShapeFilter(categories=SHELL_CATEGORY, mask=SCENERY_CATEGORY)
 SCENERY_FILTER = pymunk.ShapeFilter(categories=SCENERY_CATEGORY)
 
 CONTACT_FRICTION = 0.5
@@ -64,6 +71,7 @@ class Robot:
         n = p.subunit_count
         half_side = p.subunit_spacing_m / 2.0
         self.subunits: list[pymunk.Body] = []
+        outlines: list[pymunk.Segment] = []
         for i in range(n):
             body = pymunk.Body()
             body.position = tuple(layout.subunit_positions_m[i])
@@ -79,8 +87,12 @@ class Robot:
             membrane.mass = p.membrane_mass_per_subunit_kg
             membrane.friction = CONTACT_FRICTION
             membrane.filter = MEMBRANE_FILTER
-            space.add(body, subunit, membrane)
+            core = pymunk.Segment(body, (0, -half_side), (0, half_side), CORE_RADIUS_M)
+            core.friction = CONTACT_FRICTION
+            core.filter = CORE_FILTER
+            space.add(body, subunit, membrane, core)
             self.subunits.append(body)
+            outlines.append(membrane)
 
         limit = p.hinge_bend_limit_rad
         rest = 2.0 * math.pi / n  # the membrane's natural shape is the circle
@@ -121,6 +133,9 @@ class Robot:
         self._packing = np.ones(n)
         self._packing_known = False
         self._table = _BodyTable(space, self.subunits)
+        self.band = Band(
+            space, outlines, SHELL_FILTER, SCENERY_CATEGORY, CONTACT_FRICTION
+        )
         self._floor = FloorForces(
             p,
             np.array([body.mass for body in self.subunits]),
@@ -154,6 +169,7 @@ class Robot:
         if level != self._jam_level:
             self._jam_level = level
             self._apply_clutches()
+            self.band.set_jam_level(level)
 
     def update_packing(self, headings_rad: NDArray[np.float64]) -> None:
         """Take each hinge's bending, once a control period, for its granules' packing.

@@ -86,8 +86,9 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         "way sheds the load the others held. The real band packs along its whole "
         "length as it buckles (§V-A), which one capsule per span cannot. The "
         "reading is not converged in the contact tolerance either: over 5 trials "
-        "the stiffness ratio is 2.7, 1.9, 3.7 and 5.5× at a collision slop of 0.5, "
-        "1, 3 and 10 mm (docs/physics.md)."
+        "the stiffness ratio is 1.0, 1.8, 1.7, 4.1 and 2.2× at a collision slop of "
+        "0.5, 1, 3, 10 and 100 mm, and 1, 3, 2, 4 and 3 trials stiffen, so neither "
+        "claim's outcome is robust (docs/physics.md)."
     )
     claims = [
         Claim(

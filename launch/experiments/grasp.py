@@ -78,20 +78,20 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         force.get("cylinder, jammed", nan)[0],
         force.get("cylinder, unjammed", nan)[0],
     )
-    no_grip = (
-        "The model's membrane cannot get behind a 5 cm object. Approached in a C "
-        "(the shape law's C, its mouth toward the object) and closed on it by "
-        "tracking, the C touches only the object's near side: the subunits either "
-        "side of it stay a span apart, 18 cm pieces that bend only at their hinges, "
-        "so nothing closes behind it and pulling away leaves it where it is (the "
-        "load cell reads a brief brush, then the object's own friction holding it "
-        "at rest). A prototype of finer membranes (several links per span, a free "
-        "edge, granular fill springs; docs/physics.md) wrapped the near side, up to "
-        "half the perimeter, and still pulled nothing: vacuum jamming also contracts "
-        "the tube onto its grains and the object, and granules pushed aside bulge "
-        "the tube's flanks around it, as in the universal gripper; a model of rigid "
-        "links has neither force."
-    )
+    no_grip = {
+        "jammed": "The jammed pockets hold (docs/physics.md, The band against "
+        "scenery), so a miss here is an object that never sank into the band: "
+        "the C pressed it onto a subunit, which sits in the band at its centreline "
+        "and stops it short of a pocket.",
+        "order": "Every jammed pocket holds more than the whegs can pull (30–110 N "
+        "against 12 × 1.6 N), so the pull is the robot's traction and where the "
+        "object landed, not the grip; the paper's cube wins by its edges gripping "
+        "better (§V-B), a difference that only shows where the grip limits the pull.",
+        "largest": "A reading above what twelve whegs can pull is not a grip: it is "
+        "a jammed hinge gaping under the load (57 mm at the solver's 10 iterations, "
+        "2 mm at 80; docs/physics.md, Time), which jerks the object. The plateaus of "
+        "the pulls are 8–14 N.",
+    }
     largest = max((t for _, _, t in force.values()), default=float("nan"))
     claims = [
         Claim(
@@ -105,7 +105,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             and cyl_j > GRIP_N
             and cube_j >= JAMMED_OVER_SOFT * cube_s
             and cyl_j >= JAMMED_OVER_SOFT * cyl_s,
-            no_grip,
+            no_grip["jammed"],
         ),
         Claim(
             "cube at least the cylinder",
@@ -113,7 +113,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             f"jammed cube ≥ jammed cylinder, and above {GRIP_N:.2f} N",
             f"{cube_j:.2f} vs {cyl_j:.2f} N",
             cube_j > GRIP_N and cube_j >= cyl_j,
-            no_grip,
+            no_grip["order"],
         ),
         Claim(
             "limited by traction",
@@ -121,7 +121,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             f"largest pull in [{PULL_RANGE_N[0]:g}, N × f_w = {limit_n:.1f}] N",
             f"largest {largest:.2f} N",
             PULL_RANGE_N[0] <= largest <= limit_n,
-            no_grip,
+            no_grip["largest"],
         ),
     ]
     return Findings(

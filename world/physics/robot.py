@@ -72,6 +72,11 @@ class Robot:
         half_side = p.subunit_spacing_m / 2.0
         self.subunits: list[pymunk.Body] = []
         outlines: list[pymunk.Segment] = []
+        # The arena is built first. With no scenery (the open floor) the cores would
+        # meet nothing, and at N = 96 they cost 8 % of the physics' time.
+        has_scenery = any(
+            shape.filter.categories & SCENERY_CATEGORY for shape in space.shapes
+        )
         for i in range(n):
             body = pymunk.Body()
             body.position = tuple(layout.subunit_positions_m[i])
@@ -87,10 +92,14 @@ class Robot:
             membrane.mass = p.membrane_mass_per_subunit_kg
             membrane.friction = CONTACT_FRICTION
             membrane.filter = MEMBRANE_FILTER
-            core = pymunk.Segment(body, (0, -half_side), (0, half_side), CORE_RADIUS_M)
-            core.friction = CONTACT_FRICTION
-            core.filter = CORE_FILTER
-            space.add(body, subunit, membrane, core)
+            space.add(body, subunit, membrane)
+            if has_scenery:
+                core = pymunk.Segment(
+                    body, (0, -half_side), (0, half_side), CORE_RADIUS_M
+                )
+                core.friction = CONTACT_FRICTION
+                core.filter = CORE_FILTER
+                space.add(core)
             self.subunits.append(body)
             outlines.append(membrane)
 

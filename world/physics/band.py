@@ -94,10 +94,11 @@ def pocket_force_n(wrapped_m: float, contact_friction: float) -> float:
 
 
 class Band:
-    """The band's jammed shell and pockets for the loop's ``bodies`` in ``space``.
+    """The band's jammed shell and pockets, in ``space``.
 
-    ``outlines`` are the band's full-width capsules, one per body; the shell copies
-    them with ``shell_filter`` while jammed.
+    ``outlines`` are the band's full-width capsules, one per subunit body; the shell
+    copies them with ``shell_filter`` while jammed. ``scenery_category`` says which
+    shapes are scenery, and ``contact_friction`` is the skin's friction on them.
     """
 
     def __init__(

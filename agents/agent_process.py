@@ -223,13 +223,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Subscribe before announcing ourselves, so the first frame after the world
         # sees our token reaches us.
         agent = Agent(session, keys, arguments.id, arguments.watchdog)
-        token = session.liveliness().declare_token(token_key)
 
         def stop(signum: int, frame: object) -> None:
             agent.stop()
 
+        # Before the token: whoever sees it may stop us at once, and must find us
+        # ready to stop cleanly.
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, stop)
+        token = session.liveliness().declare_token(token_key)
         log.info("joined robot %s as subunit %d", arguments.robot, arguments.id)
         try:
             agent.run()

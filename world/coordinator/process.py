@@ -187,15 +187,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, ConnectionError) as error:
         parser.error(str(error))
     with session:
+        stop_requested = threading.Event()
+        coordinator: Coordinator | None = None
+
+        def stop(signum: int, frame: object) -> None:
+            stop_requested.set()
+            if coordinator is not None:
+                coordinator.stop()
+
+        # Before the coordinator announces itself (its liveliness token): whoever
+        # sees the token may stop it at once, and must find it ready to stop cleanly.
+        signal.signal(signal.SIGTERM, stop)
+        signal.signal(signal.SIGINT, stop)
         coordinator = Coordinator(
             session, keys, task, options.max_time_s, options.simulation.control_period_s
         )
-
-        def stop(signum: int, frame: object) -> None:
+        if stop_requested.is_set():
             coordinator.stop()
-
-        signal.signal(signal.SIGTERM, stop)
-        signal.signal(signal.SIGINT, stop)
         try:
             summary = coordinator.run()
         finally:

@@ -10,6 +10,7 @@ import argparse
 import math
 import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from bcsr.agents import protocol
@@ -115,8 +116,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     expected = set(range(options.subunits)) - set(options.failed)
     with session:
+        stop_requested = threading.Event()
+        running: WorldProcess | None = None
+
+        def stop(signum: int, frame: object) -> None:
+            stop_requested.set()
+            if running is not None:
+                running.running = False
+                running.presence.wake()
+
+        # Before the world announces itself (its liveliness token): whoever sees the
+        # token may stop it at once, and must find it ready to stop cleanly.
+        signal.signal(signal.SIGTERM, stop)
+        signal.signal(signal.SIGINT, stop)
+        world: WorldProcess
         if arguments.serve:
-            world: WorldProcess = EpisodeServer(
+            world = EpisodeServer(
                 session,
                 keys,
                 options,
@@ -135,13 +150,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 recorder,
                 lockstep_timeout_s=arguments.lockstep_timeout,
             )
-
-        def stop(signum: int, frame: object) -> None:
+        running = world
+        if stop_requested.is_set():
             world.running = False
-            world.presence.wake()
-
-        signal.signal(signal.SIGTERM, stop)
-        signal.signal(signal.SIGINT, stop)
         try:
             if isinstance(world, EpisodeServer):
                 world.serve(arguments.join_timeout)

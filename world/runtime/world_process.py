@@ -117,19 +117,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     expected = set(range(options.subunits)) - set(options.failed)
     with session:
         stop_requested = threading.Event()
-        running: WorldProcess | None = None
+        world: WorldProcess | None = None
 
         def stop(signum: int, frame: object) -> None:
             stop_requested.set()
-            if running is not None:
-                running.running = False
-                running.presence.wake()
+            if world is not None:
+                world.running = False
+                world.presence.wake()
 
         # Before the world announces itself (its liveliness token): whoever sees the
         # token may stop it at once, and must find it ready to stop cleanly.
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, stop)
-        world: WorldProcess
         if arguments.serve:
             world = EpisodeServer(
                 session,
@@ -150,7 +149,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                 recorder,
                 lockstep_timeout_s=arguments.lockstep_timeout,
             )
-        running = world
         if stop_requested.is_set():
             world.running = False
         try:

@@ -72,8 +72,9 @@ class Robot:
         half_side = p.subunit_spacing_m / 2.0
         self.subunits: list[pymunk.Body] = []
         outlines: list[pymunk.Segment] = []
-        # The arena is built first. With no scenery (the open floor) the cores would
-        # meet nothing, and at N = 96 they cost 8 % of the physics' time.
+        # The arena is built first. With no scenery (the open floor) the band's cores
+        # and shell would meet nothing, and at N = 96 the cores cost 8 % of the
+        # physics' time.
         has_scenery = any(
             shape.filter.categories & SCENERY_CATEGORY for shape in space.shapes
         )
@@ -142,8 +143,11 @@ class Robot:
         self._packing = np.ones(n)
         self._packing_known = False
         self._table = _BodyTable(space, self.subunits)
-        self.band = Band(
-            space, outlines, SHELL_FILTER, SCENERY_CATEGORY, CONTACT_FRICTION
+        # Like the cores, the band's shell and pockets only act on scenery.
+        self.band = (
+            Band(space, outlines, SHELL_FILTER, SCENERY_CATEGORY, CONTACT_FRICTION)
+            if has_scenery
+            else None
         )
         self._floor = FloorForces(
             p,
@@ -178,7 +182,8 @@ class Robot:
         if level != self._jam_level:
             self._jam_level = level
             self._apply_clutches()
-            self.band.set_jam_level(level)
+            if self.band is not None:
+                self.band.set_jam_level(level)
 
     def update_packing(self, headings_rad: NDArray[np.float64]) -> None:
         """Take each hinge's bending, once a control period, for its granules' packing.

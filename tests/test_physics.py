@@ -175,14 +175,36 @@ class _EvenPull(Arena):
             body.apply_force_at_world_point((share, 0.0), body.position)
 
 
-def test_a_jammed_ring_with_failed_subunits_creeps_under_a_small_pull() -> None:
+# The paper's §IV membrane (one joint per span, the default) and the finer one
+# (``RobotParameters.membrane_links_per_span``), with the solver passes it needs.
+MEMBRANES = {
+    "one-joint-per-span": ({}, SimulationParameters()),
+    "three-joints-per-span": (
+        {"membrane_links_per_span": 2},
+        SimulationParameters(solver_iterations=25),
+    ),
+}
+
+
+def _membrane_options(membrane: str, **options) -> ScenarioOptions:
+    robot_params, simulation = MEMBRANES[membrane]
+    return ScenarioOptions(robot_params=robot_params, simulation=simulation, **options)
+
+
+@pytest.mark.parametrize("membrane", MEMBRANES)
+def test_a_jammed_ring_with_failed_subunits_creeps_under_a_small_pull(
+    membrane: str,
+) -> None:
     """No stiction while the lifters vibrate: failed subunits creep with the ring.
 
     Six failed (1.6 N each) and six vibrating (0.76 N) hold 14.2 N by Coulomb; a 1 N
-    pull moves the jammed ring where Σ f_i v / (v + v_s) = 1 N.
+    pull moves the jammed ring where Σ f_i v / (v + v_s) = 1 N. With light membrane
+    links a jammed ring once blew up here (clutches on the links' own joints).
     """
     failed = (0, 2, 4, 6, 8, 10)
-    simulation, _ = build(ScenarioOptions(seed=0, start_jammed=True, failed=failed))
+    simulation, _ = build(
+        _membrane_options(membrane, seed=0, start_jammed=True, failed=failed)
+    )
     arena = _EvenPull(total_n=1.0)
     arena.bodies = simulation.robot.subunits
     simulation.arena = arena
@@ -198,6 +220,7 @@ def test_a_jammed_ring_with_failed_subunits_creeps_under_a_small_pull() -> None:
     total = 6 * p.failed_friction_n + 6 * p.vibrating_friction_n
     creep = p.vibration_slip_speed_mps / (total - 1.0)
     assert speed == pytest.approx(creep, rel=0.1)
+    assert _hinge_gaps_m(simulation) < 0.002
 
 
 # ------------------------------------------------------------------ the loop
@@ -208,6 +231,7 @@ def _hinge_gaps_m(simulation) -> float:
         for c in simulation.space.constraints
         if isinstance(c, pymunk.PivotJoint)
         and c.a.body_type == c.b.body_type == pymunk.Body.DYNAMIC
+        and c.max_bias == math.inf  # not a jammed span's weld or a pocket: they yield
     ]
     return max(gaps)
 
@@ -279,8 +303,33 @@ def test_same_seed_same_trajectory_other_seed_other_trajectory() -> None:
     assert not np.allclose(first, other)
 
 
-def test_hinges_stay_closed_and_within_bending_limits() -> None:
-    simulation, task = build(ScenarioOptions(seed=2, align=True))
+def _joints_within_their_limits(simulation, tolerance_rad: float) -> bool:
+    return all(
+        joint.min - tolerance_rad
+        <= joint.b.angle - joint.a.angle
+        <= joint.max + tolerance_rad
+        for joint in simulation.space.constraints
+        if isinstance(joint, pymunk.RotaryLimitJoint)
+    )
+
+
+@pytest.mark.parametrize(
+    "membrane",
+    [
+        "one-joint-per-span",
+        pytest.param(
+            "three-joints-per-span",
+            marks=pytest.mark.xfail(
+                strict=True,
+                raises=AssertionError,
+                reason="the 11 g links' joints overshoot their 30° limits by up to "
+                "19° at the 25 ms step (docs/physics.md, a finer membrane)",
+            ),
+        ),
+    ],
+)
+def test_hinges_stay_closed_and_within_bending_limits(membrane: str) -> None:
+    simulation, task = build(_membrane_options(membrane, seed=2, align=True))
     from bcsr.agents.policy import decide_all
 
     state = simulation.state()
@@ -299,7 +348,34 @@ def test_hinges_stay_closed_and_within_bending_limits() -> None:
             np.exp(1j * (state.headings_rad - np.roll(state.headings_rad, 1)))
         )
         assert np.abs(bending).max() <= limit + 0.02
+    assert _joints_within_their_limits(simulation, 0.02)
     assert _hinge_gaps_m(simulation) < 0.002
+
+
+@pytest.mark.parametrize("subunits", [6, 12, 96])
+@pytest.mark.parametrize("start", ["circle", "line"])
+def test_a_finer_membrane_is_built_closed_with_each_span_bent_over_its_joints(
+    subunits: int, start: str
+) -> None:
+    """Three joints per span share the span's bending and its ±90° limit."""
+    from bcsr.world.physics.simulation import Simulation
+
+    parameters = RobotParameters(subunit_count=subunits, membrane_links_per_span=2)
+    simulation = Simulation(robot=parameters, start=start)
+    assert len(simulation.space.bodies) == 3 * subunits
+    assert _hinge_gaps_m(simulation) < 1e-9
+    # Each joint's limit is a third of the span's, and the layout respects it.
+    joint_limits = [
+        joint.max - joint.min
+        for joint in simulation.space.constraints
+        if isinstance(joint, pymunk.RotaryLimitJoint)
+    ]
+    np.testing.assert_allclose(joint_limits, 2.0 * parameters.hinge_bend_limit_rad / 3)
+    assert _joints_within_their_limits(simulation, 1e-9)
+    # The subunits' headings still turn by the layout's span angles.
+    headings = simulation.state().headings_rad
+    bending = np.angle(np.exp(1j * (headings - np.roll(headings, 1))))
+    np.testing.assert_allclose(bending, simulation.layout.turning_rad, atol=1e-9)
 
 
 def test_trajectory_converges_as_the_step_shrinks() -> None:
@@ -585,18 +661,20 @@ def _contact_share(simulation, body: pymunk.Body, shape: str) -> float:
     return touching / len(angles)
 
 
-def _pressed_into_the_band(shape: str):
+def _pressed_into_the_band(shape: str, membrane: str = "one-joint-per-span"):
     """A soft loop with ``shape`` pressed into subunit 0's side for 8 s; and outward."""
     from bcsr.world.physics.simulation import Simulation
 
-    state = Simulation().state()
+    robot_params, parameters = MEMBRANES[membrane]
+    robot_parameters = RobotParameters(**robot_params)
+    state = Simulation(robot_parameters, parameters).state()
     # Press at the middle of subunit 0's side of the loop, from outside.
     outward = np.array(
         [math.cos(state.headings_rad[0]), math.sin(state.headings_rad[0])]
     )
     start = state.positions_m[0] + outward * (0.05 + 0.025 + 0.002)
     arena = _PressedObject(shape, tuple(start), tuple(-2.0 * outward))
-    simulation = Simulation(arena=arena)
+    simulation = Simulation(robot_parameters, parameters, arena=arena)
     vibrate = np.zeros(12, dtype=np.int8)
     for _ in range(80):
         simulation.step(vibrate, np.zeros(12, dtype=bool))
@@ -604,13 +682,16 @@ def _pressed_into_the_band(shape: str):
     return simulation, arena, outward
 
 
+@pytest.mark.parametrize("membrane", MEMBRANES)
 @pytest.mark.parametrize("shape", ["cylinder", "cube"])
-def test_the_soft_membrane_wraps_an_object_pressed_into_it(shape: str) -> None:
+def test_the_soft_membrane_wraps_an_object_pressed_into_it(
+    shape: str, membrane: str
+) -> None:
     """Issue #12: pressed in with jamming off, contact over a third of the perimeter.
 
     The band's width gives way: what sinks into its outline is wrapped by its skin.
     """
-    simulation, arena, _ = _pressed_into_the_band(shape)
+    simulation, arena, _ = _pressed_into_the_band(shape, membrane)
     assert _contact_share(simulation, arena.body, shape) >= 1.0 / 3.0
 
 
@@ -621,13 +702,16 @@ def _from_band_centreline_m(body: pymunk.Body, point, parameters) -> float:
     return math.hypot(local.x, max(0.0, abs(local.y) - half))
 
 
+@pytest.mark.parametrize("membrane", MEMBRANES)
 @pytest.mark.parametrize("shape", ["cylinder", "cube"])
-def test_the_jammed_membrane_holds_its_wrap_and_the_soft_one_lets_go(shape) -> None:
+def test_the_jammed_membrane_holds_its_wrap_and_the_soft_one_lets_go(
+    shape: str, membrane: str
+) -> None:
     """Issue #12: jammed on the object, the band holds it against a 3 N pull; soft,
     the same pull takes it away."""
     moved_m = {}
     for jammed in (True, False):
-        simulation, arena, outward = _pressed_into_the_band(shape)
+        simulation, arena, outward = _pressed_into_the_band(shape, membrane)
         pumps = np.full(12, jammed)
         vibrate = np.zeros(12, dtype=np.int8)
         for _ in range(60):  # the full 5 s transition, still pressing
@@ -647,3 +731,9 @@ def test_the_jammed_membrane_holds_its_wrap_and_the_soft_one_lets_go(shape) -> N
         moved_m[jammed] = float(np.linalg.norm(after - before))
     assert moved_m[True] < 0.005
     assert moved_m[False] > 0.05
+
+
+@pytest.mark.parametrize("links", [-1, 1.5, math.nan])
+def test_membrane_links_per_span_must_be_a_whole_non_negative_number(links) -> None:
+    with pytest.raises(ValueError, match="membrane_links_per_span"):
+        RobotParameters(membrane_links_per_span=links)

@@ -1,12 +1,12 @@
-"""Poses of the loop's subunits for a given bending of its hinges.
+"""Poses of the loop's subunits and membrane links for a given bending of its spans.
 
-Seen from above, the membrane between two subunits is two rigid links joined by a
-joint (§IV, Fig 5): each link is fixed to its subunit (a subunit's heading is fixed with
-respect to the membrane) and the two meet at a hinge midway between the subunits. So
-the loop is a closed polygon: subunit i is the side from hinge i to hinge i + 1, of
-length 18 cm, with its centre at the side's middle. Hinge h turns the path by
-``turning_rad[h]`` (positive: left). A counter-clockwise loop turns by 2π in all, and a
-subunit's heading is its outward normal, the side's direction rotated by −90°.
+Seen from above, subunit i carries the membrane across its own mount, a straight piece
+centred on it whose direction is the subunit's heading rotated by +90°. Between two
+mounts the membrane is ``membrane_links_per_span`` rigid links, joined to each other and
+to the mounts by joints (§IV models a span as two links and one joint; the default is
+finer, see ``RobotParameters.membrane_links_per_span``). Span i, the one before subunit
+i, turns the path by ``turning_rad[i]`` (positive: left), shared equally by its joints.
+A counter-clockwise loop turns by 2π in all.
 """
 
 import math
@@ -20,12 +20,19 @@ from bcsr.world.physics.parameters import RobotParameters
 
 @dataclass(frozen=True)
 class LoopLayout:
-    """World poses of every subunit and hinge, in metres and radians."""
+    """World poses of every subunit and membrane link, in metres and radians.
+
+    A body's angle is the direction of its membrane piece rotated by −90°: for a
+    subunit that is its heading. Angles run on continuously around the loop (the
+    links before subunit 0 continue from subunit N − 1), so neighbours' angles differ
+    by their joint's bending plus whole turns only where the loop closes.
+    """
 
     subunit_positions_m: NDArray[np.float64]  # (N, 2)
     subunit_headings_rad: NDArray[np.float64]  # (N,)
-    hinge_positions_m: NDArray[np.float64]  # (N, 2); hinge i is before subunit i
-    turning_rad: NDArray[np.float64]  # (N,), the bending each hinge was built with
+    link_positions_m: NDArray[np.float64]  # (N, K, 2): span i's links, before subunit i
+    link_angles_rad: NDArray[np.float64]  # (N, K)
+    turning_rad: NDArray[np.float64]  # (N,), the bending each span was built with
 
 
 def circle_turning(parameters: RobotParameters) -> NDArray[np.float64]:
@@ -57,30 +64,51 @@ def build_layout(
     center_m: tuple[float, float] = (0.0, 0.0),
     rotation_rad: float = 0.0,
 ) -> LoopLayout:
-    """March along the polygon, then place its subunits' centroid at ``center_m``.
+    """March along the membrane, then place its subunits' centroid at ``center_m``.
 
     Subunit 0 heads along ``rotation_rad``; the others follow counter-clockwise.
     """
     turning = np.asarray(turning_rad, dtype=float)
     n = parameters.subunit_count
     if turning.shape != (n,):
-        raise ValueError(f"need {n} hinge angles, got shape {turning.shape}")
+        raise ValueError(f"need {n} span angles, got shape {turning.shape}")
     limit = parameters.hinge_bend_limit_rad
     if np.any(np.abs(turning) > limit + 1e-9):
-        raise ValueError("a hinge is bent beyond the bending limit")
-    side = parameters.subunit_spacing_m
-    # Subunit i's side runs along directions[i]; subunit 0's heading is rotation_rad.
+        raise ValueError("a span is bent beyond the bending limit")
+    links = int(parameters.membrane_links_per_span)
+    mount = parameters.subunit_mount_length_m
+    link = parameters.membrane_link_length_m
+    # Subunit i's mount runs along directions[i]; subunit 0's heading is rotation_rad.
     directions = rotation_rad + math.pi / 2.0 - turning[0] + np.cumsum(turning)
-    steps = side * np.stack([np.cos(directions), np.sin(directions)], axis=1)
-    closure = float(np.linalg.norm(steps.sum(axis=0)))
+    # Span i starts along the previous mount's direction (continuous: span 0 continues
+    # from subunit N − 1) and each of its joints turns it by an equal share.
+    before = np.concatenate([[directions[-1] - 2.0 * math.pi], directions[:-1]])
+    share = turning / (links + 1)
+    link_directions = before[:, None] + share[:, None] * np.arange(1, links + 1)
+    link_steps = link * np.exp(1j * link_directions)  # (N, K), as x + iy
+    steps = (
+        mount / 2.0 * np.exp(1j * before)
+        + link_steps.sum(axis=1)
+        + mount / 2.0 * np.exp(1j * directions)
+    )  # steps[i]: from subunit i − 1's centre to subunit i's
+    closure = abs(steps.sum())
     if closure > 1e-9:
-        raise ValueError(f"hinge angles do not close the loop (gap {closure:.3g} m)")
-    hinges = np.concatenate([[[0.0, 0.0]], np.cumsum(steps, axis=0)[:-1]])
-    centres = hinges + steps / 2.0
-    offset = np.asarray(center_m, dtype=float) - centres.mean(axis=0)
+        raise ValueError(f"span angles do not close the loop (gap {closure:.3g} m)")
+    centres = np.concatenate([[0.0], np.cumsum(steps[1:])])
+    previous = np.roll(centres, 1)
+    link_centres = (
+        previous[:, None]
+        + mount / 2.0 * np.exp(1j * before)[:, None]
+        + np.cumsum(link_steps, axis=1)
+        - link_steps / 2.0
+    )
+    offset = complex(*center_m) - centres.mean()
+    centres = centres + offset
+    link_centres = link_centres + offset
     return LoopLayout(
-        subunit_positions_m=centres + offset,
+        subunit_positions_m=np.stack([centres.real, centres.imag], axis=1),
         subunit_headings_rad=directions - math.pi / 2.0,
-        hinge_positions_m=hinges + offset,
+        link_positions_m=np.stack([link_centres.real, link_centres.imag], axis=2),
+        link_angles_rad=link_directions - math.pi / 2.0,
         turning_rad=turning,
     )

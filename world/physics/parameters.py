@@ -13,7 +13,9 @@ from bcsr.agents import paper
 STANDARD_GRAVITY_MPS2 = 9.81
 
 
-ZERO_ALLOWED = frozenset({"motor_variation", "soft_membrane_floor_friction"})
+ZERO_ALLOWED = frozenset(
+    {"motor_variation", "soft_membrane_floor_friction", "membrane_links_per_span"}
+)
 """Parameters that may be zero: identical motors, a membrane that never drags."""
 
 
@@ -90,7 +92,19 @@ class RobotParameters:
     to, as the paper's simulation attaches the links to the subunits (§IV)."""
 
     hinge_bend_limit_rad: float = paper.MAX_BENDING_RAD
-    """Largest bending between neighbouring subunits, about 90° (§IV)."""
+    """Largest bending between neighbouring subunits, about 90° (§IV). The membrane
+    joints of one span share it equally: each of its ``membrane_links_per_span`` + 1
+    joints bends at most this over their number."""
+
+    membrane_links_per_span: float = 0
+    """Free membrane links between two subunits' mounts. 0 is the paper's §IV model:
+    each subunit carries half the membrane to either side, and the span bends at one
+    joint midway. With k ≥ 1 each subunit carries the membrane across its own mount
+    (its diameter) and the rest of the span is k rigid links, so the span bends at
+    k + 1 joints. The lab's own simulators use 2 and 7 bodies per gap
+    (``dmulroy/Boundary_constrained_sim``, ``eflopez1/SoftRobotRL-RAL2022``). Not yet
+    the default: a finer chain's trajectory does not converge in the physics step
+    (``docs/physics.md``, "A finer membrane")."""
 
     soft_bending_stiffness_nm_per_rad: float = 0.02
     """Weak elastic return of the soft membrane toward its natural loop shape. The paper
@@ -152,6 +166,38 @@ class RobotParameters:
             )
         if 2 * self.subunit_radius_m >= self.subunit_spacing_m:
             raise ValueError("subunits are wider than their spacing")
+        if self.membrane_links_per_span != int(self.membrane_links_per_span):
+            raise ValueError(
+                "membrane_links_per_span must be a whole number, got "
+                f"{self.membrane_links_per_span}"
+            )
+
+    @property
+    def subunit_mount_length_m(self) -> float:
+        """Length of membrane a subunit carries rigidly.
+
+        Its own diameter, or the whole span when the span has no free links.
+        """
+        if self.membrane_links_per_span == 0:
+            return self.subunit_spacing_m
+        return 2.0 * self.subunit_radius_m
+
+    @property
+    def membrane_link_length_m(self) -> float:
+        """Length of one free membrane link."""
+        links = max(int(self.membrane_links_per_span), 1)
+        return (self.subunit_spacing_m - self.subunit_mount_length_m) / links
+
+    @property
+    def joints_per_span(self) -> int:
+        """Membrane joints between two neighbouring subunits."""
+        return int(self.membrane_links_per_span) + 1
+
+    @property
+    def subunit_body_mass_kg(self) -> float:
+        """A subunit's body: the subunit and the membrane across its mount."""
+        share = self.subunit_mount_length_m / self.subunit_spacing_m
+        return self.subunit_mass_kg + share * self.membrane_mass_per_subunit_kg
 
     @property
     def loop_length_m(self) -> float:
@@ -184,7 +230,10 @@ class SimulationParameters:
     """
 
     solver_iterations: int = 10
-    """Chipmunk's default; enough for the loop's chain of hinges to stay closed."""
+    """Chipmunk's default; enough for the loop's chain of hinges to stay closed. A finer
+    membrane needs more (``RobotParameters.membrane_links_per_span``): with 2 links per
+    span, over 30 s of alignment at N = 12, joints came 54 mm apart at 10 iterations,
+    2.3 mm at 20 and 1.1 mm at 25 (``tests/test_physics.py`` asks for under 2 mm)."""
 
     collision_slop_m: float = 0.001
     """How far two shapes may overlap before the solver pushes them apart. Chipmunk's
@@ -213,7 +262,7 @@ def check_stable(robot: RobotParameters, simulation: SimulationParameters) -> No
     A driving subunit's soft-membrane drag is applied explicitly: stable while its
     slope at rest, drag / v_s, × step / mass stays below 2.
     """
-    mass = robot.subunit_mass_kg + robot.membrane_mass_per_subunit_kg
+    mass = robot.subunit_body_mass_kg
     drag = (
         robot.soft_membrane_floor_friction
         * robot.membrane_mass_per_subunit_kg

@@ -1,13 +1,19 @@
-"""The robot in a pymunk space: subunits, membrane hinges and jamming.
+"""The robot in a pymunk space: subunits, membrane joints and jamming.
 
 Top view, no gravity in the plane. Each subunit is one body: the subunit's disc and the
-halves of the two membrane links beside it (a subunit is fixed to the membrane), and
-neighbouring links meet at a hinge (§IV: two rigid links between two subunits,
-jointed). Each hinge has a RotaryLimitJoint at ±90° (§IV), a weak DampedRotarySpring
-toward the natural loop shape, and, while the membrane is jammed, a GearJoint "clutch"
-whose torque limit is the jam level times the yield torque times the granules'
-packing: jammed, each hinge holds its current angle until the bending moment exceeds
-that limit, which rises as the hinge is forced further (strain-stiffening).
+membrane it is fixed to. By default (the paper's §IV model: two rigid links between two
+subunits, jointed) that is the halves of the two spans beside it, and neighbours meet at
+one joint. With ``membrane_links_per_span`` k ≥ 1 a subunit carries the membrane across
+its own mount and k link bodies fill each span, so the span bends at k + 1 joints. Each
+joint has a RotaryLimitJoint (a share of the span's ±90°, §IV) and a weak
+DampedRotarySpring toward the natural loop shape.
+
+While the membrane is jammed a GearJoint "clutch" between neighbouring subunits holds
+each span's bending: its torque limit is the jam level times the yield torque times the
+granules' packing, so a span holds its angle until the bending moment exceeds that
+limit, which rises as the span is forced further (strain-stiffening). With links, a
+pivot formed at jam onset also holds the two subunits' relative position, with the same
+yield as a force.
 
 Nothing ties the robot to the floor: the whegs, the sliding friction and the soft
 membrane's drag are forces set before every physics step by ``floor.FloorForces``,
@@ -32,6 +38,7 @@ MEMBRANE_CATEGORY = 0b00010
 SCENERY_CATEGORY = 0b00100
 CORE_CATEGORY = 0b01000
 SHELL_CATEGORY = 0b10000
+MEMBRANE_COLLISION_TYPE = 2
 """Collision categories. The membrane's full outline touches only itself: the loop
 cannot fold through itself, and two subunits' membrane pieces meeting is what limits
 bending in the paper's model (§IV). Neighbours are hinged and never collide. Scenery
@@ -71,13 +78,36 @@ class Robot:
         n = p.subunit_count
         half_side = p.subunit_spacing_m / 2.0
         self.subunits: list[pymunk.Body] = []
-        outlines: list[pymunk.Segment] = []
         # The arena is built first. With no scenery (the open floor) the band's cores
         # and shell would meet nothing, and at N = 96 the cores cost 8 % of the
         # physics' time.
         has_scenery = any(
             shape.filter.categories & SCENERY_CATEGORY for shape in space.shapes
         )
+        mount_half = p.subunit_mount_length_m / 2.0
+        link_half = p.membrane_link_length_m / 2.0
+        links_per_span = int(p.membrane_links_per_span)
+        # The loop in order along the membrane: span 0's links, subunit 0, span 1's
+        # links, subunit 1, ... Each entry: body, half its membrane piece's length,
+        # and the span its joint with the entry before belongs to.
+        chain: list[tuple[pymunk.Body, float, int]] = []
+        pieces_of: dict[pymunk.Body, pymunk.Segment] = {}
+
+        def add_membrane(body: pymunk.Body, half: float, *shapes: pymunk.Shape) -> None:
+            # Local x is the heading, local y the membrane's direction around the loop.
+            piece = pymunk.Segment(body, (0, -half), (0, half), p.membrane_width_m / 2)
+            piece.mass = p.membrane_mass_per_subunit_kg * (half / half_side)
+            piece.friction = CONTACT_FRICTION
+            piece.filter = MEMBRANE_FILTER
+            piece.collision_type = MEMBRANE_COLLISION_TYPE
+            space.add(body, *shapes, piece)
+            if has_scenery:
+                core = pymunk.Segment(body, (0, -half), (0, half), CORE_RADIUS_M)
+                core.friction = CONTACT_FRICTION
+                core.filter = CORE_FILTER
+                space.add(core)
+            pieces_of[body] = piece
+
         for i in range(n):
             body = pymunk.Body()
             body.position = tuple(layout.subunit_positions_m[i])
@@ -86,51 +116,74 @@ class Robot:
             subunit.mass = p.subunit_mass_kg
             subunit.friction = CONTACT_FRICTION
             subunit.filter = SUBUNIT_FILTER
-            # Local x is the heading, local y the membrane's direction around the loop.
-            membrane = pymunk.Segment(
-                body, (0, -half_side), (0, half_side), p.membrane_width_m / 2.0
-            )
-            membrane.mass = p.membrane_mass_per_subunit_kg
-            membrane.friction = CONTACT_FRICTION
-            membrane.filter = MEMBRANE_FILTER
-            space.add(body, subunit, membrane)
-            if has_scenery:
-                core = pymunk.Segment(
-                    body, (0, -half_side), (0, half_side), CORE_RADIUS_M
-                )
-                core.friction = CONTACT_FRICTION
-                core.filter = CORE_FILTER
-                space.add(core)
+            add_membrane(body, mount_half, subunit)
             self.subunits.append(body)
-            outlines.append(membrane)
-
-        limit = p.hinge_bend_limit_rad
-        rest = 2.0 * math.pi / n  # the membrane's natural shape is the circle
-        self.clutches: list[pymunk.GearJoint] = []
-        headings = np.asarray(layout.subunit_headings_rad, dtype=float)
+        # Subunits first: their rows in pymunk's body table stay contiguous.
+        self.links: list[pymunk.Body] = []
         for i in range(n):
-            before, after = self.subunits[i - 1], self.subunits[i]
-            # after.angle − before.angle is hinge i's bending plus a whole turn where
-            # the loop closes (body angles are continuous around the loop, not wrapped).
-            whole_turns = headings[i] - headings[i - 1] - layout.turning_rad[i]
-            hinge = pymunk.PivotJoint(before, after, (0, half_side), (0, -half_side))
+            for k in range(links_per_span):
+                link = pymunk.Body()
+                link.position = tuple(layout.link_positions_m[i, k])
+                link.angle = float(layout.link_angles_rad[i, k])
+                add_membrane(link, link_half)
+                self.links.append(link)
+                chain.append((link, link_half, i))
+            chain.append((self.subunits[i], mount_half, i))
+        self.membrane_pieces = [pieces_of[body] for body, _, _ in chain]
+        outlines = self.membrane_pieces
+        # Pieces within one span of each other along the loop overlap where they
+        # bend (a 5 cm link is half the band's width): only the joints limit their
+        # bending, as between hinged neighbours. Chipmunk asks once per new contact.
+        if links_per_span:
+            position: dict[pymunk.Shape, int] = {
+                piece: j for j, piece in enumerate(self.membrane_pieces)
+            }
+            pieces = len(self.membrane_pieces)
+            reach = p.joints_per_span
+
+            def within_a_span(arbiter: pymunk.Arbiter, space: pymunk.Space, _) -> None:
+                first, second = arbiter.shapes
+                apart = abs(position[first] - position[second])
+                if min(apart, pieces - apart) <= reach:
+                    arbiter.process_collision = False
+
+            space.on_collision(
+                MEMBRANE_COLLISION_TYPE, MEMBRANE_COLLISION_TYPE, begin=within_a_span
+            )
+
+        limit = p.hinge_bend_limit_rad / p.joints_per_span
+        rest = 2.0 * math.pi / n / p.joints_per_span  # natural shape: the circle
+        stiffness = p.soft_bending_stiffness_nm_per_rad * p.joints_per_span
+        damping = p.soft_bending_damping_nms_per_rad * p.joints_per_span
+        for j, (after, after_half, span) in enumerate(chain):
+            before, before_half, _ = chain[j - 1]
+            bend = layout.turning_rad[span] / p.joints_per_span
+            # after.angle − before.angle is the joint's bending plus a whole turn
+            # where the loop closes (body angles run on around the loop).
+            turns = math.tau * round((after.angle - before.angle - bend) / math.tau)
+            hinge = pymunk.PivotJoint(before, after, (0, before_half), (0, -after_half))
             hinge.collide_bodies = False
             bend_limit = pymunk.RotaryLimitJoint(
-                before, after, whole_turns - limit, whole_turns + limit
+                before, after, turns - limit, turns + limit
             )
             # Chipmunk's rotary spring measures a.angle − b.angle (its limit joint
             # measures b − a), hence the sign.
             spring = pymunk.DampedRotarySpring(
-                before,
-                after,
-                -(whole_turns + rest),
-                p.soft_bending_stiffness_nm_per_rad,
-                p.soft_bending_damping_nms_per_rad,
+                before, after, -(turns + rest), stiffness, damping
             )
-            clutch = pymunk.GearJoint(before, after, 0.0, 1.0)
-            clutch.max_bias = 0.0  # hold the current angle: friction between grains
             space.add(hinge, bend_limit, spring)
+
+        # Jamming locks each span whole, between its two subunits: a clutch on their
+        # relative angle and, formed at jam onset, a pivot on their relative position
+        # (together a weld that yields). Locking the light links' own joints instead
+        # blows the loop up: Chipmunk warm-starts each clutch with last step's impulse,
+        # and a 2 N·m clutch impulse spins a 10 g link by over a thousand rad/s.
+        self.clutches: list[pymunk.GearJoint] = []
+        for i in range(n):
+            clutch = pymunk.GearJoint(self.subunits[i - 1], self.subunits[i], 0.0, 1.0)
+            clutch.max_bias = 0.0  # hold the current angle: friction between grains
             self.clutches.append(clutch)
+        self._welds: list[pymunk.PivotJoint] = []
 
         self._space = space
         self._modes = np.full(n, VIBRATING, dtype=np.int8)
@@ -213,15 +266,32 @@ class Robot:
         """
         level = self._jam_level
         if level > 0.0 and not self._clutches_in_space:
-            self._space.add(*self.clutches)
+            # With no links the span's own joint already ties the two subunits.
+            if self.links:
+                self._welds = [self._weld(i) for i in range(len(self.subunits))]
+            self._space.add(*self.clutches, *self._welds)
             self._clutches_in_space = True
         elif level == 0.0 and self._clutches_in_space:
-            self._space.remove(*self.clutches)
+            self._space.remove(*self.clutches, *self._welds)
+            self._welds = []
             self._clutches_in_space = False
         if level > 0.0:
             torque = (level * self.parameters.jam_yield_torque_nm) * self._packing
+            # The same granular yield as a force: the torque over half a span's arm.
+            force = torque / (self.parameters.subunit_spacing_m / 2.0)
             for clutch, limit in zip(self.clutches, torque.tolist(), strict=True):
                 clutch.max_force = limit
+            for weld, force_limit in zip(self._welds, force.tolist(), strict=False):
+                weld.max_force = force_limit
+
+    def _weld(self, span: int) -> pymunk.PivotJoint:
+        """A pivot holding span ``span``'s two subunits where they are now."""
+        before, after = self.subunits[span - 1], self.subunits[span]
+        middle = (before.position + after.position) / 2.0
+        weld = pymunk.PivotJoint(before, after, middle)
+        weld.collide_bodies = False
+        weld.max_bias = 0.0  # hold, as the clutch does, without pulling back
+        return weld
 
     @property
     def motor_stall_n(self) -> NDArray[np.float64]:

@@ -130,7 +130,13 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         ["condition", "max pull force N", "std N", "largest N"],
         rows,
         claims,
-        notes=common.errors(outcomes),
+        notes=[
+            *common.errors(outcomes),
+            "The largest reading is not robust, whether it lands in the target or "
+            "not: it is set by how far a jammed hinge gapes under the load "
+            "(docs/physics.md, Time, which gives a measured case), so a change at the "
+            "level of rounding moves it by newtons.",
+        ],
         settings={"objects": "0.5 kg, 5 cm", "load cell": "500 N/m tether"},
     )
 

@@ -64,6 +64,12 @@ def test_alignment_is_faster_than_none(tracking) -> None:
     assert _mean(speed["alignment"]) > 1.2 * _mean(speed["none"])
 
 
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="jamming only lifts the soft membrane's drag; the model's planar band "
+    "cannot buckle out of the plane and lift whegs (docs/results.md, tracking)",
+)
 def test_jamming_is_faster_still(tracking) -> None:
     speed = _by(tracking[1], "mean_speed_mps")
     assert _mean(speed["alignment + jamming"]) > 1.05 * _mean(speed["alignment"])

@@ -175,13 +175,13 @@ class _EvenPull(Arena):
             body.apply_force_at_world_point((share, 0.0), body.position)
 
 
-# The paper's §IV membrane (one joint per span, the default) and the finer one
-# (``RobotParameters.membrane_links_per_span``), with the solver passes it needs.
+# The default membrane (two links per span, three joints) and the paper's §IV one (one
+# joint per span), each with the solver passes it needs.
 MEMBRANES = {
-    "one-joint-per-span": ({}, SimulationParameters()),
-    "three-joints-per-span": (
-        {"membrane_links_per_span": 2},
-        SimulationParameters(solver_iterations=25),
+    "three-joints-per-span": ({}, SimulationParameters()),
+    "one-joint-per-span": (
+        {"membrane_links_per_span": 0},
+        SimulationParameters(solver_iterations=10),
     ),
 }
 
@@ -313,21 +313,7 @@ def _joints_within_their_limits(simulation, tolerance_rad: float) -> bool:
     )
 
 
-@pytest.mark.parametrize(
-    "membrane",
-    [
-        "one-joint-per-span",
-        pytest.param(
-            "three-joints-per-span",
-            marks=pytest.mark.xfail(
-                strict=True,
-                raises=AssertionError,
-                reason="the 11 g links' joints overshoot their 30° limits by up to "
-                "19° at the 25 ms step (docs/physics.md, a finer membrane)",
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("membrane", MEMBRANES)
 def test_hinges_stay_closed_and_within_bending_limits(membrane: str) -> None:
     simulation, task = build(_membrane_options(membrane, seed=2, align=True))
     from bcsr.agents.policy import decide_all
@@ -441,7 +427,9 @@ def test_failing_stops_drive_and_restoring_brings_it_back() -> None:
     assert _drift_m(simulation) > 0.02
     simulation.fail(range(12))
     assert simulation.failed.all()
-    _drift_m(simulation, ticks=10)  # the line's momentum dies out first
+    # The line's momentum dies out first: the links' joints settle over about 3 s
+    # (the one-joint membrane: 1 s), creeping 0.1, 0.05, 0.03 mm in successive seconds.
+    _drift_m(simulation, ticks=30)
     assert _drift_m(simulation) < 1e-4  # unpowered: no drive, no vibration
     simulation.restore([0, 1, 2, 3, 4, 5])
     assert simulation.failed.tolist() == [False] * 6 + [True] * 6
@@ -495,14 +483,15 @@ def test_jammed_loop_keeps_its_shape_under_a_load_that_deforms_it_soft() -> None
 
 def test_a_physics_step_too_long_for_the_motor_force_is_refused() -> None:
     with pytest.raises(ValueError, match="physics_substeps"):
-        build(ScenarioOptions(simulation=SimulationParameters(physics_substeps=3)))
+        build(ScenarioOptions(simulation=SimulationParameters(physics_substeps=1)))
 
 
 # ------------------------------------------------------------------ strain-stiffening
 def test_a_jammed_hinge_holds_more_the_further_it_has_bent_since_it_jammed() -> None:
     """Holding torque = jam level × yield torque × (1 + |bend − its jammed bend| / θ_p).
 
-    θ_p is ``jam_packing_bend_rad``, 0.2 rad.
+    θ_p is ``jam_packing_bend_rad``, 0.2 rad. The bend is the span's, between its two
+    subunits; each of the span's joints holds that torque (they are in series).
     """
     simulation, _ = build(ScenarioOptions(seed=None, start_jammed=True))
     robot = simulation.robot
@@ -515,8 +504,10 @@ def test_a_jammed_hinge_holds_more_the_further_it_has_bent_since_it_jammed() -> 
     bent = headings.copy()
     bent[3] += 0.1  # hinge 3 bends by +0.1 rad, hinge 4 by −0.1 rad
     robot.update_packing(bent)
-    expected = np.full(12, p.jam_yield_torque_nm)
-    expected[[3, 4]] *= 1.0 + 0.1 / p.jam_packing_bend_rad
+    by_span = np.full(12, p.jam_yield_torque_nm)
+    by_span[[3, 4]] *= 1.0 + 0.1 / p.jam_packing_bend_rad
+    expected = np.repeat(by_span, p.joints_per_span)  # the clutches in loop order
+    assert len(robot.clutches) == len(expected)
     np.testing.assert_allclose([c.max_force for c in robot.clutches], expected)
     robot.set_jam_level(0.5)
     np.testing.assert_allclose([c.max_force for c in robot.clutches], 0.5 * expected)
@@ -525,12 +516,6 @@ def test_a_jammed_hinge_holds_more_the_further_it_has_bent_since_it_jammed() -> 
     assert not any(c in simulation.space.constraints for c in robot.clutches)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="the jammed C yields hinge after hinge (stick-slip) instead of packing "
-    "along the band (docs/results.md, compression)",
-)
 def test_a_jammed_c_stiffens_as_the_plates_close() -> None:
     """Fig 7b: the slope of force against displacement rises over the compression."""
     from bcsr.launch.experiments.procedures import compression
@@ -617,7 +602,12 @@ class _PressedObject(Arena):
 
 
 def test_an_object_that_hits_the_membrane_is_pushed_back_out_of_it() -> None:
-    """Contacts leave at most the collision slop of overlap (1 mm, not pymunk's 0.1)."""
+    """An impact leaves about the collision slop of overlap (1 mm, not pymunk's 0.1).
+
+    Thrown at 0.5 m/s onto subunit 0 it rests there within 1.5 mm; pymunk's default
+    slop leaves 1.1 cm. Pressed on, it slides onto a membrane link, where Chipmunk's
+    iterations leave up to 3 mm against the light link (2.8 mm measured).
+    """
     from bcsr.world.physics.simulation import Simulation
 
     state = Simulation().state()
@@ -629,16 +619,25 @@ def test_an_object_that_hits_the_membrane_is_pushed_back_out_of_it() -> None:
     simulation = Simulation(arena=arena)
     assert arena.body is not None
     arena.body.velocity = tuple(-0.5 * outward)  # thrown in at 0.5 m/s
-    for _ in range(20):
-        simulation.step(np.zeros(12, dtype=np.int8), np.zeros(12, dtype=bool))
-    overlaps: list[float] = []
-    arena.body.each_arbiter(
-        lambda arbiter: overlaps.extend(
-            -point.distance for point in arbiter.contact_point_set.points
-        )
-    )
-    assert overlaps, "the object should rest against the membrane"
-    assert max(overlaps) <= 0.0015  # 1.1 cm with pymunk's default slop
+
+    def overlaps_m(ticks: int) -> dict[pymunk.Body, float]:
+        for _ in range(ticks):
+            simulation.step(np.zeros(12, dtype=np.int8), np.zeros(12, dtype=bool))
+        deepest: dict[pymunk.Body, float] = {}
+
+        def note(arbiter: pymunk.Arbiter) -> None:
+            touched = arbiter.shapes[1].body
+            for point in arbiter.contact_point_set.points:
+                deepest[touched] = max(deepest.get(touched, 0.0), -point.distance)
+
+        arena.body.each_arbiter(note)
+        assert deepest, "the object should rest against the membrane"
+        return deepest
+
+    on_impact = overlaps_m(10)
+    assert list(on_impact) == [simulation.robot.subunits[0]]
+    assert max(on_impact.values()) <= 0.0015  # 1.1 cm with pymunk's default slop
+    assert max(overlaps_m(30).values()) <= 0.003
 
 
 def _contact_share(simulation, body: pymunk.Body, shape: str) -> float:
@@ -661,7 +660,7 @@ def _contact_share(simulation, body: pymunk.Body, shape: str) -> float:
     return touching / len(angles)
 
 
-def _pressed_into_the_band(shape: str, membrane: str = "one-joint-per-span"):
+def _pressed_into_the_band(shape: str, membrane: str = "three-joints-per-span"):
     """A soft loop with ``shape`` pressed into subunit 0's side for 8 s; and outward."""
     from bcsr.world.physics.simulation import Simulation
 
@@ -737,3 +736,24 @@ def test_the_jammed_membrane_holds_its_wrap_and_the_soft_one_lets_go(
 def test_membrane_links_per_span_must_be_a_whole_non_negative_number(links) -> None:
     with pytest.raises(ValueError, match="membrane_links_per_span"):
         RobotParameters(membrane_links_per_span=links)
+
+
+def test_each_membrane_link_carries_its_armature_jammed_or_not() -> None:
+    """The solver's added moment stays on the links when the band's massless shell
+    joins them at jam onset (a shape with mass would make pymunk recompute it)."""
+    from bcsr.world.physics.simulation import Simulation
+
+    parameters = RobotParameters()
+    simulation = Simulation(arena="cube", jam_level=1.0)
+    links = simulation.robot.links
+    assert len(links) == 2 * parameters.subunit_count
+    for link in links:
+        own = pymunk.moment_for_segment(
+            link.mass,
+            (0, -parameters.membrane_link_length_m / 2),
+            (0, parameters.membrane_link_length_m / 2),
+            parameters.membrane_width_m / 2,
+        )
+        armature = parameters.membrane_link_armature_kgm2
+        assert link.moment == pytest.approx(own + armature)
+    assert simulation.robot.band is not None and simulation.robot.band.shells

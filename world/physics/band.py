@@ -108,12 +108,18 @@ class Band:
         shell_filter: pymunk.ShapeFilter,
         scenery_category: int,
         contact_friction: float,
+        pocket_bodies: list[pymunk.Body] | None = None,
     ) -> None:
         self._space = space
         self._outlines = outlines
         self._bodies: list[pymunk.Body] = [
             outline.body for outline in outlines if outline.body is not None
         ]
+        # The body each outline's pocket pivots on: by default its own. A light
+        # membrane link hands its pockets to a subunit of its span (jammed, the span
+        # is locked whole): a pivot of up to 100 N on an 11 g body is more than
+        # Chipmunk's iterations can hold, and it jerks the object.
+        self._pocket_bodies = pocket_bodies or self._bodies
         self._scenery_category = scenery_category
         self._friction = contact_friction
         self.shells: list[pymunk.Segment] = []
@@ -176,7 +182,7 @@ class Band:
             if wrapped_m == 0.0:
                 continue
             deepest = int(np.argmin(distance.min(axis=0)))
-            body = bodies[deepest]
+            body = self._pocket_bodies[deepest]
             pivot = pymunk.PivotJoint(
                 body, held, body.world_to_local(held.position), (0, 0)
             )

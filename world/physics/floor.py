@@ -24,7 +24,10 @@ The laws, in the subunit's frame (along its heading, across it):
   the ring around it is shaken by any vibrating subunit, plain Coulomb otherwise.
 - **Soft membrane.** While soft, the band drags on the floor with its own weight
   (``soft_membrane_floor_friction``); jamming lifts it, in proportion to the jam
-  level.
+  level. Each body carries the drag of the membrane it holds: a subunit its mount's,
+  a membrane link its own, in sliding and in spin (at the same mean lever arm as a
+  subunit's contact), regularised like a vibrating contact while any subunit
+  vibrates.
 """
 
 import math
@@ -34,8 +37,9 @@ from numpy.typing import NDArray
 
 from bcsr.world.physics.parameters import STANDARD_GRAVITY_MPS2, RobotParameters
 
-DRIVING, VIBRATING, FAILED = 0, 1, 2
-"""A subunit's floor contact, from its η and whether it failed."""
+DRIVING, VIBRATING, FAILED, MEMBRANE_LINK = 0, 1, 2, 3
+"""A body's floor contact: a subunit's from its η and whether it failed; a membrane
+link's is its drag alone."""
 
 COULOMB_SLIP_SPEED_MPS = 1e-5
 """The slip speed that stands in for plain Coulomb friction (no vibration): a contact
@@ -103,11 +107,12 @@ def _mean_secant(half_rad: float) -> float:
 
 
 class FloorForces:
-    """Every subunit's floor force and torque, one physics step at a time.
+    """Every robot body's floor force and torque, one physics step at a time.
 
-    ``seed`` draws each unit's motor (stall force and no-load speed within
-    ``motor_variation``) and each wheg's starting spoke; ``None`` gives nominal motors
-    with every wheg at the start of a stance.
+    The bodies are the subunits, then ``link_count`` membrane links. ``seed`` draws
+    each unit's motor (stall force and no-load speed within ``motor_variation``) and
+    each wheg's starting spoke; ``None`` gives nominal motors with every wheg at the
+    start of a stance.
     """
 
     def __init__(
@@ -116,35 +121,54 @@ class FloorForces:
         mass_kg: NDArray[np.float64],
         moment_kgm2: NDArray[np.float64],
         seed: int | None,
+        link_count: int = 0,
     ) -> None:
         self.parameters = p
-        n = len(mass_kg)
+        n = len(mass_kg) - link_count
+        self._subunit_count = n
+        self._link_count = link_count
         self._mass_kg = np.asarray(mass_kg, dtype=float)
         self._moment_kgm2 = np.asarray(moment_kgm2, dtype=float)
         if seed is None:
             spread = np.zeros((2, n))
-            self.rolled_m = np.zeros(n)
+            rolled = np.zeros(n)
         else:
             # Its own stream of the seed: the initial rotation draws from the seed too.
             rng = np.random.default_rng([int(seed), MOTOR_STREAM])
             spread = rng.uniform(-p.motor_variation, p.motor_variation, size=(2, n))
-            self.rolled_m = rng.uniform(0.0, p.wheg_circumference_m, size=n)
-        self.stall_n = p.wheg_traction_n * (1.0 + spread[0])
-        self.speed_mps = p.wheg_speed_mps * (1.0 + spread[1])
+            rolled = rng.uniform(0.0, p.wheg_circumference_m, size=n)
+        # Links have no wheg: their entries stay out of the drive (never driving).
+        pad = np.zeros(link_count)
+        self.rolled_m = np.concatenate([rolled, pad])
+        self.stall_n = np.concatenate([p.wheg_traction_n * (1.0 + spread[0]), pad])
+        self.speed_mps = np.concatenate(
+            [p.wheg_speed_mps * (1.0 + spread[1]), pad + p.wheg_speed_mps]
+        )
         self._grip_slope = p.wheg_lateral_grip_n / p.wheg_speed_mps
-        weight_n = p.membrane_mass_per_subunit_kg * STANDARD_GRAVITY_MPS2
+        # Each body's share of its span's membrane: a subunit's mount, or one link.
+        share = np.concatenate(
+            [
+                np.full(n, p.subunit_mount_length_m / p.subunit_spacing_m),
+                np.full(link_count, p.membrane_link_length_m / p.subunit_spacing_m),
+            ]
+        )
+        weight_n = share * p.membrane_mass_per_subunit_kg * STANDARD_GRAVITY_MPS2
         self._membrane_drag_n = p.soft_membrane_floor_friction * weight_n
+        self._link_mask = np.concatenate([np.zeros(n), np.ones(link_count)])
         # Each body's velocity at the end of the last step as the floor alone would
         # have left it; the difference from its actual velocity is the load it felt.
         self._unloaded_velocity: NDArray[np.complex128] | None = None
-        self._unloaded_spin = np.zeros(n)
         self._modes_version = 0
         self._prepared: tuple[float, float, int] | None = None
+        self._unloaded_spin = np.zeros(n + link_count)
         self.set_modes(np.full(n, VIBRATING, dtype=np.int8), np.zeros(n, np.int8))
 
     def set_modes(self, modes: NDArray[np.int8], eta: NDArray[np.integer]) -> None:
         """Each subunit's contact (DRIVING, VIBRATING, FAILED) and η, until changed."""
         p = self.parameters
+        links = np.full(self._link_count, MEMBRANE_LINK, dtype=np.int8)
+        modes = np.concatenate([np.asarray(modes, dtype=np.int8), links])
+        eta = np.concatenate([np.asarray(eta), np.zeros(self._link_count)])
         self._driving = modes == DRIVING
         self._any_driving = bool(self._driving.any())
         self._eta = np.where(self._driving, eta, 0).astype(float)
@@ -152,13 +176,19 @@ class FloorForces:
         # subunit vibrates.
         shaken = bool(np.any(modes == VIBRATING))
         failed_slip = p.vibration_slip_speed_mps if shaken else COULOMB_SLIP_SPEED_MPS
-        # By mode (DRIVING, VIBRATING, FAILED): sliding and spin friction, slip.
-        slide = np.array([0.0, p.vibrating_friction_n, p.failed_friction_n])
+        # By mode (DRIVING, VIBRATING, FAILED, MEMBRANE_LINK): sliding and spin
+        # friction besides the membrane's drag, and the slip speed.
+        slide = np.array([0.0, p.vibrating_friction_n, p.failed_friction_n, 0.0])
         spin = np.array(
-            [p.wheg_traction_n, p.vibrating_friction_n, p.failed_friction_n]
+            [p.wheg_traction_n, p.vibrating_friction_n, p.failed_friction_n, 0.0]
         )
         slip = np.array(
-            [COULOMB_SLIP_SPEED_MPS, p.vibration_slip_speed_mps, failed_slip]
+            [
+                COULOMB_SLIP_SPEED_MPS,
+                p.vibration_slip_speed_mps,
+                failed_slip,
+                failed_slip,
+            ]
         )
         self._slide_n, self._spin_n = slide[modes], spin[modes]
         self._slip_mps = np.tile(slip[modes], (2, 1))  # sliding, then spin
@@ -175,14 +205,17 @@ class FloorForces:
         self._per_mass = step_s / self._mass_kg
         self._spin_gain = step_s / self._moment_kgm2
         drag_n = (1.0 - jam_level) * self._membrane_drag_n
-        self._drag_n = drag_n
+        self._dragging = jam_level < 1.0 and p.soft_membrane_floor_friction > 0.0
         self._driving_drag_n = self._driving_mask * drag_n
         arm = p.friction_torque_arm_m
         # Sliding friction with the drag (one law along the velocity), and spin
         # friction as a force at the contact's mean lever arm: rows of one array, so
         # that one set of numpy calls solves both.
         self._level_n = np.stack(
-            [self._slide_n + (1.0 - self._driving_mask) * drag_n, self._spin_n]
+            [
+                self._slide_n + (1.0 - self._driving_mask) * drag_n,
+                self._spin_n + self._link_mask * drag_n,
+            ]
         )
         self._level_step = self._level_n * np.stack(
             [self._per_mass, arm * arm * self._spin_gain]
@@ -228,9 +261,9 @@ class FloorForces:
         torque = np.copysign(friction[1] * self._arm_m, -free_spin)
 
         if self._any_driving:
-            if self._drag_n > 0.0:
+            if self._dragging:
                 # The driving subunits' share of the drag, explicit (gentle: drag /
-                # v_s × dt / m is 1.5, below 2) and folded into the wheg's implicit
+                # v_s × dt / m is 0.7, below 2) and folded into the wheg's implicit
                 # solve as a known force, so that their sum balances the load exactly
                 # in steady motion. (Two implicit solves one after the other would
                 # not: each would ignore the other's force, an error of drag × dt / m.)

@@ -14,7 +14,12 @@ STANDARD_GRAVITY_MPS2 = 9.81
 
 
 ZERO_ALLOWED = frozenset(
-    {"motor_variation", "soft_membrane_floor_friction", "membrane_links_per_span"}
+    {
+        "motor_variation",
+        "soft_membrane_floor_friction",
+        "membrane_links_per_span",
+        "membrane_link_armature_kgm2",
+    }
 )
 """Parameters that may be zero: identical motors, a membrane that never drags."""
 
@@ -88,23 +93,35 @@ class RobotParameters:
 
     membrane_mass_per_subunit_kg: float = 0.04
     """The membrane and granules between two subunits: 18 cm of an 8 cm tube 40 % full
-    of 1 cm hollow PP spheres (§II-B) is about 40 g. Carried by the subunit it is fixed
-    to, as the paper's simulation attaches the links to the subunits (§IV)."""
+    of 1 cm hollow PP spheres (§II-B) is about 40 g. Each body carries its length's
+    share: a subunit its mount's, a link its own."""
 
     hinge_bend_limit_rad: float = paper.MAX_BENDING_RAD
     """Largest bending between neighbouring subunits, about 90° (§IV). The membrane
     joints of one span share it equally: each of its ``membrane_links_per_span`` + 1
     joints bends at most this over their number."""
 
-    membrane_links_per_span: float = 0
-    """Free membrane links between two subunits' mounts. 0 is the paper's §IV model:
+    membrane_links_per_span: float = 2
+    """Rigid membrane links between two subunits' mounts. Each subunit carries the
+    membrane across its own mount (its diameter) and the rest of the span is this many
+    links, so the span bends at this + 1 joints. The lab's own simulators use 2 and 7
+    bodies per gap (``dmulroy/Boundary_constrained_sim``,
+    ``eflopez1/SoftRobotRL-RAL2022``); 2 is the fewest that lets a span curve round an
+    object (each link is 5 cm, half the band's width). 0 is the paper's §IV model:
     each subunit carries half the membrane to either side, and the span bends at one
-    joint midway. With k ≥ 1 each subunit carries the membrane across its own mount
-    (its diameter) and the rest of the span is k rigid links, so the span bends at
-    k + 1 joints. The lab's own simulators use 2 and 7 bodies per gap
-    (``dmulroy/Boundary_constrained_sim``, ``eflopez1/SoftRobotRL-RAL2022``). Not yet
-    the default: a finer chain's trajectory does not converge in the physics step
-    (``docs/physics.md``, "A finer membrane")."""
+    joint midway (``docs/physics.md``, "The membrane's links")."""
+
+    membrane_link_armature_kgm2: float = 1e-3
+    """Moment of inertia added to each membrane link, for the solver and not the
+    physics (MuJoCo's "armature" does the same for light joints). A link's own moment,
+    3 × 10⁻⁵ kg·m², is a tenth of a subunit's, and Chipmunk's iterations cannot then
+    hold its joints. Over a 30 s alignment run at N = 12 and 25 iterations (joint
+    overshoot past its limit; end point, 4 against 16 physics steps a period):
+    nothing added, 18.7° and 9.1 cm; 3 × 10⁻⁴, 0.3° and 1.6 cm; 1 × 10⁻³, 0.4° and
+    0.9 cm (the paper's one-joint model: 0.75 cm). Chosen on that run's convergence
+    alone, not on any behaviour. The link's fast rotation, its moment over its joints'
+    damping, stays well inside the control period (1 × 10⁻³ / 0.03 N·m·s/rad = 33 ms).
+    Unused without links."""
 
     soft_bending_stiffness_nm_per_rad: float = 0.02
     """Weak elastic return of the soft membrane toward its natural loop shape. The paper
@@ -229,11 +246,12 @@ class SimulationParameters:
     steps.
     """
 
-    solver_iterations: int = 10
-    """Chipmunk's default; enough for the loop's chain of hinges to stay closed. A finer
-    membrane needs more (``RobotParameters.membrane_links_per_span``): with 2 links per
-    span, over 30 s of alignment at N = 12, joints came 54 mm apart at 10 iterations,
-    2.3 mm at 20 and 1.1 mm at 25 (``tests/test_physics.py`` asks for under 2 mm)."""
+    solver_iterations: int = 25
+    """Passes of Chipmunk's solver over the constraints each step (its default is 10).
+    With two membrane links per span, over 30 s of alignment at N = 12 the joints came
+    3.4 mm apart at 10 iterations, 2.0 mm at 20 and 1.7 mm at 25
+    (``tests/test_physics.py`` asks for under 2 mm). One joint per span needs only
+    10."""
 
     collision_slop_m: float = 0.001
     """How far two shapes may overlap before the solver pushes them apart. Chipmunk's
@@ -259,12 +277,14 @@ class SimulationParameters:
 def check_stable(robot: RobotParameters, simulation: SimulationParameters) -> None:
     """Refuse a physics step too long for the explicit membrane drag (ValueError).
 
-    A driving subunit's soft-membrane drag is applied explicitly: stable while its
-    slope at rest, drag / v_s, × step / mass stays below 2.
+    A driving subunit's soft-membrane drag (its mount's share) is applied explicitly:
+    stable while its slope at rest, drag / v_s, × step / mass stays below 2.
     """
     mass = robot.subunit_body_mass_kg
+    share = robot.subunit_mount_length_m / robot.subunit_spacing_m
     drag = (
         robot.soft_membrane_floor_friction
+        * share
         * robot.membrane_mass_per_subunit_kg
         * STANDARD_GRAVITY_MPS2
         / robot.vibration_slip_speed_mps

@@ -1,19 +1,16 @@
 """The robot in a pymunk space: subunits, membrane joints and jamming.
 
 Top view, no gravity in the plane. Each subunit is one body: the subunit's disc and the
-membrane it is fixed to. By default (the paper's §IV model: two rigid links between two
-subunits, jointed) that is the halves of the two spans beside it, and neighbours meet at
-one joint. With ``membrane_links_per_span`` k ≥ 1 a subunit carries the membrane across
-its own mount and k link bodies fill each span, so the span bends at k + 1 joints. Each
-joint has a RotaryLimitJoint (a share of the span's ±90°, §IV) and a weak
-DampedRotarySpring toward the natural loop shape.
-
-While the membrane is jammed a GearJoint "clutch" between neighbouring subunits holds
-each span's bending: its torque limit is the jam level times the yield torque times the
-granules' packing, so a span holds its angle until the bending moment exceeds that
-limit, which rises as the span is forced further (strain-stiffening). With links, a
-pivot formed at jam onset also holds the two subunits' relative position, with the same
-yield as a force.
+membrane it is fixed to, across its own mount. Between two mounts the span is
+``membrane_links_per_span`` link bodies (2 by default; the lab's own simulators use 2
+and 7 bodies per gap), so a span bends at that + 1 joints. With 0 links each subunit
+carries half of each span beside it and neighbours meet at one joint (the paper's §IV
+model: two rigid links between two subunits, jointed). Each joint has a
+RotaryLimitJoint (its share of the span's ±90°, §IV), a weak DampedRotarySpring toward
+the natural loop shape and, while the membrane is jammed, a GearJoint "clutch" whose
+torque limit is the jam level times the yield torque times its span's granule packing:
+jammed, each joint holds its current angle until the bending moment exceeds that limit,
+which rises as the span is forced further (strain-stiffening).
 
 Nothing ties the robot to the floor: the whegs, the sliding friction and the soft
 membrane's drag are forces set before every physics step by ``floor.FloorForces``,
@@ -126,9 +123,19 @@ class Robot:
                 link.position = tuple(layout.link_positions_m[i, k])
                 link.angle = float(layout.link_angles_rad[i, k])
                 add_membrane(link, link_half)
+                link.moment = link.moment + p.membrane_link_armature_kgm2
                 self.links.append(link)
                 chain.append((link, link_half, i))
             chain.append((self.subunits[i], mount_half, i))
+        # Each body's nearest subunit along the membrane (its own, for a subunit).
+        nearest_subunit: dict[pymunk.Body, pymunk.Body] = {}
+        for i in range(n):
+            span_links = self.links[i * links_per_span : (i + 1) * links_per_span]
+            for k, link in enumerate(span_links):
+                nearest_subunit[link] = self.subunits[
+                    i - 1 if 2 * k < links_per_span - 1 else i
+                ]
+            nearest_subunit[self.subunits[i]] = self.subunits[i]
         self.membrane_pieces = [pieces_of[body] for body, _, _ in chain]
         outlines = self.membrane_pieces
         # Pieces within one span of each other along the loop overlap where they
@@ -155,6 +162,8 @@ class Robot:
         rest = 2.0 * math.pi / n / p.joints_per_span  # natural shape: the circle
         stiffness = p.soft_bending_stiffness_nm_per_rad * p.joints_per_span
         damping = p.soft_bending_damping_nms_per_rad * p.joints_per_span
+        self.clutches: list[pymunk.GearJoint] = []
+        clutch_spans: list[int] = []
         for j, (after, after_half, span) in enumerate(chain):
             before, before_half, _ = chain[j - 1]
             bend = layout.turning_rad[span] / p.joints_per_span
@@ -172,18 +181,11 @@ class Robot:
                 before, after, -(turns + rest), stiffness, damping
             )
             space.add(hinge, bend_limit, spring)
-
-        # Jamming locks each span whole, between its two subunits: a clutch on their
-        # relative angle and, formed at jam onset, a pivot on their relative position
-        # (together a weld that yields). Locking the light links' own joints instead
-        # blows the loop up: Chipmunk warm-starts each clutch with last step's impulse,
-        # and a 2 N·m clutch impulse spins a 10 g link by over a thousand rad/s.
-        self.clutches: list[pymunk.GearJoint] = []
-        for i in range(n):
-            clutch = pymunk.GearJoint(self.subunits[i - 1], self.subunits[i], 0.0, 1.0)
+            clutch = pymunk.GearJoint(before, after, 0.0, 1.0)
             clutch.max_bias = 0.0  # hold the current angle: friction between grains
             self.clutches.append(clutch)
-        self._welds: list[pymunk.PivotJoint] = []
+            clutch_spans.append(span)
+        self._clutch_span = np.array(clutch_spans)
 
         self._space = space
         self._modes = np.full(n, VIBRATING, dtype=np.int8)
@@ -195,18 +197,27 @@ class Robot:
         self._jammed_bend_rad = np.full(n, np.nan)
         self._packing = np.ones(n)
         self._packing_known = False
-        self._table = _BodyTable(space, self.subunits)
+        bodies = self.subunits + self.links  # the floor acts on every one
+        self._table = _BodyTable(space, bodies, subunit_count=n)
         # Like the cores, the band's shell and pockets only act on scenery.
         self.band = (
-            Band(space, outlines, SHELL_FILTER, SCENERY_CATEGORY, CONTACT_FRICTION)
+            Band(
+                space,
+                outlines,
+                SHELL_FILTER,
+                SCENERY_CATEGORY,
+                CONTACT_FRICTION,
+                pocket_bodies=[nearest_subunit[body] for body, _, _ in chain],
+            )
             if has_scenery
             else None
         )
         self._floor = FloorForces(
             p,
-            np.array([body.mass for body in self.subunits]),
-            np.array([body.moment for body in self.subunits]),
+            np.array([body.mass for body in bodies]),
+            np.array([body.moment for body in bodies]),
             seed,
+            link_count=len(self.links),
         )
 
     def set_commands(self, eta: NDArray[np.integer], failed: NDArray[np.bool_]) -> None:
@@ -266,42 +277,26 @@ class Robot:
         """
         level = self._jam_level
         if level > 0.0 and not self._clutches_in_space:
-            # With no links the span's own joint already ties the two subunits.
-            if self.links:
-                self._welds = [self._weld(i) for i in range(len(self.subunits))]
-            self._space.add(*self.clutches, *self._welds)
+            self._space.add(*self.clutches)
             self._clutches_in_space = True
         elif level == 0.0 and self._clutches_in_space:
-            self._space.remove(*self.clutches, *self._welds)
-            self._welds = []
+            self._space.remove(*self.clutches)
             self._clutches_in_space = False
         if level > 0.0:
-            torque = (level * self.parameters.jam_yield_torque_nm) * self._packing
-            # The same granular yield as a force: the torque over half a span's arm.
-            force = torque / (self.parameters.subunit_spacing_m / 2.0)
+            packing = self._packing[self._clutch_span]  # each joint, its span's
+            torque = (level * self.parameters.jam_yield_torque_nm) * packing
             for clutch, limit in zip(self.clutches, torque.tolist(), strict=True):
                 clutch.max_force = limit
-            for weld, force_limit in zip(self._welds, force.tolist(), strict=False):
-                weld.max_force = force_limit
-
-    def _weld(self, span: int) -> pymunk.PivotJoint:
-        """A pivot holding span ``span``'s two subunits where they are now."""
-        before, after = self.subunits[span - 1], self.subunits[span]
-        middle = (before.position + after.position) / 2.0
-        weld = pymunk.PivotJoint(before, after, middle)
-        weld.collide_bodies = False
-        weld.max_bias = 0.0  # hold, as the clutch does, without pulling back
-        return weld
 
     @property
     def motor_stall_n(self) -> NDArray[np.float64]:
         """Each unit's own wheg stall force (its motor's draw of the variation)."""
-        return self._floor.stall_n.copy()
+        return self._floor.stall_n[: self.parameters.subunit_count].copy()
 
     @property
     def motor_speed_mps(self) -> NDArray[np.float64]:
         """Each unit's own no-load speed."""
-        return self._floor.speed_mps.copy()
+        return self._floor.speed_mps[: self.parameters.subunit_count].copy()
 
     def subunit_poses(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Positions (N, 2) in metres, headings (N,) in radians wrapped to (−π, π]."""
@@ -362,18 +357,30 @@ class _BodyTable:
     )
     _FORCE = pymunk.batch.BodyFields.FORCE | pymunk.batch.BodyFields.TORQUE
 
-    def __init__(self, space: pymunk.Space, subunits: list[pymunk.Body]) -> None:
+    def __init__(
+        self,
+        space: pymunk.Space,
+        bodies: list[pymunk.Body],
+        subunit_count: int | None = None,
+    ) -> None:
+        """``bodies`` are the robot's, its ``subunit_count`` subunits first."""
         self._space = space
         buffer = pymunk.batch.Buffer()
         pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, buffer)
         ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
         row = {int(body_id): index for index, body_id in enumerate(ids)}
-        rows = np.array([row[b.id] for b in subunits], dtype=np.intp)
+        rows = np.array([row[b.id] for b in bodies], dtype=np.intp)
         contiguous = np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows)))
         # A slice is a view, a row list a copy: the hot path prefers the slice (the
         # robot's bodies are added first, so in practice they are contiguous).
-        self._subunit_rows: slice | NDArray[np.intp] = (
+        self._robot_rows: slice | NDArray[np.intp] = (
             slice(int(rows[0]), int(rows[0]) + len(rows)) if contiguous else rows
+        )
+        subunits = len(bodies) if subunit_count is None else subunit_count
+        self._subunit_rows = (
+            slice(int(rows[0]), int(rows[0]) + subunits)
+            if contiguous
+            else rows[:subunits]
         )
         self._body_count = len(ids)
         self._read = pymunk.batch.Buffer()
@@ -409,10 +416,10 @@ class _BodyTable:
     def motion(
         self,
     ) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.float64]]:
-        """Every subunit's heading, velocity (as x + iy) and angular velocity."""
+        """Every robot body's angle, velocity (as x + iy) and angular velocity."""
         # Views into the batch buffer, valid until the next read: the floor uses them
         # at once and keeps nothing of them.
-        table = self._get(self._MOTION, 4)[self._subunit_rows]
+        table = self._get(self._MOTION, 4)[self._robot_rows]
         return (
             table[:, self._motion_angle_column],
             table[:, self._velocity_columns].view(np.complex128)[:, 0],
@@ -422,11 +429,11 @@ class _BodyTable:
     def set_forces(
         self, force: NDArray[np.complex128], torque: NDArray[np.float64]
     ) -> None:
-        """Set each subunit's force (x + iy) and torque for the next step.
+        """Set each robot body's force (x + iy) and torque for the next step.
 
         Chipmunk clears both after every step.
         """
-        rows = self._subunit_rows
+        rows = self._robot_rows
         self._forces[rows, self._force_columns.start] = force.real
         self._forces[rows, self._force_columns.start + 1] = force.imag
         self._forces[rows, self._torque_column] = torque

@@ -79,16 +79,18 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     stiffening = sum(_stiffening(o) for o in jammed)
     # Why the model's jammed C misses, if it does (docs/physics.md, Jamming).
     yields = (
-        "The model's jammed C is a chain of rigid 18 cm capsules whose hinges hold "
-        "until their yield torque and then slip; packing raises a slipping hinge's "
-        "limit, but the plates make one hinge after another yield, so the reading "
-        "jumps up and down (stick-slip) instead of rising, and a hinge that gives "
-        "way sheds the load the others held. The real band packs along its whole "
-        "length as it buckles (§V-A), which one capsule per span cannot. The "
-        "reading is not converged in the contact tolerance either: over 5 trials "
-        "the stiffness ratio is 1.0, 1.8, 1.7, 4.1 and 2.2× at a collision slop of "
-        "0.5, 1, 3, 10 and 100 mm, and 1, 3, 2, 4 and 3 trials stiffen, so neither "
-        "claim's outcome is robust (docs/physics.md)."
+        "Two things in the model lower the ratio. The unjammed C meets the plates "
+        "with its unpowered subunits' floor friction at once: its curve rises to "
+        "about 3–4 N within the first 2 cm and then stays flat, the locked whegs "
+        "(1.6 N each) of the subunits the plates push (with 0.8 N whegs the plateau "
+        "falls from 3.2 to 1.9 N in one trial), and that first step counts "
+        "in its average stiffness, where the paper's soft robot gives little force "
+        "over the first few centimetres (§V-A). And the jammed C yields span by "
+        "span when a span's bending moment reaches its clutches' limit (the drops "
+        "in its curves), instead of packing along the whole band. The reading is "
+        "nearly converged in the contact tolerance: the ratio is 2.9, 2.7, 2.2, 2.2 "
+        "and 2.4× at a collision slop of 0.5, 1, 3, 10 and 100 mm, and 3 of 5 "
+        "trials stiffen at each (docs/physics.md, Jamming)."
     )
     claims = [
         Claim(

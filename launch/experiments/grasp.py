@@ -88,9 +88,8 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         "object landed, not the grip; the paper's cube wins by its edges gripping "
         "better (§V-B), a difference that only shows where the grip limits the pull.",
         "largest": "A reading above what twelve whegs can pull is not a grip: it is "
-        "a jammed hinge gaping under the load (57 mm at the solver's 10 iterations, "
-        "2 mm at 80; docs/physics.md, Time), which jerks the object. The plateaus of "
-        "the pulls are 8–14 N.",
+        "a jammed joint gaping under the load (docs/physics.md, Time), which jerks "
+        "the object.",
     }
     largest = max((t for _, _, t in force.values()), default=float("nan"))
     claims = [
@@ -132,10 +131,12 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         claims,
         notes=[
             *common.errors(outcomes),
-            "The largest reading is not robust, whether it lands in the target or "
-            "not: it is set by how far a jammed hinge gapes under the load "
-            "(docs/physics.md, Time, which gives a measured case), so a change at the "
-            "level of rounding moves it by newtons.",
+            "The largest reading also depends on how far the jammed joints open "
+            "under the load (docs/physics.md, Time, gives them for these pulls).",
+            "Whether the cube or the cylinder is ahead is not set by the grip: every "
+            "jammed pocket holds more than the whegs can pull (30–110 N against "
+            "12 × 1.6 N), so the pull is the robot's traction and where the object "
+            "landed. A small margin either way is not the paper's effect.",
         ],
         settings={"objects": "0.5 kg, 5 cm", "load cell": "500 N/m tether"},
     )

@@ -106,6 +106,11 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             f"never faster with N (±{LEVEL_TOLERANCE:.0%}), slower at the largest",
             " > ".join(f"{100 * m:.2f}" for m in means) + " cm/s" if means else NO_DATA,
             falling,
+            "From N = 24 up the soft loop does not keep its alignment: after the "
+            "switch it sags back to about its circle (its NA ends near the circle's "
+            "0.63, against about 0.8 at N = 12), so every larger loop moves at about "
+            "a circle's speed and their order is not set by their size. A soft "
+            "circle of 96 pulls with the same share of its subunits as one of 24.",
         ),
         Claim(
             f"about 35 % slower at 8× subunits (here N = {largest} vs {sizes[0]})"

@@ -126,9 +126,9 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "its own weight's friction) and keeps the aligned shape; in the model "
             "that is worth the few per cent measured. The paper's +20 % says a soft "
             "membrane loses more: it buckles out of the plane and lifts whegs off "
-            "the floor (§II-B). The model's band is one rigid capsule per span, with "
-            "no height to buckle. (Its granules' shear while soft is negligible: "
-            "docs/physics.md.)",
+            "the floor (§II-B). The model's band is planar: it bends at its joints "
+            "in the plane, with no height to buckle. (Its granules' shear while soft "
+            "is negligible: docs/physics.md.)",
         ),
         Claim(
             "NA settles at NA_desired with alignment",
@@ -143,9 +143,13 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             f"NA std (2nd half) without ≥ {OSCILLATION_NA} and above with",
             f"{na_std_plain:.4f} without, {na_std_aligned:.4f} with",
             na_std_plain >= OSCILLATION_NA and na_std_plain > na_std_aligned,
-            "Without alignment the model's loop keeps its circle: no lifter drives "
-            "across the travel, so NA stays near the circle's 0.63. The real robot's "
-            "NA wanders as subunits bounce and slip; the model has no such noise.",
+            "Without alignment the model's loop stays near its circle (NA about "
+            "0.63): its only disturbances are the whegs' ripple and the units' motor "
+            "spread (docs/physics.md), and with the model's membrane of two links per "
+            "span they move NA less than the target asks (with one joint per span "
+            "the wander was about twice as large). The real robot's NA also wanders "
+            "as subunits bounce out of the plane and slip, which the model leaves "
+            "out.",
         ),
     ]
     notes = common.errors(outcomes)

@@ -757,3 +757,42 @@ def test_each_membrane_link_carries_its_armature_jammed_or_not() -> None:
         armature = parameters.membrane_link_armature_kgm2
         assert link.moment == pytest.approx(own + armature)
     assert simulation.robot.band is not None and simulation.robot.band.shells
+
+
+@pytest.mark.parametrize(
+    "membrane",
+    [
+        pytest.param(
+            "three-joints-per-span",
+            marks=pytest.mark.xfail(
+                strict=True,
+                raises=AssertionError,
+                reason="an object pressed at 10 N onto a light link passes through the "
+                "band at 25 solver iterations (it holds at 40; docs/physics.md, The "
+                "membrane's links)",
+            ),
+        ),
+        "one-joint-per-span",
+    ],
+)
+def test_a_firm_press_does_not_pass_through_the_band(membrane: str) -> None:
+    """10 N, about half of what twelve whegs push with, on the side of the loop."""
+    from bcsr.world.physics.simulation import Simulation
+
+    robot_params, parameters = MEMBRANES[membrane]
+    robot_parameters = RobotParameters(**robot_params)
+    state = Simulation(robot_parameters, parameters).state()
+    outward = np.array(
+        [math.cos(state.headings_rad[0]), math.sin(state.headings_rad[0])]
+    )
+    start = state.positions_m[0] + outward * (0.05 + 0.025 + 0.002)
+    arena = _PressedObject("cylinder", tuple(start), tuple(-10.0 * outward))
+    simulation = Simulation(robot_parameters, parameters, arena=arena)
+    assert arena.body is not None
+    for _ in range(20):
+        simulation.step(np.zeros(12, dtype=np.int8), np.zeros(12, dtype=bool))
+    # Still held against the band: through it, nothing would stop the press (the
+    # object has no floor friction) and it would be metres away.
+    positions = simulation.state().positions_m
+    nearest_m = np.linalg.norm(positions - np.array(arena.body.position), axis=1).min()
+    assert nearest_m < 0.15

@@ -608,16 +608,7 @@ def test_an_object_that_hits_the_membrane_is_pushed_back_out_of_it() -> None:
     slop leaves 1.1 cm. Pressed on, it slides onto a membrane link, where Chipmunk's
     iterations leave up to 3 mm against the light link (2.8 mm measured).
     """
-    from bcsr.world.physics.simulation import Simulation
-
-    state = Simulation().state()
-    outward = np.array(
-        [math.cos(state.headings_rad[0]), math.sin(state.headings_rad[0])]
-    )
-    start = state.positions_m[0] + outward * (0.05 + 0.025 + 0.002)
-    arena = _PressedObject("cylinder", tuple(start), tuple(-2.0 * outward))
-    simulation = Simulation(arena=arena)
-    assert arena.body is not None
+    simulation, arena, outward = _object_at_subunit_0("cylinder", 2.0)
     arena.body.velocity = tuple(-0.5 * outward)  # thrown in at 0.5 m/s
 
     def overlaps_m(ticks: int) -> dict[pymunk.Body, float]:
@@ -660,8 +651,13 @@ def _contact_share(simulation, body: pymunk.Body, shape: str) -> float:
     return touching / len(angles)
 
 
-def _pressed_into_the_band(shape: str, membrane: str = "three-joints-per-span"):
-    """A soft loop with ``shape`` pressed into subunit 0's side for 8 s; and outward."""
+def _object_at_subunit_0(
+    shape: str, press_n: float, membrane: str = "three-joints-per-span"
+):
+    """A soft loop with ``shape`` just outside subunit 0, pressed in with ``press_n``.
+
+    Returns the simulation, its arena and subunit 0's outward heading.
+    """
     from bcsr.world.physics.simulation import Simulation
 
     robot_params, parameters = MEMBRANES[membrane]
@@ -672,8 +668,15 @@ def _pressed_into_the_band(shape: str, membrane: str = "three-joints-per-span"):
         [math.cos(state.headings_rad[0]), math.sin(state.headings_rad[0])]
     )
     start = state.positions_m[0] + outward * (0.05 + 0.025 + 0.002)
-    arena = _PressedObject(shape, tuple(start), tuple(-2.0 * outward))
+    arena = _PressedObject(shape, tuple(start), tuple(-press_n * outward))
     simulation = Simulation(robot_parameters, parameters, arena=arena)
+    assert arena.body is not None
+    return simulation, arena, outward
+
+
+def _pressed_into_the_band(shape: str, membrane: str = "three-joints-per-span"):
+    """A soft loop with ``shape`` pressed into subunit 0's side for 8 s; and outward."""
+    simulation, arena, outward = _object_at_subunit_0(shape, 2.0, membrane)
     vibrate = np.zeros(12, dtype=np.int8)
     for _ in range(80):
         simulation.step(vibrate, np.zeros(12, dtype=bool))
@@ -777,18 +780,7 @@ def test_each_membrane_link_carries_its_armature_jammed_or_not() -> None:
 )
 def test_a_firm_press_does_not_pass_through_the_band(membrane: str) -> None:
     """10 N, about half of what twelve whegs push with, on the side of the loop."""
-    from bcsr.world.physics.simulation import Simulation
-
-    robot_params, parameters = MEMBRANES[membrane]
-    robot_parameters = RobotParameters(**robot_params)
-    state = Simulation(robot_parameters, parameters).state()
-    outward = np.array(
-        [math.cos(state.headings_rad[0]), math.sin(state.headings_rad[0])]
-    )
-    start = state.positions_m[0] + outward * (0.05 + 0.025 + 0.002)
-    arena = _PressedObject("cylinder", tuple(start), tuple(-10.0 * outward))
-    simulation = Simulation(robot_parameters, parameters, arena=arena)
-    assert arena.body is not None
+    simulation, arena, _ = _object_at_subunit_0("cylinder", 10.0, membrane)
     for _ in range(20):
         simulation.step(np.zeros(12, dtype=np.int8), np.zeros(12, dtype=bool))
     # Still held against the band: through it, nothing would stop the press (the

@@ -259,8 +259,8 @@ def test_jammed_pull_force_is_above_unjammed(grasp) -> None:
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="the jammed C yields hinge after hinge (stick-slip) instead of packing "
-    "along the band (docs/results.md, compression)",
+    reason="the unjammed C meets the plates with its locked whegs' floor friction at "
+    "once, and the jammed C yields span by span (docs/results.md, compression)",
 )
 def test_jammed_stiffness_is_above_unjammed(tmp_path_factory) -> None:
     _, outcomes = _quick("compression", tmp_path_factory)

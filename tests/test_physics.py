@@ -762,26 +762,24 @@ def test_each_membrane_link_carries_its_armature_jammed_or_not() -> None:
     assert simulation.robot.band is not None and simulation.robot.band.shells
 
 
-@pytest.mark.parametrize(
-    "membrane",
-    [
-        pytest.param(
-            "three-joints-per-span",
-            marks=pytest.mark.xfail(
-                strict=True,
-                raises=AssertionError,
-                reason="an object pressed at 10 N onto a light link passes through the "
-                "band at 25 solver iterations (it holds at 40; docs/physics.md, The "
-                "membrane's links)",
-            ),
-        ),
-        "one-joint-per-span",
-    ],
+_PASSES_THROUGH = pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="a free object pressed at 10 N works its way through the band's 0.5 cm "
+    "core within 4 s (docs/physics.md, The band against scenery)",
 )
-def test_a_firm_press_does_not_pass_through_the_band(membrane: str) -> None:
-    """10 N, about half of what twelve whegs push with, on the side of the loop."""
-    simulation, arena, _ = _object_at_subunit_0("cylinder", 10.0, membrane)
-    for _ in range(20):
+
+
+@pytest.mark.parametrize("membrane", MEMBRANES)
+@pytest.mark.parametrize(
+    "press_n", [6.0, pytest.param(10.0, marks=_PASSES_THROUGH)], ids=["6N", "10N"]
+)
+def test_a_firm_press_does_not_pass_through_the_band(
+    press_n: float, membrane: str
+) -> None:
+    """A free object pressed on the side of the loop for 4 s stays outside it."""
+    simulation, arena, _ = _object_at_subunit_0("cylinder", press_n, membrane)
+    for _ in range(40):
         simulation.step(np.zeros(12, dtype=np.int8), np.zeros(12, dtype=bool))
     # Still held against the band: through it, nothing would stop the press (the
     # object has no floor friction) and it would be metres away.

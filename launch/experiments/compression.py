@@ -81,7 +81,8 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     yields = (
         "Two things in the model lower the ratio. The unjammed C meets the plates "
         "with its unpowered subunits' floor friction at once: its curve rises to "
-        "about 3–4 N within the first 2 cm and then stays flat, the locked whegs "
+        "about 3–4 N within the first 2 cm and then rises only mildly (passive "
+        "jamming, docs/physics.md), the first step being the locked whegs "
         "(1.6 N each) of the subunits the plates push (with 0.8 N whegs the plateau "
         "falls from 3.2 to 1.9 N in one trial), and that first step counts "
         "in its average stiffness, where the paper's soft robot gives little force "

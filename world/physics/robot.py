@@ -25,6 +25,7 @@ import pymunk
 import pymunk.batch
 from numpy.typing import NDArray
 
+from bcsr.agents import paper
 from bcsr.world.physics.band import CORE_RADIUS_M, Band
 from bcsr.world.physics.floor import DRIVING, FAILED, VIBRATING, FloorForces
 from bcsr.world.physics.layout import LoopLayout
@@ -164,6 +165,7 @@ class Robot:
         damping = p.soft_bending_damping_nms_per_rad * p.joints_per_span
         self.clutches: list[pymunk.GearJoint] = []
         clutch_spans: list[int] = []
+        clutch_sides: list[tuple[int, int]] = []
         for j, (after, after_half, span) in enumerate(chain):
             before, before_half, _ = chain[j - 1]
             bend = layout.turning_rad[span] / p.joints_per_span
@@ -185,13 +187,28 @@ class Robot:
             clutch.max_bias = 0.0  # hold the current angle: friction between grains
             self.clutches.append(clutch)
             clutch_spans.append(span)
+            clutch_sides.append(((j - 1) % len(chain), j))
         self._clutch_span = np.array(clutch_spans)
+        self._clutch_sides = np.array(clutch_sides)  # its two pieces, in loop order
+        self._chain_bodies = [body for body, _, _ in chain]
+        # Where a piece's skin meets scenery: its length × the band's height (§II-B).
+        self._skin_area_m2 = np.array(
+            [2.0 * half * paper.MEMBRANE_HEIGHT_M for _, half, _ in chain]
+        )
 
         self._space = space
         self._modes = np.full(n, VIBRATING, dtype=np.int8)
         self._last_commands: tuple[bytes, bytes] | None = None
         self._jam_level = 0.0
-        self._clutches_in_space = False
+        self._clutch_in_space = np.zeros(len(self.clutches), dtype=bool)
+        # Each joint's passive jam level: its granules confined by scenery pressing on
+        # the band (0 on an open floor, where nothing presses).
+        self._passive = np.zeros(len(self.clutches))
+        self._has_scenery = has_scenery
+        self._step_s = 0.0
+        self.skin_pressure_pa = np.zeros(len(chain))
+        """What scenery presses on each membrane piece with (loop order), as of the
+        last control period."""
         # Per hinge: the bend it jammed at (NaN: not jammed) and the factor its
         # granules' packing has raised its holding torque by.
         self._jammed_bend_rad = np.full(n, np.nan)
@@ -235,6 +252,7 @@ class Robot:
 
     def drive(self, step_s: float) -> None:
         """Set every floor force for the next physics step of ``step_s``."""
+        self._step_s = step_s
         heading, velocity, spin = self._table.motion()
         force, torque = self._floor.forces(
             heading, velocity, spin, step_s, self._jam_level
@@ -255,11 +273,15 @@ class Robot:
         A jammed hinge's holding torque rises as it bends past the angle it jammed at,
         doubling every ``jam_packing_bend_rad`` (Fig 7b's strain-stiffening).
         """
+        if self._has_scenery:
+            self._update_confinement()
         if self._jam_level == 0.0:
             if self._packing_known:
                 self._jammed_bend_rad[:] = np.nan
                 self._packing[:] = 1.0
                 self._packing_known = False
+            if self._has_scenery:
+                self._apply_clutches()
             return
         bend = np.angle(np.exp(1j * (headings_rad - np.roll(headings_rad, 1))))
         if not self._packing_known:
@@ -269,24 +291,55 @@ class Robot:
         self._packing = 1.0 + strain / self.parameters.jam_packing_bend_rad
         self._apply_clutches()
 
-    def _apply_clutches(self) -> None:
-        """Each clutch's torque limit: the jam level × yield torque × packing.
+    def _update_confinement(self) -> None:
+        """Each joint's passive jam level from the scenery pressing on its pieces.
 
-        The clutches join the space only while the membrane is jammed: a soft membrane
-        costs the solver nothing for them.
+        A granular band's shear strength is its grains' friction times the pressure
+        confining them (Mohr–Coulomb). The vacuum's 44 kPa (§V-A) gives the full jam;
+        an object, wall or plate pressing on the band's skin confines the grains too,
+        at its normal force over the skin it presses (the piece's length × the band's
+        height). Pressed hard enough, a soft band jams without vacuum: Fig 7c's passive
+        jamming. Read from the last physics step's contacts.
         """
-        level = self._jam_level
-        if level > 0.0 and not self._clutches_in_space:
-            self._space.add(*self.clutches)
-            self._clutches_in_space = True
-        elif level == 0.0 and self._clutches_in_space:
-            self._space.remove(*self.clutches)
-            self._clutches_in_space = False
-        if level > 0.0:
-            packing = self._packing[self._clutch_span]  # each joint, its span's
-            torque = (level * self.parameters.jam_yield_torque_nm) * packing
-            for clutch, limit in zip(self.clutches, torque.tolist(), strict=True):
-                clutch.max_force = limit
+        if self._step_s == 0.0:
+            return
+        force_n = np.zeros(len(self._chain_bodies))
+        for index, body in enumerate(self._chain_bodies):
+            pressing: list[float] = []
+
+            def collect(arbiter: pymunk.Arbiter, pressing=pressing) -> None:
+                first, second = arbiter.shapes
+                categories = first.filter.categories | second.filter.categories
+                if categories & SCENERY_CATEGORY:
+                    pressing.append(abs(arbiter.total_impulse.dot(arbiter.normal)))
+
+            body.each_arbiter(collect)
+            force_n[index] = sum(pressing) / self._step_s
+        self.skin_pressure_pa = force_n / self._skin_area_m2
+        level = np.minimum(self.skin_pressure_pa / paper.JAM_VACUUM_PA, 1.0)
+        self._passive = level[self._clutch_sides].max(axis=1)
+
+    def _apply_clutches(self) -> None:
+        """Each clutch's torque limit, its yield torque × its jam.
+
+        Its jam is the larger of the jam level × its span's packing and its passive
+        jam level. A clutch joins the space only while its limit is above zero: a
+        soft membrane on an open floor costs the solver nothing for them.
+        """
+        vacuum = self._jam_level * self._packing[self._clutch_span]
+        limits = self.parameters.jam_yield_torque_nm * np.maximum(vacuum, self._passive)
+        holding = limits > 0.0
+        changed = np.flatnonzero(holding != self._clutch_in_space)
+        if len(changed):
+            leaving = [self.clutches[i] for i in changed if not holding[i]]
+            joining = [self.clutches[i] for i in changed if holding[i]]
+            if leaving:
+                self._space.remove(*leaving)
+            if joining:
+                self._space.add(*joining)
+            self._clutch_in_space = holding
+        for i in np.flatnonzero(holding).tolist():
+            self.clutches[i].max_force = float(limits[i])
 
     @property
     def motor_stall_n(self) -> NDArray[np.float64]:

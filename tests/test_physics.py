@@ -764,12 +764,12 @@ def test_each_membrane_link_carries_its_armature_jammed_or_not() -> None:
 
 @pytest.mark.parametrize("membrane", MEMBRANES)
 def test_a_firm_press_does_not_pass_through_the_band(membrane: str) -> None:
-    """A free object pressed at 4 N on the side of the loop for 4 s stays outside it.
+    """A free object pressed at 8 N on the side of the loop for 4 s stays against it.
 
-    Harder presses can pass through, erratically (docs/physics.md, The band against
-    scenery): from 6 N with two links per span.
+    At Chipmunk's default overlap correction it passed through from 6 N; it still
+    does from 15 N (docs/physics.md, The band against scenery).
     """
-    simulation, arena, _ = _object_at_subunit_0("cylinder", 4.0, membrane)
+    simulation, arena, _ = _object_at_subunit_0("cylinder", 8.0, membrane)
     for _ in range(40):
         simulation.step(np.zeros(12, dtype=np.int8), np.zeros(12, dtype=bool))
     # Still held against the band: through it, nothing would stop the press (the
@@ -785,10 +785,13 @@ def test_a_pressed_soft_band_jams_passively_by_its_contact_pressure(press_n) -> 
     confines its grains, and a joint beside the pressed skin holds the yield torque ×
     the skin pressure over the vacuum's 44 kPa."""
     simulation, _, _ = _object_at_subunit_0("cylinder", press_n)
-    for _ in range(40):
-        simulation.step(np.zeros(12, dtype=np.int8), np.zeros(12, dtype=bool))
     robot = simulation.robot
     p = RobotParameters()
+    pressed_n = []
+    for tick in range(60):
+        simulation.step(np.zeros(12, dtype=np.int8), np.zeros(12, dtype=bool))
+        if tick >= 20:  # settled against the band
+            pressed_n.append(robot.skin_pressure_pa.copy())
     area_m2 = np.array(
         [
             paper.MEMBRANE_HEIGHT_M
@@ -800,9 +803,10 @@ def test_a_pressed_soft_band_jams_passively_by_its_contact_pressure(press_n) -> 
             for piece in robot.membrane_pieces
         ]
     )
-    # The object is held still by the band alone: what it presses with is the press.
-    pressed_n = float((robot.skin_pressure_pa * area_m2).sum())
-    assert pressed_n == pytest.approx(press_n, rel=0.1)
+    # The object is held still by the band alone: what it presses with is the press,
+    # on average (a single step's contact force rattles about it).
+    mean_n = float(np.mean([(pressure * area_m2).sum() for pressure in pressed_n]))
+    assert mean_n == pytest.approx(press_n, rel=0.1)
     assert 0 < np.count_nonzero(robot.skin_pressure_pa) <= 3  # only where it touches
     holding = [c for c in robot.clutches if c in simulation.space.constraints]
     assert 0 < len(holding) <= 6  # the joints beside the pressed pieces

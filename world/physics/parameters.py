@@ -260,6 +260,14 @@ class SimulationParameters:
     hits the membrane at 0.5 m/s stays 1.1 cm inside it). 1 mm is small against every
     shape here (the 10 cm band, 1 cm granules, 5 cm objects)."""
 
+    overlap_correction_per_60th_s: float = 0.3
+    """Share of an overlap beyond the slop that Chipmunk pushes apart each 1/60 s (its
+    ``collision_bias`` is (1 − this)^60 per second; its default is 0.1). At 0.1 a free
+    object pressed onto the soft band sank past the band's 1 cm core and through it
+    from 6 N; at 0.3 it is held at 6, 8 and 10 N and passes from 15 N (docs/physics.md,
+    The band against scenery). Chosen on that press alone, a numerical property like
+    the slop."""
+
     def __post_init__(self) -> None:
         if not (math.isfinite(self.control_period_s) and self.control_period_s > 0):
             raise ValueError("control_period_s must be positive")
@@ -267,6 +275,8 @@ class SimulationParameters:
             raise ValueError("physics_substeps and solver_iterations must be >= 1")
         if not (math.isfinite(self.collision_slop_m) and self.collision_slop_m >= 0):
             raise ValueError("collision_slop_m must be >= 0")
+        if not 0.0 < self.overlap_correction_per_60th_s < 1.0:
+            raise ValueError("overlap_correction_per_60th_s must be within (0, 1)")
 
     @property
     def physics_step_s(self) -> float:

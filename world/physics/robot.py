@@ -314,7 +314,7 @@ class Robot:
                     pressing.append(abs(arbiter.total_impulse.dot(arbiter.normal)))
 
             body.each_arbiter(collect)
-            force_n[index] = sum(pressing) / self._step_s
+            force_n[index] = math.fsum(pressing) / self._step_s  # in any order
         self.skin_pressure_pa = force_n / self._skin_area_m2
         level = np.minimum(self.skin_pressure_pa / paper.JAM_VACUUM_PA, 1.0)
         self._passive = level[self._clutch_sides].max(axis=1)

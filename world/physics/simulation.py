@@ -89,6 +89,9 @@ class Simulation:
         self.space = pymunk.Space()
         self.space.iterations = self.parameters.solver_iterations
         self.space.collision_slop = self.parameters.collision_slop_m
+        self.space.collision_bias = (
+            1.0 - self.parameters.overlap_correction_per_60th_s
+        ) ** 60.0
         self.arena.build(self.space)
         self.layout = loop_layout.build_layout(
             self.robot_parameters, turning, self.arena.start_m, rotation_rad

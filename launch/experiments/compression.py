@@ -89,16 +89,16 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         "over the first few centimetres (§V-A). And the jammed C yields span by "
         "span when a span's bending moment reaches its clutches' limit (the drops "
         "in its curves), instead of packing along the whole band. The reading is "
-        "nearly converged in the contact tolerance: the ratio is 2.9, 2.7, 2.2, 2.2 "
-        "and 2.4× at a collision slop of 0.5, 1, 3, 10 and 100 mm, and 3 of 5 "
-        "trials stiffen at each (docs/physics.md, Jamming)."
+        "nearly converged in the contact tolerance: the ratio is 2.7, 3.0, 2.4, 2.3 "
+        "and 2.4× at a collision slop of 0.5, 1, 3, 10 and 100 mm, and 3, 3, 2, 3 "
+        "and 3 of 5 trials stiffen (docs/physics.md, Jamming)."
     )
     claims = [
         Claim(
             "jammed stiffness far above unjammed",
             "jammed ≫ unjammed",
             f"jammed ≥ {JAMMED_OVER_SOFT:.0f}× unjammed",
-            f"{ratio:.1f}×",
+            f"{ratio:.2f}×",
             stiffness["unjammed"] > 0 and ratio >= JAMMED_OVER_SOFT,
             yields,
         ),

@@ -821,3 +821,16 @@ def test_nothing_jams_passively_on_an_open_floor() -> None:
         simulation.step(np.ones(12, dtype=int), np.zeros(12, dtype=bool))
     clutches = simulation.robot.clutches
     assert not any(c in simulation.space.constraints for c in clutches)
+
+
+@pytest.mark.parametrize("share", [0.0, 1.0, math.nan])
+def test_the_overlap_correction_is_a_share_strictly_between_0_and_1(share) -> None:
+    with pytest.raises(ValueError, match="overlap_correction_per_60th_s"):
+        SimulationParameters(overlap_correction_per_60th_s=share)
+
+
+def test_the_space_corrects_overlaps_at_the_configured_share() -> None:
+    from bcsr.world.physics.simulation import Simulation
+
+    simulation = Simulation(simulation=SimulationParameters())
+    assert simulation.space.collision_bias == pytest.approx(0.7**60)

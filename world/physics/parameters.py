@@ -264,8 +264,8 @@ class SimulationParameters:
     """Share of an overlap beyond the slop that Chipmunk pushes apart each 1/60 s (its
     ``collision_bias`` is (1 − this)^60 per second; its default is 0.1). At 0.1 a free
     object pressed onto the soft band sank past the band's 1 cm core and through it
-    from 6 N; at 0.3 it is held at 6, 8 and 10 N and passes from 15 N (docs/physics.md,
-    The band against scenery). Chosen on that press alone, a numerical property like
+    from 6 N; at 0.3 it is held up to 12 N and passes at 15 N (docs/physics.md, The
+    band against scenery). Chosen on that press alone, a numerical property like
     the slop."""
 
     def __post_init__(self) -> None:

@@ -145,11 +145,14 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             na_std_plain >= OSCILLATION_NA and na_std_plain > na_std_aligned,
             "Without alignment the model's loop stays near its circle (NA about "
             "0.63): its only disturbances are the whegs' ripple and the units' motor "
-            "spread (docs/physics.md), and with the model's membrane of two links per "
-            "span they move NA less than the target asks (with one joint per span "
-            "the wander was about twice as large). The real robot's NA also wanders "
-            "as subunits bounce out of the plane and slip, which the model leaves "
-            "out.",
+            "spread (docs/physics.md). How far they move NA depends on the membrane "
+            "links' armature, a solver setting: over these five seeds the wander is "
+            "0.026 with 3 × 10⁻⁴ kg·m², 0.016 with the model's 1 × 10⁻³ and 0.014 "
+            "with 3 × 10⁻³ (one joint per span: 0.039), so this figure is partly "
+            "numerical; the armature was chosen on convergence alone, and below "
+            "1 × 10⁻³ the trajectory does not converge in the step. The real robot's "
+            "NA also wanders as subunits bounce out of the plane and slip, which the "
+            "model leaves out.",
         ),
     ]
     notes = common.errors(outcomes)

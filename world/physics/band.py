@@ -12,11 +12,12 @@ Under vacuum the granules lock (§V-A), which has two effects here:
 - the jammed band cannot be indented further: a shell of the band's full outline meets
   scenery, except what is already embedded in it when jamming starts;
 - an embedded object is held in its pocket as in a jamming gripper (the paper cites
-  the universal gripper, [2]): one pivot per object, on the band segment it sits
-  deepest in, holds its position up to the friction of the vacuum-pressed skin on it,
+  the universal gripper, [2]): one pivot per object, from the band segment it sits
+  deepest in (on that segment's body, or the nearer subunit of a light link's span),
+  holds its position up to the friction of the vacuum-pressed skin on it,
   jam level × μ × p × H × L. Here μ is the robot-scenery friction, p the 44 kPa of
   vacuum (§V-A), H the band's height and L the length of the object's outline inside
-  the band. Two pivots on neighbouring segments would lock their hinge past its
+  the band. Two pivots on neighbouring segments would lock their joint past its
   clutch, so there is one.
 
 Nothing of this acts on an open floor: it costs the open-floor experiments nothing
@@ -96,9 +97,11 @@ def pocket_force_n(wrapped_m: float, contact_friction: float) -> float:
 class Band:
     """The band's jammed shell and pockets, in ``space``.
 
-    ``outlines`` are the band's full-width capsules, one per subunit body; the shell
-    copies them with ``shell_filter`` while jammed. ``scenery_category`` says which
-    shapes are scenery, and ``contact_friction`` is the skin's friction on them.
+    ``outlines`` are the band's full-width capsules, one per membrane piece; the shell
+    copies them with ``shell_filter`` while jammed. ``pocket_bodies`` (one per
+    outline; by default the outline's own body) are where its pockets pivot.
+    ``scenery_category`` says which shapes are scenery, and ``contact_friction`` is
+    the skin's friction on them.
     """
 
     def __init__(

@@ -1,10 +1,11 @@
 """The floor under the subunits: wheg drive, sliding friction, the soft membrane's drag.
 
-All of it acts as a force and a torque on each subunit body, set before every physics
-step. Each law is steep somewhere (the motor's curve, 40 N per m/s; friction at creep
-speeds, f / v_s, 150 N per m/s), far steeper than one 17 ms step of a 0.39 kg body
-can follow explicitly. So every law is applied *velocity-implicitly*: the force is the
-law evaluated at the velocity the body will have at the end of the step. That end
+All of it acts as a force and a torque on each robot body (subunits and membrane
+links), set before every physics step. Each law is steep somewhere (the motor's curve,
+40 N per m/s; friction at creep speeds, f / v_s, 150 N per m/s), far steeper than one
+25 ms step of a 0.37 kg body can follow explicitly. So every law is applied
+*velocity-implicitly*: the force is the law evaluated at the velocity the body will
+have at the end of the step. That end
 velocity is what the step brings without the floor (the body's velocity now plus the
 load it felt over the last step: its change of velocity minus the floor force it was
 given) plus the floor force's own share, solved in closed form for each law. In steady
@@ -125,7 +126,6 @@ class FloorForces:
     ) -> None:
         self.parameters = p
         n = len(mass_kg) - link_count
-        self._subunit_count = n
         self._link_count = link_count
         self._mass_kg = np.asarray(mass_kg, dtype=float)
         self._moment_kgm2 = np.asarray(moment_kgm2, dtype=float)
@@ -148,7 +148,7 @@ class FloorForces:
         # Each body's share of its span's membrane: a subunit's mount, or one link.
         share = np.concatenate(
             [
-                np.full(n, p.subunit_mount_length_m / p.subunit_spacing_m),
+                np.full(n, p.subunit_mount_share),
                 np.full(link_count, p.membrane_link_length_m / p.subunit_spacing_m),
             ]
         )

@@ -21,7 +21,8 @@ ZERO_ALLOWED = frozenset(
         "membrane_link_armature_kgm2",
     }
 )
-"""Parameters that may be zero: identical motors, a membrane that never drags."""
+"""Parameters that may be zero: identical motors, a membrane that never drags, the
+paper's one joint per span, links without a solver armature."""
 
 
 @dataclass(frozen=True)
@@ -211,9 +212,14 @@ class RobotParameters:
         return int(self.membrane_links_per_span) + 1
 
     @property
+    def subunit_mount_share(self) -> float:
+        """The part of a span's membrane that a subunit carries across its mount."""
+        return self.subunit_mount_length_m / self.subunit_spacing_m
+
+    @property
     def subunit_body_mass_kg(self) -> float:
         """A subunit's body: the subunit and the membrane across its mount."""
-        share = self.subunit_mount_length_m / self.subunit_spacing_m
+        share = self.subunit_mount_share
         return self.subunit_mass_kg + share * self.membrane_mass_per_subunit_kg
 
     @property
@@ -291,7 +297,7 @@ def check_stable(robot: RobotParameters, simulation: SimulationParameters) -> No
     stable while its slope at rest, drag / v_s, × step / mass stays below 2.
     """
     mass = robot.subunit_body_mass_kg
-    share = robot.subunit_mount_length_m / robot.subunit_spacing_m
+    share = robot.subunit_mount_share
     drag = (
         robot.soft_membrane_floor_friction
         * share

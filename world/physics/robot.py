@@ -36,7 +36,6 @@ MEMBRANE_CATEGORY = 0b00010
 SCENERY_CATEGORY = 0b00100
 CORE_CATEGORY = 0b01000
 SHELL_CATEGORY = 0b10000
-MEMBRANE_COLLISION_TYPE = 2
 """Collision categories. The membrane's full outline touches only itself: the loop
 cannot fold through itself, and two subunits' membrane pieces meeting is what limits
 bending in the paper's model (§IV). Neighbours are hinged and never collide. Scenery
@@ -51,6 +50,9 @@ MEMBRANE_FILTER = pymunk.ShapeFilter(
 CORE_FILTER = pymunk.ShapeFilter(categories=CORE_CATEGORY, mask=SCENERY_CATEGORY)
 SHELL_FILTER = pymunk.ShapeFilter(categories=SHELL_CATEGORY, mask=SCENERY_CATEGORY)
 SCENERY_FILTER = pymunk.ShapeFilter(categories=SCENERY_CATEGORY)
+
+MEMBRANE_COLLISION_TYPE = 2
+"""The band's full outline, for the filter that lets pieces of one span overlap."""
 
 CONTACT_FRICTION = 0.5
 """Coulomb coefficient between the robot and scenery (walls, objects, plates): polymer
@@ -89,6 +91,9 @@ class Robot:
         # links, subunit 1, ... Each entry: body, half its membrane piece's length,
         # and the span its joint with the entry before belongs to.
         chain: list[tuple[pymunk.Body, float, int]] = []
+        # Where each chain entry's pockets pivot: a link hands them to the nearer
+        # subunit of its span (band.py says why).
+        pocket_bodies: list[pymunk.Body] = []
         pieces_of: dict[pymunk.Body, pymunk.Segment] = {}
 
         def add_membrane(body: pymunk.Body, half: float, *shapes: pymunk.Shape) -> None:
@@ -127,16 +132,10 @@ class Robot:
                 link.moment = link.moment + p.membrane_link_armature_kgm2
                 self.links.append(link)
                 chain.append((link, link_half, i))
+                nearer = i - 1 if 2 * k < links_per_span - 1 else i
+                pocket_bodies.append(self.subunits[nearer])
             chain.append((self.subunits[i], mount_half, i))
-        # Each body's nearest subunit along the membrane (its own, for a subunit).
-        nearest_subunit: dict[pymunk.Body, pymunk.Body] = {}
-        for i in range(n):
-            span_links = self.links[i * links_per_span : (i + 1) * links_per_span]
-            for k, link in enumerate(span_links):
-                nearest_subunit[link] = self.subunits[
-                    i - 1 if 2 * k < links_per_span - 1 else i
-                ]
-            nearest_subunit[self.subunits[i]] = self.subunits[i]
+            pocket_bodies.append(self.subunits[i])
         self.membrane_pieces = [pieces_of[body] for body, _, _ in chain]
         outlines = self.membrane_pieces
         # Pieces within one span of each other along the loop overlap where they
@@ -224,7 +223,7 @@ class Robot:
                 SHELL_FILTER,
                 SCENERY_CATEGORY,
                 CONTACT_FRICTION,
-                pocket_bodies=[nearest_subunit[body] for body, _, _ in chain],
+                pocket_bodies=pocket_bodies,
             )
             if has_scenery
             else None
@@ -268,10 +267,11 @@ class Robot:
                 self.band.set_jam_level(level)
 
     def update_packing(self, headings_rad: NDArray[np.float64]) -> None:
-        """Take each hinge's bending, once a control period, for its granules' packing.
+        """Take each span's bending, once a control period, for its granules' packing.
 
-        A jammed hinge's holding torque rises as it bends past the angle it jammed at,
-        doubling every ``jam_packing_bend_rad`` (Fig 7b's strain-stiffening).
+        A jammed span's holding torque rises as it bends past the angle it jammed at,
+        doubling every ``jam_packing_bend_rad`` (Fig 7b's strain-stiffening). Where
+        there is scenery, its contacts also set each joint's passive jam level.
         """
         if self._has_scenery:
             self._update_confinement()

@@ -4,12 +4,14 @@ Each test runs the real pymunk model; nothing is mocked.
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pymunk
 import pytest
 
 from bcsr.agents import paper
+from bcsr.launch.experiments.failures import failed_sets, placed
 from bcsr.launch.sim import run
 from bcsr.world.physics import floor as robot
 from bcsr.world.physics.arenas.base import Arena
@@ -160,6 +162,63 @@ def test_a_lone_failed_subunit_holds_where_a_vibrating_one_slides() -> None:
     assert held_at.length < 3.0 * 1.2 * STEP_S**2 / paper.SUBUNIT_MASS_KG
     assert (failed.body.position - held_at).length < 1e-4
     assert vibrating.body.position.x > 0.1
+
+
+def _jammed_ring_speed_mps(headings_rad, failed, p: RobotParameters) -> float:
+    """The speed at which a rigid ring's floor forces balance, found by bisection.
+
+    Every subunit moves at v along the travel (+x). A driver (eq 5's puller role from
+    its heading x) pushes f_w |cos x| (1 − v |cos x| / v_max) along the travel and its
+    grip takes (f_w / v_max) v sin² x off it; a lifter's and a failed subunit's
+    friction is f v / (v + v_s), as the ring vibrates. A jammed membrane is lifted:
+    no drag.
+    """
+
+    def net_n(v: float) -> float:
+        total = 0.0
+        for i, x in enumerate(headings_rad):
+            along, across = abs(math.cos(x)), abs(math.sin(x))
+            if i in failed:
+                total -= p.failed_friction_n * v / (v + p.vibration_slip_speed_mps)
+            elif math.cos(2 * x) >= -p.vibrating_friction_n / p.wheg_traction_n:
+                total += p.wheg_traction_n * along * (1 - v * along / p.wheg_speed_mps)
+                total -= p.wheg_traction_n / p.wheg_speed_mps * v * across**2
+            else:
+                total -= p.vibrating_friction_n * v / (v + p.vibration_slip_speed_mps)
+        return total
+
+    low, high = 0.0, p.wheg_speed_mps
+    for _ in range(60):
+        middle = (low + high) / 2
+        if net_n(middle) > 0:
+            low = middle
+        else:
+            high = middle
+    return low
+
+
+@pytest.mark.parametrize("failed_count", [0, 2, 4, 6])
+def test_a_jammed_ring_with_failures_moves_at_its_force_balance(
+    failed_count: int,
+) -> None:
+    """The failure experiment's circle (Fig 13's placement) against the closed form.
+
+    Its speed, nominal motors, over 10-25 s, is where the drive of its pullers meets
+    its lifters' and failed subunits' friction: the whole floor model at once, and the
+    reason the failure claims miss (docs/results.md) is this balance, not the solver.
+    """
+    failed = failed_sets(0)[failed_count]
+    options = replace(placed(0), seed=None, failed=failed, max_time_s=25.0)
+    history = run(options).history
+    times = np.asarray(history.times_s)
+    centres = np.asarray([np.mean(p, axis=0) for p in history.positions_m])
+    start = int(np.searchsorted(times, 10.0))
+    travel = centres[-1] - centres[start]
+    speed = float(np.linalg.norm(travel)) / (times[-1] - times[start])
+    travel_direction = math.atan2(travel[1], travel[0])
+    headings = np.asarray(history.headings_rad[start]) - travel_direction
+    expected = _jammed_ring_speed_mps(headings, failed, RobotParameters())
+    assert speed == pytest.approx(expected, rel=0.03)
 
 
 class _EvenPull(Arena):

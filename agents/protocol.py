@@ -21,6 +21,7 @@ Keys, all under ``bcsr/<robot>/`` so several robots share one bus:
 | ``world/event`` | world | ``EventMessage`` (failures, rejoins, drops) |
 | ``coordinator/outcome`` | coordinator | ``OutcomeMessage`` when the task ends |
 | ``world/reset`` | PettingZoo env | ``ResetMessage`` (worlds with ``--serve``) |
+| ``tracker/poses`` | external tracker | ``TrackerPosesMessage`` (to a bridge) |
 | ``alive/world`` | world | liveliness token |
 | ``alive/coordinator`` | coordinator | liveliness token |
 | ``alive/agent/<id>`` | agent ``id`` | liveliness token |
@@ -40,6 +41,7 @@ from bcsr.agents.tracking import TRACKING_COSTS
 from bcsr.agents.wire import (  # noqa: F401 - also this module's public names
     MAX_BYTES,
     MAX_SUBUNITS,
+    MAX_TAG_ID,
     PROTOCOL_VERSION,
     SEED_MAX,
     SEQUENCE_MAX,
@@ -65,7 +67,9 @@ from bcsr.agents.wire import (  # noqa: F401 - also this module's public names
     points,
     read_message,
     real,
+    reals,
     short_name,
+    tag_ids,
     text,
     text_or_empty,
     unpack_envelope,
@@ -148,6 +152,11 @@ class Keys:
     def alive_world(self) -> str:
         """Liveliness token of the world (or the hardware bridge)."""
         return f"{self.prefix}/alive/world"
+
+    @property
+    def tracker_poses(self) -> str:
+        """Tag poses from an external tracker (``bcsr bridge`` with a bus tracker)."""
+        return f"{self.prefix}/tracker/poses"
 
     @property
     def alive_coordinator(self) -> str:
@@ -246,6 +255,12 @@ class StateFrame(Message, kind="state"):
     coordinator's latest goal, relayed by the world: the one every subunit acts on this
     tick (in lockstep, the goal computed from the previous frame; none at frame 0).
     ``episode`` is the ``ResetMessage`` that started this episode (0 without one).
+
+    A hardware bridge's frames say what a tracker knows and a simulation does not:
+    ``wall_time_s`` stamps the poses (``time.time()``), ``pose_age_s`` is how old each
+    subunit's pose is (a tag unseen keeps its last pose, and ages), and
+    ``jam_estimated`` says ``jam`` is estimated from the commanded pumps rather than
+    measured. A simulated world leaves them out.
     """
 
     seq: int = wire("seq", integer())
@@ -260,6 +275,13 @@ class StateFrame(Message, kind="state"):
     dropped: int = wire("dropped", integer(), default=0)
     lockstep: bool = wire("lockstep", flag(), default=False)
     episode: int = wire("episode", integer(), optional=True, default=0)
+    wall_time_s: float | None = wire(
+        "wall", nil_or(real(0.0)), optional=True, default=None
+    )
+    pose_age_s: list[float] | None = wire(
+        "age", nil_or(per_subunit()), optional=True, default=None
+    )
+    jam_estimated: bool = wire("jam_est", flag(), optional=True, default=False)
 
     @property
     def subunit_count(self) -> int:
@@ -341,6 +363,39 @@ class ResetMessage(Message, kind="reset", max_bytes=65536):
     rotation_deg: float | None = wire(
         "rotation_deg", nil_or(real()), optional=True, default=None
     )
+
+
+@dataclass(frozen=True)
+class TrackerPosesMessage(Message, kind="poses", max_bytes=65536):
+    """Tag poses from an external tracker, on the floor, for a hardware bridge.
+
+    ``tags`` lists the tag ids seen in one camera frame; ``x_m``, ``y_m`` and
+    ``heading_rad`` are each tag's pose in the floor frame (metres, radians, the
+    reference tag's frame), and ``wall_time_s`` is when the camera frame was taken
+    (``time.time()``). A tag not in the list was not seen.
+    """
+
+    seq: int = wire("seq", integer())
+    wall_time_s: float = wire("wall", real(0.0))
+    tags: list[int] = wire("tags", tag_ids())
+    x_m: list[float] = wire("x", reals())
+    y_m: list[float] = wire("y", reals())
+    heading_rad: list[float] = wire("th", reals())
+
+    def cross_check(self) -> None:
+        """One pose per tag."""
+        if (
+            not len(self.tags)
+            == len(self.x_m)
+            == len(self.y_m)
+            == len(self.heading_rad)
+        ):
+            raise Malformed("tags, x, y and th must have one entry per tag")
+
+
+def decode_tracker_poses(payload: bytes) -> DecodeResult:
+    """A ``TrackerPosesMessage`` from bytes, or the reason it is malformed."""
+    return decode(payload, TrackerPosesMessage)
 
 
 def decode_state(payload: bytes) -> DecodeResult:
@@ -435,6 +490,12 @@ class SubunitViewDecoder:
 
         Accepts only what the codec accepts (``StateFrame``'s checks, in one test).
         """
+        if not (
+            data.get("wall") is None
+            and data.get("age") is None
+            and data.get("jam_est", False) is False
+        ):
+            return None  # a bridge's frame: its extra fields are the codec's to check
         i = self.subunit_id
         get: Callable[[str], Any] = data.get
         x, y, th, centre, failed = (

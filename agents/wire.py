@@ -22,6 +22,9 @@ PROTOCOL_VERSION = 3
 MAX_SUBUNITS = 1024
 """Largest robot a message may describe: bounds every array a receiver accepts."""
 
+MAX_TAG_ID = 586
+"""Largest fiducial id: the tag36h11 family has 587 codes (0..586)."""
+
 SEQUENCE_MAX = 2**62
 """Largest sequence number a message may carry: within msgpack's integers with room to
 spare, and never reached by a counter ticking for centuries."""
@@ -211,6 +214,35 @@ def points() -> Check:
         return [_point(p, key) for p in value]
 
     return Check(read, lambda value: [list(p) for p in value])
+
+
+def reals() -> Check:
+    """0..MAX_SUBUNITS + 1 finite numbers (one per tag: the units' and a reference)."""
+
+    def read(value: Any, key: str, context: dict[str, Any]) -> list[float]:
+        if not isinstance(value, list) or len(value) > MAX_SUBUNITS + 1:
+            raise Malformed(
+                f"{key} must be a list of at most {MAX_SUBUNITS + 1} numbers"
+            )
+        return [_real(v, key) for v in value]
+
+    return Check(read)
+
+
+def tag_ids() -> Check:
+    """0..MAX_SUBUNITS + 1 distinct fiducial tag ids, each 0..MAX_TAG_ID."""
+
+    def read(value: Any, key: str, context: dict[str, Any]) -> list[int]:
+        if not isinstance(value, list) or len(value) > MAX_SUBUNITS + 1:
+            raise Malformed(
+                f"{key} must be a list of at most {MAX_SUBUNITS + 1} tag ids"
+            )
+        ids = [checked_integer(i, key, 0, MAX_TAG_ID) for i in value]
+        if len(set(ids)) != len(ids):
+            raise Malformed(f"{key} lists a tag twice")
+        return ids
+
+    return Check(read)
 
 
 def mapping() -> Check:

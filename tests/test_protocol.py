@@ -284,6 +284,9 @@ def test_every_message_has_the_wire_form_of_protocol_version_1() -> None:
                 "dropped": 7,
                 "lockstep": True,
                 "episode": 4,
+                "wall": None,
+                "age": None,
+                "jam_est": False,
             },
         ),
         (

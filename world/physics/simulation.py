@@ -136,6 +136,22 @@ class Simulation:
             "walls": [list(map(list, wall)) for wall in self.arena.walls()],
         }
 
+    jam_estimated = False
+    """The model's jam level is its own, not an estimate (``Plant``)."""
+
+    def pose_ages_s(self) -> None:
+        """The model's poses are exact and current (``Plant``)."""
+        return None
+
+    def command_arrived(
+        self, subunit_id: int, eta: int, pump_on: bool, safe_stop: bool
+    ) -> None:
+        """The model acts on commands only at its next ``step`` (``Plant``)."""
+
+    def take_events(self) -> list[tuple[str, int | None, str]]:
+        """The model finds no failures of its own (``Plant``)."""
+        return []
+
     def fail(self, subunit_ids: Iterable[int]) -> None:
         """Mark subunits failed from now on: no drive, no vibration, pump off."""
         for subunit_id in subunit_ids:

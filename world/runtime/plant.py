@@ -20,8 +20,13 @@ class Plant(Protocol):
     """The plant's clock: control periods stepped × the period."""
     jam_level: float
     """0 (soft) to 1 (jammed); a real robot's is estimated from its pumps."""
-    failed: np.ndarray
-    """(N,) bool: subunits failed (no drive, no vibration, pump off)."""
+    jam_estimated: bool
+    """Whether ``jam_level`` is an estimate (a real robot's) rather than the model's."""
+
+    @property
+    def failed(self) -> np.ndarray:
+        """(N,) bool: subunits failed (no drive, no vibration, pump off)."""
+        ...
 
     @property
     def subunit_count(self) -> int:
@@ -47,6 +52,27 @@ class Plant(Protocol):
 
         ``stopped`` marks subunits told to stop safely for this period (no drive, no
         vibration), as failed ones are.
+        """
+        ...
+
+    def pose_ages_s(self) -> np.ndarray | None:
+        """How old each subunit's pose is, in seconds; None where poses are exact."""
+        ...
+
+    def command_arrived(
+        self, subunit_id: int, eta: int, pump_on: bool, safe_stop: bool
+    ) -> None:
+        """An agent's command as it arrives (a real robot acts on it at once).
+
+        Called from the command subscriber's callback: it must only hand the command
+        over, never block. ``step`` still applies the tick's commands.
+        """
+        ...
+
+    def take_events(self) -> list[tuple[str, int | None, str]]:
+        """Failures the plant found itself, and recoveries, since the last call.
+
+        Each is (kind, subunit id, detail): a real unit's link down or its tag lost.
         """
         ...
 

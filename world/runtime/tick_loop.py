@@ -158,6 +158,11 @@ class WorldProcess:
             self.recorder.write({"kind": "event", **message.to_wire()})
         log.info("%s %s %s", kind, "" if subunit_id is None else subunit_id, detail)
 
+    def _plant_events(self) -> None:
+        """Publish what the plant found itself: a real unit's link or tag lost."""
+        for kind, subunit_id, detail in self.plant.take_events():
+            self.event(kind, subunit_id, detail)
+
     def _presence(self) -> None:
         """Apply liveliness changes: agents joining, leaving, coming back."""
         for key, _, kind in self.presence.drain():
@@ -202,6 +207,10 @@ class WorldProcess:
             now = time.monotonic()
             self.latest[command.subunit_id] = command
             self.received_at[command.subunit_id] = now
+            if not self.lockstep:
+                self.plant.command_arrived(
+                    command.subunit_id, command.eta, command.pump_on, command.safe_stop
+                )
             if command.state_seq == self._open_seq:
                 if not command.safe_stop:
                     self.latencies_s.append(now - self._published_at)
@@ -267,6 +276,7 @@ class WorldProcess:
             if subunit not in self.alive and not self.plant.failed[subunit]:
                 self.plant.fail([subunit])
                 self.event("failed", subunit, "never joined")
+        self._plant_events()
         self.started = True
         self.event("started", None, f"{len(self.alive)} agents")
 
@@ -287,6 +297,7 @@ class WorldProcess:
         """The state frame ``seq`` of the plant as it is now."""
         plant = self.plant
         positions, headings = plant.poses()
+        ages = plant.pose_ages_s()
         x, y = positions.T.tolist()
         centre_x, centre_y = centre_of_geometry(positions).tolist()
         return protocol.StateFrame(
@@ -302,6 +313,9 @@ class WorldProcess:
             dropped=self.dropped,
             lockstep=self.lockstep,
             episode=self.episode,
+            wall_time_s=None if ages is None else time.time(),
+            pose_age_s=None if ages is None else ages.tolist(),
+            jam_estimated=plant.jam_estimated,
         )
 
     def _open(self, seq: int) -> None:
@@ -438,6 +452,7 @@ class WorldProcess:
                 self.ran_out_of_time = True
                 break
             self.plant.step(eta, pumps, stopped)
+            self._plant_events()
             if self.lockstep:
                 # The coordinator computes its goal while we step: waiting for it only
                 # now keeps it off the critical path. If it says the task ended at this

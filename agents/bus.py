@@ -33,14 +33,19 @@ class BusOptions:
     robot: str = "robot"
 
 
-def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--robot``, ``--listen``, ``--connect`` and ``--config``, for every process."""
+ROBOT_HELP = "robot name: every key is under bcsr/<robot>/ (default: %(default)s)"
+
+
+def add_bus_arguments(
+    parser: argparse.ArgumentParser, robot_help: str = ROBOT_HELP
+) -> None:
+    """``--robot``, ``--listen``, ``--connect`` and ``--config``, for every process.
+
+    ``robot_help``: what ``--robot`` means to this process (to the hardware bridge, the
+    robot's file, which names it).
+    """
     bus = parser.add_argument_group("bus (zenoh)")
-    bus.add_argument(
-        "--robot",
-        default="robot",
-        help="robot name: every key is under bcsr/<robot>/ (default: %(default)s)",
-    )
+    bus.add_argument("--robot", default="robot", help=robot_help)
     bus.add_argument(
         "--listen",
         action="append",
@@ -64,12 +69,14 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_process_arguments(parser: argparse.ArgumentParser) -> None:
+def add_process_arguments(
+    parser: argparse.ArgumentParser, robot_help: str = ROBOT_HELP
+) -> None:
     """``--log-level`` and the bus flags, for every bcsr process."""
     parser.add_argument(
         "--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR")
     )
-    add_bus_arguments(parser)
+    add_bus_arguments(parser, robot_help)
 
 
 def configure_logging(arguments: argparse.Namespace, who: str) -> None:

@@ -1,0 +1,322 @@
+"""The links to the units: one TCP server port per unit, one I/O thread for all.
+
+Each unit connects as a client to its port (``10000 + id`` by default, as the lab's
+host code). The bridge keeps one *slot* per unit holding the latest command (latest
+wins: a newer one replaces one not yet sent) and sends it:
+
+- at once when it is new, unless the unit had a packet less than a command period
+  ago (at most ``command_hz``, 20 Hz, per unit), and then as soon as the period is up;
+- again every command period while it stands, as the lab resent its commands;
+- never straight from forward to backward or back: one off packet goes between;
+- without ever blocking: a unit whose socket will not take a packet (stalled, or its
+  WiFi gone quiet) has it dropped and counted, and the others are not held up.
+
+Incoming bytes are framed with a length cap and parsed strictly (``packets``); a bad
+packet is dropped and counted, a stream that cannot be framed drops the link. A link
+is *up* while connected and a packet came within ``link_timeout_s``. With an
+``address`` in the robot file, a connection from elsewhere is refused and counted.
+"""
+
+import collections
+import logging
+import selectors
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+
+from bcsr.world.hardware import packets
+from bcsr.world.hardware.config import RobotConfig
+
+log = logging.getLogger("bcsr.bridge.units")
+
+RECEIVE_BYTES = 4096
+
+
+@dataclass
+class LinkCounters:
+    """What went wrong on the links, counted (a unit's or all units' together)."""
+
+    bad_packets: int = 0
+    framing_drops: int = 0
+    refused_connections: int = 0
+    sends_dropped: int = 0
+    packets_received: int = 0
+    packets_sent: int = 0
+
+
+@dataclass
+class _Unit:
+    port: int
+    address: str | None
+    listener: socket.socket
+    connection: socket.socket | None = None
+    framer: packets.Framer = field(default_factory=packets.Framer)
+    last_packet_at: float = -1e18
+    latest: packets.UnitReading | None = None
+    wanted: tuple[int, int] | None = None  # (speed, mode): the slot
+    wanted_at: float = 0.0
+    sent: tuple[int, int] | None = None
+    sent_at: float = -1e18
+    pending: bytes = b""  # the rest of a packet the socket took only part of
+    counters: LinkCounters = field(default_factory=LinkCounters)
+    sent_log: collections.deque = field(
+        default_factory=lambda: collections.deque(maxlen=4096)
+    )
+
+
+class UnitLinks:
+    """Every unit's TCP link, served by one thread; commands in slots, latest wins."""
+
+    def __init__(self, config: RobotConfig) -> None:
+        """Bind every unit's port on ``config.host`` (``OSError`` if one is taken)."""
+        self.config = config
+        self.period_s = 1.0 / config.rates.command_hz
+        self._lock = threading.Lock()
+        self._selector = selectors.DefaultSelector()
+        self._wake_read, self._wake_write = socket.socketpair()
+        self._wake_read.setblocking(False)
+        self._wake_write.setblocking(False)
+        self._selector.register(self._wake_read, selectors.EVENT_READ, ("wake", -1))
+        self._units: list[_Unit] = []
+        try:
+            for unit in sorted(config.units, key=lambda u: u.id):
+                listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                listener.bind((config.host, unit.port))
+                listener.listen(4)
+                listener.setblocking(False)
+                self._selector.register(
+                    listener, selectors.EVENT_READ, ("listen", unit.id)
+                )
+                self._units.append(_Unit(unit.port, unit.address, listener))
+        except OSError:
+            self._close_sockets()
+            raise
+        self._running = True
+        self._thread = threading.Thread(
+            target=self._serve, name="bcsr-unit-links", daemon=True
+        )
+
+    # ------------------------------------------------------------------ the tick's side
+    def start(self) -> None:
+        """Start serving the links."""
+        self._thread.start()
+
+    def command(self, unit_id: int, speed: int, mode: int) -> None:
+        """Put (speed, mode) in the unit's slot; the I/O thread sends it."""
+        now = time.monotonic()
+        with self._lock:
+            unit = self._units[unit_id]
+            if unit.wanted == (speed, mode):
+                return
+            unit.wanted, unit.wanted_at = (speed, mode), now
+        self._wake()
+
+    def link_up(self, unit_id: int) -> bool:
+        """Connected, and a packet came within the link timeout."""
+        with self._lock:
+            unit = self._units[unit_id]
+            return unit.connection is not None and (
+                time.monotonic() - unit.last_packet_at
+                <= self.config.rates.link_timeout_s
+            )
+
+    def reading(self, unit_id: int) -> packets.UnitReading | None:
+        """The unit's latest packet, if any."""
+        with self._lock:
+            return self._units[unit_id].latest
+
+    def counters(self) -> LinkCounters:
+        """Every link's counters, added up."""
+        total = LinkCounters()
+        with self._lock:
+            for unit in self._units:
+                for name in total.__dataclass_fields__:
+                    setattr(
+                        total,
+                        name,
+                        getattr(total, name) + getattr(unit.counters, name),
+                    )
+        return total
+
+    def sent_log(self, unit_id: int) -> list[tuple[float, int, int]]:
+        """(monotonic time, speed, mode) of the unit's last packets sent."""
+        with self._lock:
+            return list(self._units[unit_id].sent_log)
+
+    def close(self) -> None:
+        """Send all-off to every unit, repeatedly, then close every socket.
+
+        Called in a ``finally``: whatever ended the bridge, every unit connected is
+        told ``off`` ``all_off_repeats`` times, a command period apart.
+        """
+        self._running = False
+        self._wake()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+        off = packets.encode_command(0, self.config.modes.off)
+        for repeat in range(self.config.rates.all_off_repeats):
+            for unit in self._units:
+                if unit.connection is not None:
+                    self._send_now(unit, off, (0, self.config.modes.off))
+            if repeat + 1 < self.config.rates.all_off_repeats:
+                time.sleep(self.period_s)
+        self._close_sockets()
+
+    # ------------------------------------------------------------------ the I/O thread
+    def _wake(self) -> None:
+        try:
+            self._wake_write.send(b"w")
+        except (BlockingIOError, OSError):
+            pass  # a wake-up is already pending, or the links are closing
+
+    def _serve(self) -> None:
+        while self._running:
+            timeout = self._send_due()
+            for key, _ in self._selector.select(timeout):
+                kind, unit_id = key.data
+                if kind == "wake":
+                    try:
+                        while self._wake_read.recv(4096):
+                            pass
+                    except BlockingIOError:
+                        pass
+                elif kind == "listen":
+                    self._accept(unit_id)
+                else:
+                    self._receive(unit_id)
+
+    def _accept(self, unit_id: int) -> None:
+        unit = self._units[unit_id]
+        try:
+            connection, (address, _) = unit.listener.accept()
+        except OSError:
+            return
+        if unit.address is not None and address != unit.address:
+            with self._lock:
+                unit.counters.refused_connections += 1
+            log.warning("unit %d: refused a connection from %s", unit_id, address)
+            connection.close()
+            return
+        connection.setblocking(False)
+        connection.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        with self._lock:
+            if unit.connection is not None:  # the unit reconnected: the new one wins
+                self._drop_locked(unit_id, "replaced by a new connection")
+            unit.connection, unit.framer = connection, packets.Framer()
+            unit.pending, unit.sent, unit.sent_at = b"", None, -1e18
+        self._selector.register(connection, selectors.EVENT_READ, ("unit", unit_id))
+        log.info("unit %d connected from %s", unit_id, address)
+
+    def _receive(self, unit_id: int) -> None:
+        unit = self._units[unit_id]
+        connection = unit.connection
+        if connection is None:
+            return
+        try:
+            data = connection.recv(RECEIVE_BYTES)
+        except BlockingIOError:
+            return
+        except OSError as error:
+            data, reason = b"", str(error)
+        else:
+            reason = "closed by the unit"
+        with self._lock:
+            if not data:
+                self._drop_locked(unit_id, reason)
+                return
+            try:
+                frames = unit.framer.feed(data)
+            except packets.FramingError as error:
+                unit.counters.framing_drops += 1
+                self._drop_locked(unit_id, str(error))
+                return
+            for frame in frames:
+                try:
+                    reading = packets.parse_reading(frame)
+                except packets.PacketError as error:
+                    unit.counters.bad_packets += 1
+                    log.debug("unit %d: dropped a packet: %s", unit_id, error)
+                    continue
+                unit.latest = reading
+                unit.last_packet_at = time.monotonic()
+                unit.counters.packets_received += 1
+
+    def _drop_locked(self, unit_id: int, reason: str) -> None:
+        unit = self._units[unit_id]
+        if unit.connection is None:
+            return
+        try:
+            self._selector.unregister(unit.connection)
+        except (KeyError, ValueError):
+            pass
+        unit.connection.close()
+        unit.connection, unit.pending = None, b""
+        unit.last_packet_at = -1e18
+        log.warning("unit %d: link dropped (%s)", unit_id, reason)
+
+    def _send_due(self) -> float:
+        """Send what is due; return the seconds until something next is."""
+        now = time.monotonic()
+        next_due = self.period_s
+        with self._lock:
+            for unit in self._units:
+                if unit.connection is None or unit.wanted is None:
+                    continue
+                due = unit.sent_at + self.period_s
+                if now < due:
+                    next_due = min(next_due, due - now)
+                    continue
+                wanted = unit.wanted
+                if self._reverses(unit.sent, wanted):
+                    wanted = (0, self.config.modes.off)  # the zero tick between
+                self._send_now(unit, packets.encode_command(*wanted), wanted)
+        return max(0.0, next_due)
+
+    def _reverses(self, sent: tuple[int, int] | None, wanted: tuple[int, int]) -> bool:
+        modes = self.config.modes
+        drives = {modes.forward, modes.backward}
+        return (
+            sent is not None
+            and sent[1] in drives
+            and wanted[1] in drives
+            and sent[1] != wanted[1]
+        )
+
+    def _send_now(self, unit: _Unit, packet: bytes, command: tuple[int, int]) -> None:
+        """Send without blocking: a packet the socket will not take is dropped."""
+        connection = unit.connection
+        if connection is None:
+            return
+        now = time.monotonic()
+        try:
+            if unit.pending:  # finish the packet the socket took part of, first
+                unit.pending = unit.pending[connection.send(unit.pending) :]
+                if unit.pending:
+                    unit.counters.sends_dropped += 1
+                    return
+            taken = connection.send(packet)
+        except BlockingIOError:
+            unit.counters.sends_dropped += 1
+            return
+        except OSError:
+            unit.counters.sends_dropped += 1
+            return
+        unit.pending = packet[taken:]
+        unit.sent, unit.sent_at = command, now
+        unit.counters.packets_sent += 1
+        unit.sent_log.append((now, command[0], command[1]))
+
+    def _close_sockets(self) -> None:
+        for unit in self._units:
+            for sock in (unit.connection, unit.listener):
+                if sock is not None:
+                    try:
+                        sock.close()
+                    except OSError:
+                        pass
+            unit.connection = None
+        self._wake_read.close()
+        self._wake_write.close()
+        self._selector.close()

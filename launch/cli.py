@@ -34,6 +34,14 @@ PROCESSES = {
         "bcsr.world.runtime.world_process",
         "run the simulated robot as the world process",
     ),
+    "bridge": (
+        "bcsr.world.hardware.bridge_process",
+        "run the real robot as the world process (the hardware bridge)",
+    ),
+    "emulate": (
+        "bcsr.world.hardware.emulator",
+        "run the model as a real robot for the bridge (hardware-in-the-loop rig)",
+    ),
     "coordinator": (
         "bcsr.world.coordinator.process",
         "publish goals from the world's state frames",

@@ -134,6 +134,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run = parser.add_argument_group("run")
     run.add_argument(
+        "--plant",
+        choices=("simulation", "hardware"),
+        default="simulation",
+        help="what the world process drives: the pymunk model (bcsr world), or the "
+        "real robot through the hardware bridge (bcsr bridge; --robot is then its "
+        "robot file) (default: %(default)s)",
+    )
+    run.add_argument(
         "--clock",
         choices=("realtime", "lockstep"),
         default="realtime",
@@ -148,7 +156,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="print one JSON object")
     bus = parser.add_argument_group("bus")
     bus.add_argument(
-        "--robot", default="robot", help="robot name (default: %(default)s)"
+        "--robot",
+        default="robot",
+        help="robot name (default: %(default)s); with --plant hardware, the robot "
+        "file (FILE.toml, docs/hardware.md), whose 'robot' key names it",
     )
     bus.add_argument(
         "--listen",
@@ -165,7 +176,14 @@ class Launch:
         self.arguments = arguments
         self.processes = processes
         self.options = scenario_from_arguments(arguments)
-        self.keys = protocol.Keys(arguments.robot)
+        self.robot_file = None
+        if arguments.plant == "hardware":
+            from bcsr.world.hardware import config as robot_file
+
+            self.robot_file = robot_file.load(arguments.robot)
+            self.keys = protocol.Keys(self.robot_file.robot)
+        else:
+            self.keys = protocol.Keys(arguments.robot)
         self.endpoint = arguments.listen or free_loopback_endpoint()
         self.faults = sorted(
             arguments.kill + arguments.kill_random + arguments.restart,
@@ -198,16 +216,27 @@ class Launch:
         (unless ``--listen`` fixed the port) it is started again on another.
         """
         for attempt in range(WORLD_START_ATTEMPTS):
-            world = python_module(
-                "bcsr.world.runtime.world_process",
-                *self._scenario_argv(WORLD_FIELDS),
-                "--clock",
-                self.arguments.clock,
-                "--robot",
-                self.keys.robot,
-                "--listen",
-                self.endpoint,
-            )
+            if self.robot_file is not None:
+                world = python_module(
+                    "bcsr.world.hardware.bridge_process",
+                    "--robot",
+                    self.arguments.robot,
+                    "--max-time",
+                    repr(self.options.max_time_s),
+                    "--listen",
+                    self.endpoint,
+                )
+            else:
+                world = python_module(
+                    "bcsr.world.runtime.world_process",
+                    *self._scenario_argv(WORLD_FIELDS),
+                    "--clock",
+                    self.arguments.clock,
+                    "--robot",
+                    self.keys.robot,
+                    "--listen",
+                    self.endpoint,
+                )
             if record:
                 world += ["--record", record]
             child = self.processes.start("world", world)
@@ -316,9 +345,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``bcsr launch`` with ``argv``; return the process exit status."""
     parser = build_parser()
     arguments = parser.parse_args(argv)
+    if arguments.plant == "hardware":
+        from bcsr.world.hardware import config as robot_file
+
+        if arguments.clock == "lockstep":
+            parser.error(
+                "--plant hardware runs in realtime only: real physics does not wait "
+                "for the agents (no --clock lockstep)"
+            )
+        try:
+            # The robot's size is its file's; the coordinator and agents follow it.
+            arguments.subunits = robot_file.load(arguments.robot).subunit_count
+        except robot_file.ConfigError as error:
+            parser.error(str(error))
     try:
         launch_probe = scenario_from_arguments(arguments)
-        protocol.Keys(arguments.robot)
+        if arguments.plant == "simulation":
+            protocol.Keys(arguments.robot)
     except ValueError as error:
         parser.error(str(error))
     bad = [

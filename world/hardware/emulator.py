@@ -92,6 +92,58 @@ def fault_argument(kind: str):
     return parse
 
 
+FUZZ_PER_REPORT = 10
+"""Bad packets a unit sending garbage adds to each of its reports."""
+
+_HOSTILE = (
+    b"__import__('os').system('touch {marker}')",
+    b"{'acc': __import__('os').system('touch {marker}'), 'rot': [0,0,0,1], 'dist': 1}",
+    b'{"acc": [nan, 0, 0], "rot": [0, 0, 0, 1], "dist": 1}',
+    b'{"acc": [0, 0, 0], "rot": [0, 0, 0, 1], "dist": 1e400}',
+    b'{"acc": [0, 0, 0], "rot": [0, 0, 0, 1], "dist": 99999999999999999999}',
+    b'{"acc": [1e30, 0, 0], "rot": [0, 0, 0, 1], "dist": 1}',
+    b'{"acc": [0, 0, 0], "rot": [0, 0, 0, 9], "dist": 1}',
+    b'{"acc": [0, 0, 0], "rot": [0, 0, 0, 1]}',
+    b'{"acc": [0, 0, 0], "acc": [0, 0, 0], "dist": 1}',
+    b'{"acc": [0, 0], "rot": [0, 0, 0, 1], "dist": 1}',
+    b'{"acc": [0, 0, 0], "rot": [0, 0, 0, 1], "dist": -5}',
+    b'{"acc": [0, 0, 0], "rot": [0, 0, 0, 1], "dist": 1, "x": 2}',
+    b"aaaaaaaaaaaaaaaaaaaaaaaa_{'acc': [0, 0, 0], 'rot': [0, 0, 0, 1], 'dist': 1}",
+    b"{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{{",
+    b"",
+    b"   ",
+    "{'acc': [0, 0, 0], 'rot': [0, 0, 0, 1], 'dist': 1·}".encode(),
+)
+"""Bad packets of every kind the bridge must refuse (``{marker}``: a file, in the
+bridge's working directory, that would exist if one were ever evaluated)."""
+
+
+def fuzz_packets(
+    rng: np.random.Generator, count: int, marker: str = "bcsr-evaluated"
+) -> list[bytes]:
+    """``count`` bad unit packets, each ``/``-terminated and within the length cap.
+
+    Half are the hostile ones above (code, NaN, huge numbers, missing, doubled and
+    unknown fields, empty), half random bytes; none holds a ``/`` of its own, so each
+    is one packet to the bridge, and each is one the bridge must count as bad.
+    """
+    if "/" in marker:
+        raise ValueError("the marker is a file name: a / would end the packet")
+    hostile = [h.replace(b"{marker}", marker.encode()) for h in _HOSTILE]
+    result = []
+    for _ in range(count):
+        if rng.random() < 0.5:
+            packet = hostile[int(rng.integers(len(hostile)))]
+        else:
+            length = int(rng.integers(1, packets.MAX_PACKET_BYTES))
+            packet = bytes(rng.integers(0, 256, length, dtype=np.uint8))
+            packet = packet.replace(b"/", b"?")
+            if packet.startswith(b"{") and packet.endswith(b"}"):
+                packet = b"x" + packet  # never, by chance, a reading
+        result.append(packet + packets.DELIMITER)
+    return result
+
+
 @dataclass
 class EmulatedUnit:
     """One unit's firmware, as the rig plays it."""
@@ -136,6 +188,9 @@ class Rig:
         self.camera = None
         self.server = None
         self.tracker_seq = 0
+        self.bad_packets_sent = 0
+        self.marker = "bcsr-evaluated"
+        """A file that would exist if a packet were ever evaluated (garbage)."""
         if config.tracker.source == "bus":
             if session is None:
                 raise ValueError("a bus tracker needs a zenoh session (--connect)")
@@ -226,24 +281,33 @@ class Rig:
         unit.next_report_at = now + 1.0 / UNIT_REPORT_HZ
         if self._active("freeze", unit.config.id):
             return
+        # The IMU's yaw is the subunit's heading less its mount offset.
+        yaw = heading_rad - math.radians(unit.config.heading_offset_deg)
+        reading = packets.UnitReading(
+            (0.0, 0.0, -1.0),
+            (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)),
+            300.0,
+            f"{unit.config.id:02d}",
+        )
+        sends = [packets.encode_reading(reading)]
         if self._active("garbage", unit.config.id):
-            packet = bytes(self.rng.integers(0, 256, 200, dtype=np.uint8)) + b"/"
-        else:
-            # The IMU's yaw is the subunit's heading less its mount offset.
-            yaw = heading_rad - math.radians(unit.config.heading_offset_deg)
-            reading = packets.UnitReading(
-                (0.0, 0.0, -1.0),
-                (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)),
-                300.0,
-                f"{unit.config.id:02d}",
-            )
-            packet = packets.encode_reading(reading)
-        try:
-            unit.connection.send(packet)
-        except (BlockingIOError, InterruptedError):
-            pass  # the bridge is not reading: a real unit's WiFi would drop it too
-        except OSError:
-            self._disconnect(unit)
+            # Bad packets around the good one: merged into one send, and split
+            # across two, so the bridge's framing meets both.
+            bad = fuzz_packets(self.rng, FUZZ_PER_REPORT, self.marker)
+            stream = b"".join(bad[:5]) + sends[0] + b"".join(bad[5:])
+            cut = int(self.rng.integers(1, len(stream)))
+            sends = [stream[:cut], stream[cut:]]
+            self.bad_packets_sent += len(bad)
+        for data in sends:
+            try:
+                unit.connection.sendall(data)
+            except (BlockingIOError, InterruptedError):
+                if len(sends) > 1:
+                    self._disconnect(unit)  # half a stream sent: start it afresh
+                return  # the bridge is not reading: a real unit's WiFi drops it too
+            except OSError:
+                self._disconnect(unit)
+                return
 
     def _commands(self, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """η, pump and stop of every subunit from its unit's mode."""
@@ -424,9 +488,12 @@ def _view_of(tracker: robot_file.TrackerConfig) -> View:
 
 
 def rig_robot_file(
-    subunits: int, first_port: int, camera_port: int | None, robot: str = "robot"
+    ports: Sequence[int], camera_port: int | None, robot: str = "robot"
 ) -> str:
-    """A robot file for the rig on loopback (``--write-robot``)."""
+    """A robot file for the rig on loopback, unit i on ``ports[i]`` (``--write-robot``).
+
+    ``camera_port`` None: poses on the bus instead of from the synthetic camera.
+    """
     lines = [
         "# A robot file for the hardware-in-the-loop rig (bcsr emulate), on loopback.",
         "# docs/hardware.md explains every key.",
@@ -446,12 +513,12 @@ def rig_robot_file(
             "tag_size_m = 0.05",
             f"homography = {json.dumps(homography)}",
         ]
-    for i in range(subunits):
+    for i, port in enumerate(ports):
         lines += [
             "",
             "[[units]]",
             f"id = {i}",
-            f"port = {first_port + i}",
+            f"port = {port}",
             f"tag = {i + 1}",
             f"address = {json.dumps('127.0.0.1')}",
         ]
@@ -515,6 +582,11 @@ def build_parser() -> argparse.ArgumentParser:
     out.add_argument(
         "--wire-log", metavar="FILE", help="every packet a unit received, JSON lines"
     )
+    out.add_argument(
+        "--stats",
+        metavar="FILE",
+        help="at the end, the rig's counts as JSON (bad packets sent, rig time)",
+    )
     bus = parser.add_argument_group("bus (a bus tracker only)")
     bus.add_argument(
         "--connect",
@@ -538,8 +610,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not 1 <= arguments.first_port <= 65535 - arguments.subunits:
             parser.error(f"--first-port {arguments.first_port} leaves no room")
         text = rig_robot_file(
-            arguments.subunits,
-            arguments.first_port,
+            range(arguments.first_port, arguments.first_port + arguments.subunits),
             None if arguments.bus_tracker else arguments.camera_port,
         )
         Path(arguments.write_robot).write_text(text)
@@ -597,6 +668,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         rig.close()
         if session is not None:
             session.close()
+        if arguments.stats:
+            Path(arguments.stats).write_text(
+                json.dumps(
+                    {"bad_packets_sent": rig.bad_packets_sent, "time_s": rig.time_s}
+                )
+                + "\n"
+            )
     return 0
 
 

@@ -162,4 +162,4 @@ class Framer:
                 f"{len(rest)} bytes buffered without a delimiter "
                 f"(over {self.max_packet_bytes})"
             )
-        return [p for p in packets if p.strip()]
+        return packets  # an empty one too: it is not a reading, so it is counted

@@ -52,9 +52,8 @@ class HardwarePlant:
         self.config = config
         self.links = links
         self.tracker = tracker
-        self.parameters = robot_parameters or RobotParameters(
-            subunit_count=config.subunit_count
-        )
+        # Only its jamming transition times are used: the estimate's model.
+        self.parameters = robot_parameters or RobotParameters()
         n = config.subunit_count
         self.units = sorted(config.units, key=lambda u: u.id)
         self.time_s = 0.0

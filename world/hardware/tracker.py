@@ -158,14 +158,18 @@ class FloorCalibration:
 
     def _through_homography(self, detection: Any) -> tuple[float, float, float]:
         """A tag's centre, and its heading: towards its printed top edge."""
-        corners = np.asarray(detection.corners, dtype=float)
         # pupil-apriltags' corners are fixed to the tag: for a tag seen upright (as
         # printed) they are its top right, top left, bottom left and bottom right.
-        centre = corners.mean(axis=0)
-        ahead = (corners[0] + corners[1]) / 2.0
-        cx, cy = self._apply(centre)
-        ax, ay = self._apply(ahead)
-        return cx, cy, math.atan2(ay - cy, ax - cx)
+        top_right, top_left, bottom_left, bottom_right = (
+            np.asarray(self._apply(c)) for c in np.asarray(detection.corners, float)
+        )
+        centre = (top_right + top_left + bottom_left + bottom_right) / 4.0
+        # Both of the tag's axes, on the floor: "up" and "right" turned a quarter
+        # back to "up"; their sum uses all four corners.
+        up = top_right + top_left - bottom_left - bottom_right
+        right = top_right + bottom_right - top_left - bottom_left
+        ahead = up + np.array([-right[1], right[0]])
+        return float(centre[0]), float(centre[1]), math.atan2(ahead[1], ahead[0])
 
     def _apply(self, pixel: np.ndarray) -> tuple[float, float]:
         assert self.homography is not None

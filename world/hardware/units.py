@@ -8,8 +8,9 @@ wins: a newer one replaces one not yet sent) and sends it:
   ago (at most ``command_hz``, 20 Hz, per unit), and then as soon as the period is up;
 - again every command period while it stands, as the lab resent its commands;
 - never straight from forward to backward or back: one off packet goes between;
-- without ever blocking: a unit whose socket will not take a packet (stalled, or its
-  WiFi gone quiet) has it dropped and counted, and the others are not held up.
+- without ever blocking: a unit that is not taking packets (stalled, or its WiFi gone
+  quiet: its socket holds bytes unsent) has this one dropped and counted, so nothing
+  stale queues up behind it, and the others are not held up.
 
 Incoming bytes are framed with a length cap and parsed strictly (``packets``); a bad
 packet is dropped and counted, a stream that cannot be framed drops the link. A link
@@ -18,9 +19,12 @@ is *up* while connected and a packet came within ``link_timeout_s``. With an
 """
 
 import collections
+import fcntl
 import logging
 import selectors
 import socket
+import struct
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -31,6 +35,25 @@ from bcsr.world.hardware.config import RobotConfig
 log = logging.getLogger("bcsr.bridge.units")
 
 RECEIVE_BYTES = 4096
+
+SIOCOUTQNSD = 0x894B
+"""Linux's ioctl for the bytes a socket holds not yet sent (the peer's window shut)."""
+
+
+def unsent_bytes(connection: socket.socket) -> int:
+    """Bytes queued on ``connection`` that the peer has not had room for (Linux).
+
+    A unit that stops reading (stalled, or its WiFi gone quiet) shuts its window;
+    whatever the bridge queues then would reach it late and stale. Elsewhere than
+    Linux this reads 0, and the kernel's buffer bounds the backlog instead.
+    """
+    if not sys.platform.startswith("linux"):
+        return 0
+    try:
+        data = fcntl.ioctl(connection.fileno(), SIOCOUTQNSD, b"\0\0\0\0")
+    except OSError:
+        return 0
+    return int(struct.unpack("i", data)[0])
 
 
 @dataclass
@@ -290,6 +313,12 @@ class UnitLinks:
         if connection is None:
             return
         now = time.monotonic()
+        if unsent_bytes(connection) > 0:
+            # Latest wins: queue nothing behind packets the unit has not taken; its
+            # slot is sent once it reads again.
+            unit.counters.sends_dropped += 1
+            unit.sent_at = now  # try again a period from now
+            return
         try:
             if unit.pending:  # finish the packet the socket took part of, first
                 unit.pending = unit.pending[connection.send(unit.pending) :]

@@ -82,7 +82,13 @@ class RatesConfig:
     """How often, and how long before something counts as lost."""
 
     command_hz: float = 20.0
-    """Most packets per unit per second; each unit's latest command is resent at it."""
+    """Most packets per unit per second."""
+    resend_s: float = 0.25
+    """A unit that has had no packet this long gets its standing command again, so
+    that only a lost link makes it stop on its own (the firmware's 0.5 s,
+    docs/hardware.md). Longer than the agents' 0.1 s tick on purpose: while they
+    answer every tick, their commands pace the unit, and a timed resend would only
+    take the slot the next change needs."""
     link_timeout_s: float = 1.0
     """A unit silent this long is failed ("link down")."""
     tag_timeout_s: float = 1.0
@@ -297,6 +303,7 @@ def _tracker(section: _Section) -> TrackerConfig:
 def _rates(section: _Section) -> RatesConfig:
     rates = RatesConfig(
         command_hz=section.number("command_hz", 20.0, high=20.0, positive=True),
+        resend_s=section.number("resend_s", 0.25, low=0.05, high=0.4),
         link_timeout_s=section.number("link_timeout_s", 1.0, high=60.0, positive=True),
         tag_timeout_s=section.number("tag_timeout_s", 1.0, high=60.0, positive=True),
         all_off_repeats=section.integer("all_off_repeats", 5, low=1, high=100),

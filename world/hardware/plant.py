@@ -103,7 +103,7 @@ class HardwarePlant:
         if not 0 <= subunit_id < self.subunit_count:
             return
         self._wanted[subunit_id] = (eta, pump_on, safe_stop)
-        self._send(subunit_id)
+        self._send(subunit_id, fresh=True)
 
     def step(
         self,
@@ -192,7 +192,7 @@ class HardwarePlant:
                         self._events.append(("rejoined", i, f"{previous}: recovered"))
                 self._send(i)
 
-    def _send(self, i: int) -> None:
+    def _send(self, i: int, fresh: bool = False) -> None:
         modes = self.config.modes
         eta, pump_on, stop = self._wanted[i]
         if self._agent_failed[i] or self._reasons[i] is not None or stop:
@@ -205,7 +205,7 @@ class HardwarePlant:
             forward = eta * self.units[i].drive_sign > 0
             speed = modes.drive_speed
             mode = modes.forward if forward else modes.backward
-        self.links.command(self.units[i].id, speed, mode)
+        self.links.command(self.units[i].id, speed, mode, fresh)
 
     def close(self) -> None:
         """All-off to every unit (repeatedly), then stop the links and the tracker."""

@@ -38,8 +38,8 @@ class TagPose:
     wall_time_s: float
     """When the camera saw it (``time.time()``)."""
     seen_at_s: float
-    """When this bridge learnt of it (``time.monotonic()``): its age counts from
-    here."""
+    """When this bridge read the image it was found in, or received it from the bus
+    (``time.monotonic()``): its age counts from here."""
 
 
 class Tracker(Protocol):
@@ -67,8 +67,13 @@ class _Store:
         self._poses: dict[int, TagPose] = {}
         self.dropped = 0
 
-    def update(self, seen: dict[int, tuple[float, float, float]], wall_s: float):
-        now = time.monotonic()
+    def update(
+        self,
+        seen: dict[int, tuple[float, float, float]],
+        wall_s: float,
+        seen_at_s: float | None = None,
+    ) -> None:
+        now = time.monotonic() if seen_at_s is None else seen_at_s
         with self._lock:
             for tag, (x, y, th) in seen.items():
                 self._poses[tag] = TagPose(x, y, th, wall_s, now)
@@ -218,7 +223,9 @@ class CameraTracker:
         cv2 = self._cv2
         while self._running:
             ok, image = self._capture.read()
-            taken_at = time.time()
+            # An image's poses age from when it was read, not from when its tags were
+            # found: detection takes a good part of the tracker's latency.
+            taken_at, taken_monotonic = time.time(), time.monotonic()
             if not ok:
                 self._store.drop()
                 time.sleep(0.05)  # a source between frames, or reconnecting
@@ -235,7 +242,7 @@ class CameraTracker:
             if poses is None:
                 self._store.drop()  # no reference tag in view: no floor this frame
                 continue
-            self._store.update(poses, taken_at)
+            self._store.update(poses, taken_at, taken_monotonic)
 
     def poses(self) -> dict[int, TagPose]:
         """Every tag seen so far, at its last pose."""

@@ -4,9 +4,13 @@ Each unit connects as a client to its port (``10000 + id`` by default, as the la
 host code). The bridge keeps one *slot* per unit holding the latest command (latest
 wins: a newer one replaces one not yet sent) and sends it:
 
-- at once when it is new, unless the unit had a packet less than a command period
-  ago (at most ``command_hz``, 20 Hz, per unit), and then as soon as the period is up;
-- again every command period while it stands, as the lab resent its commands;
+- at once when an agent's command arrives, unless the unit had a packet less than a
+  command period ago (at most ``command_hz``, 20 Hz, per unit), and then as soon as
+  the period is up; an unchanged one only if the last packet is 1.5 periods old, so
+  that the unit hears from its agent at the agent's pace (10 Hz) without a repeat
+  taking the slot the next change needs;
+- again after ``resend_s`` (0.25 s) without any, so a unit whose agent is silent or
+  failed still hears its standing command (off), as the lab resent its commands;
 - never straight from forward to backward or back: one off packet goes between;
 - without ever blocking: a unit that is not taking packets (stalled, or its WiFi gone
   quiet: its socket holds bytes unsent) has this one dropped and counted, so nothing
@@ -78,9 +82,9 @@ class _Unit:
     last_packet_at: float = -1e18
     latest: packets.UnitReading | None = None
     wanted: tuple[int, int] | None = None  # (speed, mode): the slot
-    wanted_at: float = 0.0
     sent: tuple[int, int] | None = None
     sent_at: float = -1e18
+    fresh: bool = False  # an agent's command waits to go out, changed or not
     pending: bytes = b""  # the rest of a packet the socket took only part of
     counters: LinkCounters = field(default_factory=LinkCounters)
     sent_log: collections.deque = field(
@@ -95,6 +99,10 @@ class UnitLinks:
         """Bind every unit's port on ``config.host`` (``OSError`` if one is taken)."""
         self.config = config
         self.period_s = 1.0 / config.rates.command_hz
+        # An agent's unchanged command goes out only this long after the last packet:
+        # agents answer every 0.1 s tick, so their repeats pace the unit, but a repeat
+        # that comes early (frames bunched by a busy machine) is not worth the slot.
+        self.repeat_gap_s = 1.5 * self.period_s
         self._lock = threading.Lock()
         self._selector = selectors.DefaultSelector()
         self._wake_read, self._wake_write = socket.socketpair()
@@ -126,14 +134,19 @@ class UnitLinks:
         """Start serving the links."""
         self._thread.start()
 
-    def command(self, unit_id: int, speed: int, mode: int) -> None:
-        """Put (speed, mode) in the unit's slot; the I/O thread sends it."""
-        now = time.monotonic()
+    def command(self, unit_id: int, speed: int, mode: int, fresh: bool = False) -> None:
+        """Put (speed, mode) in the unit's slot; the I/O thread sends it.
+
+        ``fresh``: an agent's command, just arrived: it goes out now (within the rate
+        cap) even if it repeats the last, so that the unit hears from its agent at the
+        agent's own pace. Otherwise (the tick restating what stands) only a change is
+        sent now.
+        """
         with self._lock:
             unit = self._units[unit_id]
-            if unit.wanted == (speed, mode):
+            if unit.wanted == (speed, mode) and not fresh:
                 return
-            unit.wanted, unit.wanted_at = (speed, mode), now
+            unit.wanted, unit.fresh = (speed, mode), unit.fresh or fresh
         self._wake()
 
     def link_up(self, unit_id: int) -> bool:
@@ -282,19 +295,34 @@ class UnitLinks:
     def _send_due(self) -> float:
         """Send what is due; return the seconds until something next is."""
         now = time.monotonic()
-        next_due = self.period_s
+        next_due = self.config.rates.resend_s
         with self._lock:
             for unit in self._units:
                 if unit.connection is None or unit.wanted is None:
                     continue
-                due = unit.sent_at + self.period_s
+                changed = unit.wanted != unit.sent
+                if (
+                    unit.fresh
+                    and not changed
+                    and now - unit.sent_at < self.repeat_gap_s
+                ):
+                    # An agent's repeat so soon after the last packet would only take
+                    # the slot a change may need next: the unit has heard it already.
+                    unit.fresh = False
+                urgent = changed or unit.fresh
+                due = unit.sent_at + (
+                    self.period_s if urgent else self.config.rates.resend_s
+                )
                 if now < due:
                     next_due = min(next_due, due - now)
                     continue
                 wanted = unit.wanted
-                if self._reverses(unit.sent, wanted):
+                reversing = self._reverses(unit.sent, wanted)
+                if reversing:
                     wanted = (0, self.config.modes.off)  # the zero tick between
-                self._send_now(unit, packets.encode_command(*wanted), wanted)
+                sent = self._send_now(unit, packets.encode_command(*wanted), wanted)
+                if sent and not reversing:
+                    unit.fresh = False
         return max(0.0, next_due)
 
     def _reverses(self, sent: tuple[int, int] | None, wanted: tuple[int, int]) -> bool:
@@ -307,35 +335,38 @@ class UnitLinks:
             and sent[1] != wanted[1]
         )
 
-    def _send_now(self, unit: _Unit, packet: bytes, command: tuple[int, int]) -> None:
-        """Send without blocking: a packet the socket will not take is dropped."""
+    def _send_now(self, unit: _Unit, packet: bytes, command: tuple[int, int]) -> bool:
+        """Send without blocking: a packet the socket will not take is dropped.
+
+        Returns whether the packet went.
+        """
         connection = unit.connection
         if connection is None:
-            return
+            return False
         now = time.monotonic()
         if unsent_bytes(connection) > 0:
             # Latest wins: queue nothing behind packets the unit has not taken; its
             # slot is sent once it reads again.
-            unit.counters.sends_dropped += 1
-            unit.sent_at = now  # try again a period from now
-            return
+            return self._dropped(unit, now)
         try:
             if unit.pending:  # finish the packet the socket took part of, first
                 unit.pending = unit.pending[connection.send(unit.pending) :]
                 if unit.pending:
-                    unit.counters.sends_dropped += 1
-                    return
+                    return self._dropped(unit, now)
             taken = connection.send(packet)
-        except BlockingIOError:
-            unit.counters.sends_dropped += 1
-            return
-        except OSError:
-            unit.counters.sends_dropped += 1
-            return
+        except OSError:  # BlockingIOError among them: the socket took nothing
+            return self._dropped(unit, now)
         unit.pending = packet[taken:]
         unit.sent, unit.sent_at = command, now
         unit.counters.packets_sent += 1
         unit.sent_log.append((now, command[0], command[1]))
+        return True
+
+    def _dropped(self, unit: _Unit, now: float) -> bool:
+        """Count a packet the unit would not take; try again a period from now."""
+        unit.counters.sends_dropped += 1
+        unit.sent_at = now
+        return False
 
     def _close_sockets(self) -> None:
         for unit in self._units:

@@ -263,6 +263,10 @@ def command_bench(
         from bcsr.launch.bench_env import bench_env
 
         return bench_env(arguments.json)
+    if arguments.what == "hardware":
+        from bcsr.launch.bench_hardware import bench_hardware
+
+        return bench_hardware(arguments.json)
     parser.error(f"unknown benchmark {arguments.what!r}")
     return 2
 
@@ -407,17 +411,21 @@ def build_parser() -> argparse.ArgumentParser:
         "48 and 96. 'runtime': the distributed runtime with real processes (lockstep "
         "ticks/s, realtime latency, memory, start-up, failure detection). 'env': "
         "PettingZoo env steps/s with random actions for N = 12 and 96, next to "
-        "MPE2's simple_spread_v3 (pip install 'bcsr[bench]').",
+        "MPE2's simple_spread_v3 (pip install 'bcsr[bench]'). 'hardware': the "
+        "hardware bridge closed round the rig (bcsr emulate), realtime: tracker pose "
+        "error, command latency to the unit's socket, end point against bcsr sim.",
     )
     bench.add_argument(
-        "what", choices=("physics", "runtime", "env"), help="what to measure"
+        "what",
+        choices=("physics", "runtime", "env", "hardware"),
+        help="what to measure",
     )
     bench.add_argument(
         "--seconds",
         type=positive(float),
         default=None,
         help="'physics' only: simulated seconds per measurement (default: 60); "
-        "'runtime' and 'env' run fixed lengths and refuse it",
+        "'runtime', 'env' and 'hardware' run fixed lengths and refuse it",
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(handler=command_bench, parser=bench)

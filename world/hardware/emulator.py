@@ -278,7 +278,11 @@ class Rig:
     def _report(self, unit: EmulatedUnit, now: float, heading_rad: float) -> None:
         if unit.connection is None or now < unit.next_report_at:
             return
-        unit.next_report_at = now + 1.0 / UNIT_REPORT_HZ
+        # On a fixed 20 Hz schedule (not "a period after this one"): a loop that
+        # wakes a little late must not stretch every period.
+        unit.next_report_at = max(
+            unit.next_report_at + 1.0 / UNIT_REPORT_HZ, now - 1.0 / UNIT_REPORT_HZ
+        )
         if self._active("freeze", unit.config.id):
             return
         # The IMU's yaw is the subunit's heading less its mount offset.
@@ -423,7 +427,11 @@ class Rig:
             headings = self.simulation.poses()[1]
             for i, unit in enumerate(self.units):
                 self._report(unit, now, float(headings[i]))
-            wait = max(0.0, min(next_tick, next_track) - time.monotonic())
+            next_report = min(
+                (u.next_report_at for u in self.units if u.connection is not None),
+                default=next_tick,
+            )
+            wait = max(0.0, min(next_tick, next_track, next_report) - time.monotonic())
             for key, _ in self.selector.select(min(wait, 1.0 / UNIT_REPORT_HZ)):
                 self._receive(key.data)
 

@@ -108,10 +108,15 @@ def test_faults_fuzz_and_a_killed_agent_on_the_real_protocol(tmp_path):
         if p["wall"] >= killed_at and (p["speed"], p["mode"]) == (0, 0)
     )
     # Every bad packet was counted, and none ran.
-    sent = json.loads(run.stats.read_text())["bad_packets_sent"]
+    stats = json.loads(run.stats.read_text())
+    sent = stats["bad_packets_sent"]
     assert sent >= 10_000  # 10 a report, 20 reports a second, 60 unit-seconds
     bridge_log = (run.folder / "run" / "logs" / "world.log").read_text()
     assert f" {sent} bad unit packets" in bridge_log
+    # Each garbage spell ended with 10 kB and no delimiter: the link was dropped.
+    assert stats["undelimited_sent"] == 3
+    assert " 3 links dropped for framing" in bridge_log
+    assert {(6, "link down"), (7, "link down"), (8, "link down")} <= reasons
     assert not list(tmp_path.rglob("bcsr-evaluated"))
     # When the rig's faults began, and when the bridge said so (wall clock).
     truth = [json.loads(line) for line in run.truth.read_text().splitlines()]

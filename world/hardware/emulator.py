@@ -157,6 +157,7 @@ class EmulatedUnit:
     next_connect_at: float = 0.0
     next_report_at: float = 0.0
     connect_started: bool = False
+    garbled: bool = False  # its last report was garbage
 
 
 class Rig:
@@ -189,6 +190,7 @@ class Rig:
         self.server = None
         self.tracker_seq = 0
         self.bad_packets_sent = 0
+        self.undelimited_sent = 0
         self.marker = "bcsr-evaluated"
         """A file that would exist if a packet were ever evaluated (garbage)."""
         if config.tracker.source == "bus":
@@ -302,6 +304,13 @@ class Rig:
             cut = int(self.rng.integers(1, len(stream)))
             sends = [stream[:cut], stream[cut:]]
             self.bad_packets_sent += len(bad)
+            unit.garbled = True
+        elif unit.garbled:
+            # The garbage ends with 10 kB and no delimiter: the bridge must drop the
+            # link (and count it); the unit connects again, as a real one would.
+            unit.garbled = False
+            self.undelimited_sent += 1
+            sends = [b"z" * 10_000]
         for data in sends:
             try:
                 unit.connection.sendall(data)
@@ -575,7 +584,11 @@ def build_parser() -> argparse.ArgumentParser:
         ("drop-link", "close the unit's link, and keep it closed for DURATION"),
         ("freeze", "the unit neither sends nor hears, for DURATION"),
         ("hide-tag", "the unit's tag is out of view, for DURATION"),
-        ("garbage", "the unit sends random bytes instead of packets, for DURATION"),
+        (
+            "garbage",
+            "the unit sends 10 bad packets around each report for DURATION, then "
+            "10 kB without a delimiter",
+        ),
     ):
         faults.add_argument(
             f"--{kind}",
@@ -679,7 +692,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if arguments.stats:
             Path(arguments.stats).write_text(
                 json.dumps(
-                    {"bad_packets_sent": rig.bad_packets_sent, "time_s": rig.time_s}
+                    {
+                        "bad_packets_sent": rig.bad_packets_sent,
+                        "undelimited_sent": rig.undelimited_sent,
+                        "time_s": rig.time_s,
+                    }
                 )
                 + "\n"
             )

@@ -407,6 +407,11 @@ def test_the_plant_maps_eta_and_pumps_through_the_mode_table(tmp_path):
         units[0].read_until(lambda got: got[-1:] == [(255, 1)])
         plant.command_arrived(0, 1, False, True)  # a safe stop: off
         units[0].read_until(lambda got: got[-1:] == [(0, 0)])
+        plant.command_arrived(0, 1, False, False)
+        units[0].read_until(lambda got: got[-1:] == [(255, 1)])
+        # A stale command (the tick loop's watchdog stops the subunit): off.
+        plant.step(np.array([1, 1]), np.array([False, False]), np.array([True, False]))
+        units[0].read_until(lambda got: got[-1:] == [(0, 0)])
         plant.fail([1])  # its agent left: off at once
         units[1].read_until(lambda got: got[-1:] == [(0, 0)])
     finally:

@@ -202,6 +202,7 @@ def test_sigterm_to_the_bridge_sends_all_off_to_every_unit(tmp_path):
         (["bridge", "--robot", "absent.toml"], "cannot read robot file"),
         (["emulate", "--robot", "ROBOT", "--drop-link", "99@1"], "beyond the robot"),
         (["emulate"], "--robot FILE.toml is needed"),
+        (["bridge"], "--robot FILE.toml is needed"),
     ],
 )
 def test_bad_hardware_invocations_exit_2_with_a_message(tmp_path, argv, says):

@@ -93,6 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ):
         if not 0 < seconds < math.inf:
             parser.error(f"{flag} must be a positive number of seconds, got {seconds}")
+    if not any(a == "--robot" or a.startswith("--robot=") for a in (argv or sys.argv)):
+        parser.error("--robot FILE.toml is needed: the robot file (docs/hardware.md)")
     try:
         config = robot_file.load(arguments.robot)
     except robot_file.ConfigError as error:

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import zenoh
 
+from bcsr.agents import access
+
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 """Where the world listens and the others connect unless told otherwise."""
 
@@ -31,6 +33,9 @@ class BusOptions:
     connect: tuple[str, ...] = ()
     config_file: str | None = None
     robot: str = "robot"
+    credentials_file: str | None = None
+    """A role's credentials (``bcsr keys``): user/password on every link, and for the
+    world the password dictionary and access rules it enforces."""
 
 
 ROBOT_HELP = "robot name: every key is under bcsr/<robot>/ (default: %(default)s)"
@@ -67,6 +72,13 @@ def add_bus_arguments(
         help="a zenoh configuration file; --listen/--connect, if given, replace "
         "its listen/connect endpoint lists",
     )
+    bus.add_argument(
+        "--credentials",
+        metavar="FILE",
+        help="this process's role credentials, from bcsr keys: zenoh user/password "
+        "authentication (the world's also enforce the access rules); added to "
+        "--config if both are given",
+    )
 
 
 def add_process_arguments(
@@ -95,6 +107,7 @@ def bus_options(arguments: argparse.Namespace) -> BusOptions:
         tuple(arguments.connect),
         arguments.config,
         arguments.robot,
+        getattr(arguments, "credentials", None),
     )
 
 
@@ -123,6 +136,11 @@ def make_config(options: BusOptions, serves: bool) -> zenoh.Config:
             conf.insert_json5("listen/endpoints", json.dumps([DEFAULT_ENDPOINT]))
         if not serves and not options.connect:
             conf.insert_json5("connect/endpoints", json.dumps([DEFAULT_ENDPOINT]))
+    if options.credentials_file is not None:
+        credentials = access.load(options.credentials_file)
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(credentials.usrpwd()))
+        if serves and credentials.access_control is not None:
+            conf.insert_json5("access_control", json.dumps(credentials.access_control))
     try:
         if options.listen:
             conf.insert_json5("listen/endpoints", json.dumps(list(options.listen)))

@@ -672,6 +672,7 @@ def test_decide_shape_goal_reads_own_row(data, t, seed):
 # --- agents stays free of the physics, and the agent side of numpy -------------------
 
 AGENT_MODULES = (
+    "bcsr.agents.access",
     "bcsr.agents.agent_process",
     "bcsr.agents.alignment",
     "bcsr.agents.bus",

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bcsr.agents import access
 from bcsr.launch.goals import Goals, report
 from bcsr.launch.processes import ProcessGroup, python_module
 from bcsr.world.hardware.emulator import rig_robot_file
@@ -94,6 +95,8 @@ def closed_loop(
     robot = folder / "robot.toml"
     robot.write_text(rig_robot_file(ports[:subunits], ports[-1] if camera else None))
     endpoint = f"tcp/127.0.0.1:{ports[-2]}"
+    # A secure launch, with credentials made here so that the rig's tracker has its.
+    keys = access.generate("robot", subunits, folder / "keys")
     rig = ProcessGroup(folder / "rig-logs")
     truth, wire_log, stats = (
         folder / "truth.jsonl",
@@ -116,6 +119,8 @@ def closed_loop(
             str(stats),
             "--connect",
             endpoint,
+            "--credentials",
+            str(keys[access.TRACKER]),
             "--max-time",
             str(LAUNCH_TIMEOUT_S),
             *emulator_flags,
@@ -134,6 +139,8 @@ def closed_loop(
                 str(robot),
                 "--listen",
                 endpoint,
+                "--keys",
+                str(folder / "keys"),
                 "--seed",
                 str(seed),
                 *launch_flags,
@@ -260,6 +267,7 @@ def probe_latencies(folder: Path, seed: int = 0) -> np.ndarray:
     robot = folder / "robot.toml"
     robot.write_text(rig_robot_file(ports[:subunits], ports[-1]))
     endpoint = f"tcp/127.0.0.1:{ports[-2]}"
+    keys = access.generate("robot", subunits, folder / "keys")
     wire_log = folder / "wire.jsonl"
     group = ProcessGroup(folder / "logs")
     group.start(
@@ -286,6 +294,8 @@ def probe_latencies(folder: Path, seed: int = 0) -> np.ndarray:
             str(robot),
             "--listen",
             endpoint,
+            "--keys",
+            str(folder / "keys"),
             "--fail",
             str(PROBE_SUBUNIT),
             "--align",
@@ -301,7 +311,12 @@ def probe_latencies(folder: Path, seed: int = 0) -> np.ndarray:
     keys = protocol.Keys("robot")
     try:
         session = open_session(
-            BusOptions(connect=(endpoint,), robot="robot"), give_up_after_s=60.0
+            BusOptions(
+                connect=(endpoint,),
+                robot="robot",
+                credentials_file=str(keys[access.agent_role(PROBE_SUBUNIT)]),
+            ),
+            give_up_after_s=60.0,
         )
         with session:
             frames_in = Inbox(keep_latest=True)

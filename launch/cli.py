@@ -237,6 +237,40 @@ def command_results(
     return 0
 
 
+def command_keys(arguments: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """Write every role's credentials for a robot."""
+    from bcsr.agents import access, protocol
+
+    try:
+        protocol.Keys(arguments.robot)
+    except ValueError as error:
+        parser.error(str(error))
+    if not 1 <= arguments.subunits <= protocol.MAX_SUBUNITS:
+        parser.error(f"--subunits must be 1..{protocol.MAX_SUBUNITS}")
+    out = Path(arguments.out)
+    if out.exists() and any(out.iterdir()) and not arguments.force:
+        parser.error(f"{out} is not empty: pass --force to replace its credentials")
+    files = access.generate(arguments.robot, arguments.subunits, out)
+    print(
+        f"credentials for robot {arguments.robot!r}, {arguments.subunits} subunits, "
+        f"in {out} (each file readable by you alone):"
+    )
+    print(
+        f"  {files[access.WORLD].name}: the world (or bridge): --credentials; it "
+        "enforces the access rules"
+    )
+    print(
+        f"  {files[access.COORDINATOR].name}, agent-0.json … "
+        f"agent-{arguments.subunits - 1}.json: one per process"
+    )
+    print(
+        "  monitor.json: read-only observers; env.json: the PettingZoo bus backend; "
+        "tracker.json: an external tracker"
+    )
+    print("Copy each file only to the machine of the process that takes it.")
+    return 0
+
+
 def command_bench(
     arguments: argparse.Namespace, parser: argparse.ArgumentParser
 ) -> int:
@@ -402,6 +436,34 @@ def build_parser() -> argparse.ArgumentParser:
         help="the page to write (default: %(default)s)",
     )
     results.set_defaults(handler=command_results, parser=results)
+
+    keys = commands.add_parser(
+        "keys",
+        help="make credentials for every role of a robot (a secure bus)",
+        description="Write one credentials file per role (world, coordinator, "
+        "agent-<i>, monitor, env, tracker), each readable by its owner alone, for "
+        "zenoh's user/password authentication; the world's also carries the access "
+        "rules it enforces. Every process takes its file with --credentials FILE. "
+        "bcsr launch makes its own for every run; this is for deployments across "
+        "machines (docs/security.md).",
+    )
+    keys.add_argument(
+        "--robot", default="robot", help="robot name (default: %(default)s)"
+    )
+    keys.add_argument(
+        "--subunits",
+        type=int,
+        default=12,
+        metavar="N",
+        help="number of subunits: one agent role each (default: %(default)s)",
+    )
+    keys.add_argument(
+        "--out", default="keys", metavar="DIR", help="where (default: %(default)s)"
+    )
+    keys.add_argument(
+        "--force", action="store_true", help="replace credentials already in DIR"
+    )
+    keys.set_defaults(handler=command_keys, parser=keys)
 
     bench = commands.add_parser(
         "bench",

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import zenoh
 
-from bcsr.agents import protocol
+from bcsr.agents import access, protocol
 from bcsr.agents.bus import BusOptions, Inbox, open_session
 from bcsr.launch.processes import ProcessGroup, agent_command, python_module
 from bcsr.launch.progress import Progress
@@ -166,6 +166,20 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ENDPOINT",
         help="where the world listens (default: a free port on 127.0.0.1)",
     )
+    bus.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no authentication and no access control: any process that reaches the "
+        "bus can act as any role (drive any subunit, forge the world's state, end the "
+        "run). Without it, each child gets its own role's credentials (bcsr keys) and "
+        "the world lets each role do only its part",
+    )
+    bus.add_argument(
+        "--keys",
+        metavar="DIR",
+        help="take the roles' credentials from DIR (bcsr keys) instead of making "
+        "fresh ones in the run's log folder",
+    )
     return parser
 
 
@@ -190,6 +204,18 @@ class Launch:
             key=lambda fault: fault.at_s,
         )
         self.random = random.Random(arguments.seed)
+        self.credentials: dict[str, Path] = {}
+        if arguments.keys:
+            self.credentials = {
+                role: Path(arguments.keys) / f"{role}.json"
+                for role in access.roles(self.options.subunits)
+            }
+        elif not arguments.insecure:
+            # Fresh credentials for every launch, private to its log folder.
+            folder = self.processes.log_directory or Path(tempfile.mkdtemp())
+            self.credentials = access.generate(
+                self.keys.robot, self.options.subunits, folder / "keys"
+            )
         self.kill_times: dict[int, float] = {}
         self.failures: list[dict] = []
         self.exits: list[dict] = []
@@ -204,9 +230,20 @@ class Launch:
             self.options, folder
         )
 
+    def credentials_argv(self, role: str) -> list[str]:
+        """``--credentials FILE`` of ``role``, or nothing on an insecure launch."""
+        if not self.credentials:
+            return []
+        return ["--credentials", str(self.credentials[role])]
+
     def agent_argv(self, subunit: int) -> list[str]:
         """The argv of the agent process of ``subunit``."""
-        return agent_command(subunit, self.keys.robot, self.endpoint)
+        return agent_command(
+            subunit,
+            self.keys.robot,
+            self.endpoint,
+            *self.credentials_argv(access.agent_role(subunit)),
+        )
 
     def start(self, record: str | None) -> zenoh.Session:
         """Start the world, wait until it listens, then the coordinator and agents.
@@ -225,6 +262,7 @@ class Launch:
                     repr(self.options.max_time_s),
                     "--listen",
                     self.endpoint,
+                    *self.credentials_argv(access.WORLD),
                 )
             else:
                 world = python_module(
@@ -236,6 +274,7 @@ class Launch:
                     self.keys.robot,
                     "--listen",
                     self.endpoint,
+                    *self.credentials_argv(access.WORLD),
                 )
             if record:
                 world += ["--record", record]
@@ -247,7 +286,15 @@ class Launch:
 
             try:
                 session = open_session(
-                    BusOptions(connect=(self.endpoint,), robot=self.keys.robot),
+                    BusOptions(
+                        connect=(self.endpoint,),
+                        robot=self.keys.robot,
+                        credentials_file=(
+                            str(self.credentials[access.MONITOR])
+                            if self.credentials
+                            else None
+                        ),
+                    ),
                     give_up_after_s=30.0,
                     on_retry=world_alive,
                 )
@@ -268,6 +315,7 @@ class Launch:
                 self.keys.robot,
                 "--connect",
                 self.endpoint,
+                *self.credentials_argv(access.COORDINATOR),
             ),
         )
         for subunit in range(self.options.subunits):
@@ -334,6 +382,7 @@ class Launch:
             ),
             "clock": self.arguments.clock,
             "endpoint": self.endpoint,
+            "secure": bool(self.credentials),
             "agents": {k: v[-1] for k, v in agents.items()},
             "agent_pids": agents,
             "failures": self.failures,
@@ -345,6 +394,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``bcsr launch`` with ``argv``; return the process exit status."""
     parser = build_parser()
     arguments = parser.parse_args(argv)
+    if arguments.keys and arguments.insecure:
+        parser.error("--keys and --insecure contradict each other")
     if arguments.plant == "hardware":
         from bcsr.world.hardware import config as robot_file
 
@@ -364,6 +415,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             protocol.Keys(arguments.robot)
     except ValueError as error:
         parser.error(str(error))
+    if arguments.keys:
+        for role in access.roles(launch_probe.subunits):
+            try:
+                access.load(Path(arguments.keys) / f"{role}.json")
+            except ValueError as error:
+                parser.error(f"--keys {arguments.keys}: {error}")
     bad = [
         i
         for f in arguments.kill + arguments.restart

@@ -34,6 +34,8 @@ class Bus:
         self.endpoint = free_loopback_endpoint()
         self.processes = ProcessGroup(log_directory)
         self.session: zenoh.Session | None = None
+        self.credentials_file: str | None = None
+        """The test session's credentials, for a secure world (``monitor``'s)."""
 
     def start_world(self, *flags: str, name: str = "world") -> None:
         self.processes.start(
@@ -78,7 +80,11 @@ class Bus:
     def open(self) -> zenoh.Session:
         if self.session is None:
             self.session = open_session(
-                BusOptions(connect=(self.endpoint,), robot=self.robot),
+                BusOptions(
+                    connect=(self.endpoint,),
+                    robot=self.robot,
+                    credentials_file=self.credentials_file,
+                ),
                 give_up_after_s=PATIENCE_S,
             )
         return self.session

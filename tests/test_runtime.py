@@ -9,7 +9,7 @@ import msgpack
 import numpy as np
 import pytest
 
-from bcsr.agents import protocol
+from bcsr.agents import access, protocol
 from bcsr.launch.processes import python_module
 from bcsr.launch.sim import run
 from bcsr.world.runtime.recording import read_records
@@ -288,6 +288,9 @@ def test_a_bad_zenoh_config_is_a_clear_error(tmp_path) -> None:
 
 def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> None:
     bus = Bus(tmp_path / "logs")
+    # A secure launch (the default): this test watches it as a monitor.
+    keys = access.generate(bus.robot, 6, tmp_path / "keys")
+    bus.credentials_file = str(keys[access.MONITOR])
     launcher = None
     try:
         launcher = subprocess.Popen(
@@ -304,6 +307,8 @@ def test_a_hand_kill_is_a_failure_and_sigterm_leaves_no_orphans(tmp_path) -> Non
                 bus.robot,
                 "--listen",
                 bus.endpoint,
+                "--keys",
+                str(tmp_path / "keys"),
                 "--json",
             ],
             stdout=subprocess.PIPE,

@@ -111,6 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 tuple(arguments.connect),
                 arguments.config,
                 config.robot,
+                arguments.credentials,
             ),
             serves=True,
         )

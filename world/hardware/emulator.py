@@ -616,6 +616,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ENDPOINT",
         help="where the bridge's bus listens (default: tcp/127.0.0.1:7447)",
     )
+    bus.add_argument(
+        "--credentials",
+        metavar="FILE",
+        help="the tracker role's credentials (bcsr keys), for a secure bus",
+    )
     parser.add_argument(
         "--log-level", default="WARNING", choices=("DEBUG", "INFO", "WARNING", "ERROR")
     )
@@ -660,7 +665,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if config.tracker.source == "bus":
         try:
             session = open_session(
-                BusOptions(connect=tuple(arguments.connect), robot=config.robot),
+                BusOptions(
+                    connect=tuple(arguments.connect),
+                    robot=config.robot,
+                    credentials_file=arguments.credentials,
+                ),
                 give_up_after_s=30.0,
             )
         except (ValueError, ConnectionError) as error:

@@ -21,7 +21,6 @@ pieces (``docs/security.md``). Passwords are never logged or printed.
 
 import json
 import os
-import secrets
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -121,6 +120,8 @@ def generate(
     robot: str, subunits: int, folder: str | os.PathLike[str]
 ) -> dict[str, Path]:
     """Make every role's credentials in ``folder``; return each role's file."""
+    import secrets  # here, not at the top: it loads OpenSSL, 4 MB in every agent
+
     keys = Keys(robot)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

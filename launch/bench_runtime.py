@@ -1,6 +1,7 @@
 """``bcsr bench runtime``: speed of the distributed runtime with real processes.
 
-Measures, on this machine: lockstep ticks per second with 12 and 96 agent processes;
+Measures, on this machine: lockstep ticks per second with 12 and 96 agent processes,
+and with 12 on a secure bus (``bcsr.agents.access``) next to the insecure run;
 realtime command latency (state frame published to the command arriving at the world,
 where it is applied at the next step), p50 and p99; resident memory per agent process;
 time from starting 96 agents until all are live; failure detection delay after SIGKILL.
@@ -17,13 +18,16 @@ import threading
 import time
 from pathlib import Path
 
-from bcsr.agents import protocol
+from bcsr.agents import access, protocol
 from bcsr.agents.bus import BusOptions, open_session
 from bcsr.launch.goals import Goals, report
 from bcsr.launch.launcher import free_loopback_endpoint
 from bcsr.launch.processes import ProcessGroup, agent_command, python_module
 from bcsr.world.scenario import ScenarioOptions
 from bcsr.world.scenario_arguments import TASK_FIELDS, WORLD_FIELDS, scenario_argv
+
+SECURITY_PAIRS = 3
+"""Insecure and secure runs taken in turn for the secure bus's overhead."""
 
 GOALS: Goals = {
     "lockstep_ticks_per_s_12": (">=", 500.0),
@@ -32,19 +36,34 @@ GOALS: Goals = {
     "agent_rss_mb_max": ("<=", 30.0),
     "all_96_live_s": ("<=", 10.0),
     "detection_delay_s_max": ("<=", 0.5),
+    "secure_vs_insecure_12": (">=", 0.85),
 }
-"""What issue #3 asks for."""
+"""What issues #3 and #14 ask for (secure within 15 % of insecure)."""
 
 
 class _Run:
     """World, coordinator and N agents on a fresh robot name and port."""
 
-    def __init__(self, subunits: int, clock: str, max_time_s: float) -> None:
+    def __init__(
+        self, subunits: int, clock: str, max_time_s: float, secure: bool = False
+    ) -> None:
         self.robot = f"bench{int(time.time() * 1000) % 10**9}"
         self.keys = protocol.Keys(self.robot)
         self.endpoint = free_loopback_endpoint()
         self.subunits = subunits
         self.processes = ProcessGroup(Path(tempfile.mkdtemp(prefix="bcsr-bench-")))
+        # Secure: every process its role's credentials, the world enforcing the rules
+        # (as bcsr launch does by default).
+        credentials = {}
+        if secure:
+            assert self.processes.log_directory is not None
+            credentials = access.generate(
+                self.robot, subunits, self.processes.log_directory / "keys"
+            )
+
+        def role(name: str) -> list[str]:
+            return ["--credentials", str(credentials[name])] if credentials else []
+
         # The steady work of a moving robot: a target too far to reach in the run.
         scenario = ScenarioOptions(
             subunits=subunits, max_time_s=max_time_s, align=True, target_m=(100.0, 0.0)
@@ -63,10 +82,18 @@ class _Run:
                 clock,
                 "--listen",
                 self.endpoint,
+                *role(access.WORLD),
             ),
         )
         self.session = open_session(
-            BusOptions(connect=(self.endpoint,), robot=self.robot), give_up_after_s=30
+            BusOptions(
+                connect=(self.endpoint,),
+                robot=self.robot,
+                credentials_file=(
+                    str(credentials[access.MONITOR]) if credentials else None
+                ),
+            ),
+            give_up_after_s=30,
         )
         self.subscriber = self.session.declare_subscriber(self.keys.event, self._event)
         self.processes.start(
@@ -77,12 +104,19 @@ class _Run:
                 *robot,
                 "--connect",
                 self.endpoint,
+                *role(access.COORDINATOR),
             ),
         )
         self.agents_started = time.time()
         for subunit in range(subunits):
             self.processes.start(
-                f"agent-{subunit}", agent_command(subunit, self.robot, self.endpoint)
+                f"agent-{subunit}",
+                agent_command(
+                    subunit,
+                    self.robot,
+                    self.endpoint,
+                    *role(access.agent_role(subunit)),
+                ),
             )
 
     def _event(self, sample) -> None:
@@ -119,9 +153,11 @@ class _Run:
         self.processes.stop_all()
 
 
-def measure(subunits: int, clock: str, max_time_s: float, kill: int = 0) -> dict:
+def measure(
+    subunits: int, clock: str, max_time_s: float, kill: int = 0, secure: bool = False
+) -> dict:
     """One run: join time, statistics of the world, RSS, detection delays."""
-    run = _Run(subunits, clock, max_time_s)
+    run = _Run(subunits, clock, max_time_s, secure)
     try:
         started = run.wait_event("started")
         all_live_s = started.wall_time_s - run.agents_started
@@ -186,6 +222,23 @@ def bench_runtime(emit_json: bool = False) -> int:
                 f"{figures['agent_rss_mb_mean']:.1f} MB mean, "
                 f"{figures['agent_rss_mb_max']:.1f} MB max"
             )
+    # The price of the secure bus (zenoh's authentication and access rules): three
+    # runs each way, taken in turn so that the machine's drift falls on both alike.
+    runs: dict[bool, list[float]] = {False: [], True: []}
+    for _ in range(SECURITY_PAIRS):
+        for secure in (False, True):
+            result = measure(12, "lockstep", max_time_s=30.0, secure=secure)
+            runs[secure].append(result["ticks_per_s"])
+    insecure, secure_median = (statistics.median(runs[k]) for k in (False, True))
+    figures["lockstep_ticks_per_s_12_insecure_median"] = insecure
+    figures["lockstep_ticks_per_s_12_secure_median"] = secure_median
+    figures["secure_vs_insecure_12"] = secure_median / insecure if insecure else None
+    show(
+        "lockstep, 12 agents, insecure / secure in turn: "
+        + ", ".join(f"{a:.0f} / {b:.0f}" for a, b in zip(*runs.values(), strict=True))
+        + f" ticks/s; medians {insecure:.0f} / {secure_median:.0f}: secure is "
+        f"{100 * (figures['secure_vs_insecure_12'] or 0):.0f} % of insecure"
+    )
     result = measure(12, "realtime", max_time_s=20.0, kill=3)
     figures["realtime_latency_p50_ms_12"] = 1e3 * result["latency_p50_s"]
     figures["realtime_latency_p99_ms_12"] = 1e3 * result["latency_p99_s"]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
-from bcsr.agents import protocol
+from bcsr.agents import access, protocol
 from bcsr.world import bcsr_v0
 from tests.runtime_helpers import PATIENCE_S, Bus, Collector
 
@@ -272,3 +272,33 @@ def test_each_episode_starts_without_a_goal(served):
         )
         assert first.goal is None  # "none at frame 0", whatever came before
     env.close()
+
+
+def test_the_bus_backend_runs_secured_with_its_own_role(tmp_path):
+    """A world enforcing the access rules, an env with the env role's credentials."""
+    bus = Bus(tmp_path)
+    keys = access.generate(bus.robot, 12, tmp_path / "keys")
+    try:
+        bus.start_world(
+            "--clock",
+            "lockstep",
+            "--serve",
+            "--subunits",
+            "12",
+            "--credentials",
+            str(keys[access.WORLD]),
+        )
+        secured = bus_env(bus, max_cycles=80, align=True, credentials=str(keys["env"]))
+        bus_states, _ = _trajectory(secured, 4)
+        local_states, _ = _trajectory(
+            bcsr_v0.parallel_env(max_cycles=80, align=True), 4
+        )
+        assert np.abs(bus_states - local_states).max() <= 1e-9
+        secured.close()
+        # Without credentials the secure world does not let the env in.
+        with pytest.raises(ConnectionError):
+            bcsr_v0.parallel_env(
+                backend="bus", connect=bus.endpoint, robot=bus.robot, timeout_s=2.0
+            ).reset(seed=1)
+    finally:
+        bus.close()

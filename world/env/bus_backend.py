@@ -54,10 +54,17 @@ class BusBackend:
         self._last_goal: Goal | None = None
         self._refusal = ""
         try:
+            credentials = options.get("credentials")
             self.session = open_session(
-                BusOptions(connect=(self.endpoint,), robot=self.keys.robot),
+                BusOptions(
+                    connect=(self.endpoint,),
+                    robot=self.keys.robot,
+                    credentials_file=None if credentials is None else str(credentials),
+                ),
                 give_up_after_s=self.timeout_s,
             )
+        except ValueError as error:  # unreadable credentials
+            raise ValueError(f"bcsr_v0 backend='bus': {error}") from None
         except ConnectionError as error:
             raise ConnectionError(
                 f"bcsr_v0 backend='bus': no zenoh peer at {self.endpoint} ({error}); "

@@ -90,7 +90,8 @@ and the env's own:
   picture) or ``"human"`` (a matplotlib window).
 - ``backend`` (``"local"``): ``"local"`` steps the physics in this process; ``"bus"``
   steps a running ``bcsr world --clock lockstep --serve`` over zenoh (``connect``,
-  default ``tcp/127.0.0.1:7447``; ``robot``, default ``"robot"``; ``timeout_s``, 10 s),
+  default ``tcp/127.0.0.1:7447``; ``robot``, default ``"robot"``; ``timeout_s``, 10 s;
+  ``credentials``, the env role's file from ``bcsr keys`` for a secure world),
   taking the part of every agent and of the coordinator, so a policy developed here runs
   unchanged against the distributed world or a hardware bridge.
 

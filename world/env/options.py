@@ -10,6 +10,7 @@ each ``reset``; subunits failed from the start are step 0 of ``failures``;
 
 import dataclasses
 import math
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,7 @@ ENV_DEFAULTS: dict[str, Any] = {
     "connect": "tcp/127.0.0.1:7447",
     "robot": "robot",
     "timeout_s": 10.0,
+    "credentials": None,
 }
 """The options only an env has, and their defaults."""
 
@@ -153,6 +155,12 @@ def check_options(
     timeout = merged["timeout_s"]
     if not _is_number(timeout) or not 0 < timeout < math.inf:
         raise ValueError(f"timeout_s must be a positive number, got {timeout!r}")
+    credentials = merged["credentials"]
+    if credentials is not None and not isinstance(credentials, str | os.PathLike):
+        raise ValueError(
+            f"credentials must be None or the path of the env role's file (bcsr "
+            f"keys), got {credentials!r}"
+        )
     schedule = failure_schedule(merged["failures"], int(merged["subunits"]))
     try:
         scenario = ScenarioOptions(

@@ -12,6 +12,7 @@ import stat
 import subprocess
 import sys
 import threading
+import time
 import uuid
 
 import numpy as np
@@ -24,6 +25,7 @@ from bcsr.launch.launcher import free_loopback_endpoint
 from bcsr.launch.sim import run
 from bcsr.world.runtime.recording import read_records
 from bcsr.world.scenario import ScenarioOptions
+from tests.bus_fuzzer import BusFuzzer
 
 
 def test_credentials_are_private_and_never_repr_their_password(tmp_path):
@@ -132,3 +134,117 @@ def test_an_intruder_is_refused_and_the_run_is_undisturbed(tmp_path):
         assert np.abs(positions - history.positions_m[tick]).max() <= 1e-6
         assert frame["dropped"] == 0  # nothing forged even reached the world
     assert summary["time_s"] == pytest.approx(history.times_s[-1])
+
+
+def _launch(tmp_path, robot, endpoint, *flags):
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "bcsr.launch",
+            "launch",
+            "--align",
+            "--robot",
+            robot,
+            "--listen",
+            endpoint,
+            *flags,
+            "--json",
+            "--out",
+            str(tmp_path / "run"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def test_fuzz_with_agent_3s_credentials_touches_only_subunit_3(tmp_path):
+    """A compromised (or buggy) agent 3: 10,000 fuzz messages on every key."""
+    robot = "f" + uuid.uuid4().hex[:10]
+    keys = protocol.Keys(robot)
+    files = access.generate(robot, 12, tmp_path / "keys")
+    endpoint = free_loopback_endpoint()
+    launch = _launch(tmp_path, robot, endpoint, "--keys", str(tmp_path / "keys"))
+    try:
+        session = open_session(
+            BusOptions(
+                connect=(endpoint,), robot=robot, credentials_file=str(files["agent-3"])
+            ),
+            give_up_after_s=60.0,
+        )
+        with session:
+            fuzzer = BusFuzzer(session, keys, 12, listen_on=keys.state)
+            fuzzer.learn(keys.state)
+            assert fuzzer.run(messages=10_000, seconds=60.0) == 10_000
+            out, err = launch.communicate(timeout=600)
+    finally:
+        if launch.poll() is None:
+            launch.kill()
+    assert launch.returncode == 0, err[-3000:]
+    summary = json.loads(out)
+    assert summary["reached"] is True
+    assert {f["id"] for f in summary["failures"]} <= {3}
+    assert summary["exits"] == []  # no process ended early, none crashed
+
+
+def test_fuzz_on_an_insecure_launch_crashes_nothing_and_is_counted(tmp_path):
+    """No credentials needed: 10,000 fuzz messages; every malformed one the world
+    hears is counted in its stopped event."""
+    robot = "i" + uuid.uuid4().hex[:10]
+    keys = protocol.Keys(robot)
+    endpoint = free_loopback_endpoint()
+    launch = _launch(tmp_path, robot, endpoint, "--insecure", "--max-time", "25")
+    stopped = []
+    try:
+        session = open_session(
+            BusOptions(connect=(endpoint,), robot=robot), give_up_after_s=60.0
+        )
+        with session:
+            events = session.declare_subscriber(
+                keys.event,
+                lambda s: stopped.append(protocol.decode_event(s.payload.to_bytes())),
+            )
+            # Malformed messages only: well-formed forgeries with future sequence
+            # numbers still end an insecure run at once (docs/security.md).
+            fuzzer = BusFuzzer(session, keys, 12, sequence_attacks=False)
+            fuzzer.learn(keys.state)
+            sent_at: list[tuple[float, str, bytes]] = []
+            original = fuzzer.payload
+
+            def noted() -> bytes:
+                payload = original()
+                key = fuzzer.targets[fuzzer.sent % len(fuzzer.targets)]
+                sent_at.append((time.time(), key, payload))
+                return payload
+
+            fuzzer.payload = noted  # type: ignore[method-assign]
+            assert fuzzer.run(messages=10_000, seconds=20.0) == 10_000
+            out, err = launch.communicate(timeout=600)
+            events.undeclare()
+    finally:
+        if launch.poll() is None:
+            launch.kill()
+    assert launch.returncode == 0, err[-3000:]
+    summary = json.loads(out)
+    # Nothing crashed. (Forged messages may still end a child's run early and
+    # cleanly: an insecure bus trusts everyone on it.)
+    assert all(ended["code"] == 0 for ended in summary["exits"]), summary["exits"]
+    stop = next(r.message for r in stopped if r.message and r.message.kind == "stopped")
+    dropped = json.loads(stop.detail)["dropped"]
+    # What the world must have counted: malformed commands and goals (by the codec,
+    # a command also when its id is not its key's), and every reset (this world
+    # serves no episodes), sent until shortly before it stopped.
+    expected = 0
+    for wall, key, payload in sent_at:
+        if wall > stop.wall_time_s - 0.5:
+            continue
+        if key == keys.reset:
+            expected += 1
+        elif key == keys.goal:
+            expected += protocol.decode_goal(payload).message is None
+        elif key.endswith("/command"):
+            command = protocol.decode_command(payload, 12).message
+            expected += command is None or keys.command(command.subunit_id) != key
+    assert expected > 1000
+    assert dropped >= expected

@@ -10,7 +10,6 @@ several times, in a ``finally``.
 
 import argparse
 import math
-import signal
 import sys
 import threading
 import time
@@ -28,7 +27,12 @@ from bcsr.world.hardware.plant import HardwarePlant
 from bcsr.world.hardware.tracker import BusTracker, CameraTracker, Tracker
 from bcsr.world.hardware.units import UnitLinks
 from bcsr.world.runtime.recording import Recorder
-from bcsr.world.runtime.tick_loop import JOIN_TIMEOUT_S, WorldProcess, log
+from bcsr.world.runtime.tick_loop import (
+    JOIN_TIMEOUT_S,
+    StopOnSignals,
+    WorldProcess,
+    log,
+)
 
 READY_NOTICE_S = 3.0
 """How often a bridge still waiting for its units and tags says so."""
@@ -142,19 +146,10 @@ def _run(
 ) -> int:
     recorder = None
     world: WorldProcess | None = None
-    stop_requested = threading.Event()
-
-    def stop(signum: int, frame: object) -> None:
-        stop_requested.set()
-        if world is not None:
-            world.running = False
-            world.presence.wake()
-
-    signal.signal(signal.SIGTERM, stop)
-    signal.signal(signal.SIGINT, stop)
+    signals = StopOnSignals()
     try:
         plant.links.start()
-        _wait_until_ready(plant, arguments.join_timeout, stop_requested)
+        _wait_until_ready(plant, arguments.join_timeout, signals.requested)
         if arguments.record:
             recorder = Recorder(
                 arguments.record,
@@ -174,8 +169,7 @@ def _run(
             arguments.max_time_s,
             recorder,
         )
-        if stop_requested.is_set():
-            world.running = False
+        signals.attach(world)
         try:
             world.join(arguments.join_timeout)
             world.run()

@@ -20,6 +20,7 @@ import collections
 import json
 import logging
 import math
+import signal
 import threading
 import time
 from typing import Any
@@ -58,6 +59,33 @@ realtime run does not grow without bound (12 agents fill it in 14 minutes)."""
 COMMAND_WATCHDOG_S = 0.5
 """Realtime: a subunit whose latest command is older than this stops: five control
 periods without word from its controller."""
+
+
+class StopOnSignals:
+    """SIGTERM and SIGINT end a world's loop cleanly, whenever they come.
+
+    Installed before the world announces itself (its liveliness token): whoever sees
+    the token may stop it at once, and must find it ready to stop. A signal that
+    comes before the world exists is kept in ``requested`` and applied by ``attach``.
+    """
+
+    def __init__(self) -> None:
+        self.requested = threading.Event()
+        self.world: WorldProcess | None = None
+        signal.signal(signal.SIGTERM, self._stop)
+        signal.signal(signal.SIGINT, self._stop)
+
+    def _stop(self, signum: int, frame: object) -> None:
+        self.requested.set()
+        if self.world is not None:
+            self.world.running = False
+            self.world.presence.wake()
+
+    def attach(self, world: "WorldProcess") -> None:
+        """From now on a signal stops ``world``; one that came already stops it now."""
+        self.world = world
+        if self.requested.is_set():
+            world.running = False
 
 
 class WorldProcess:

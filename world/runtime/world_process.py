@@ -8,9 +8,7 @@ speaks the same protocol (``bcsr.agents.protocol``).
 
 import argparse
 import math
-import signal
 import sys
-import threading
 from collections.abc import Sequence
 
 from bcsr.agents import protocol
@@ -25,6 +23,7 @@ from bcsr.world.runtime.recording import Recorder
 from bcsr.world.runtime.tick_loop import (
     JOIN_TIMEOUT_S,
     LOCKSTEP_TIMEOUT_S,
+    StopOnSignals,
     WorldProcess,
 )
 from bcsr.world.scenario import build_simulation
@@ -116,19 +115,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
     expected = set(range(options.subunits)) - set(options.failed)
     with session:
-        stop_requested = threading.Event()
-        world: WorldProcess | None = None
-
-        def stop(signum: int, frame: object) -> None:
-            stop_requested.set()
-            if world is not None:
-                world.running = False
-                world.presence.wake()
-
-        # Before the world announces itself (its liveliness token): whoever sees the
-        # token may stop it at once, and must find it ready to stop cleanly.
-        signal.signal(signal.SIGTERM, stop)
-        signal.signal(signal.SIGINT, stop)
+        signals = StopOnSignals()
+        world: WorldProcess
         if arguments.serve:
             world = EpisodeServer(
                 session,
@@ -149,8 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 recorder,
                 lockstep_timeout_s=arguments.lockstep_timeout,
             )
-        if stop_requested.is_set():
-            world.running = False
+        signals.attach(world)
         try:
             if isinstance(world, EpisodeServer):
                 world.serve(arguments.join_timeout)

@@ -62,6 +62,26 @@ def free_ports(count: int) -> list[int]:
             probe.close()
 
 
+def _launch_argv(robot: Path, endpoint: str, keys: Path, *flags: str) -> list[str]:
+    """``bcsr launch --plant hardware`` on the rig's robot file, secure, as JSON."""
+    return [
+        sys.executable,
+        "-m",
+        "bcsr.launch",
+        "launch",
+        "--plant",
+        "hardware",
+        "--robot",
+        str(robot),
+        "--listen",
+        endpoint,
+        "--keys",
+        str(keys),
+        *flags,
+        "--json",
+    ]
+
+
 @dataclass
 class LoopRun:
     """What one closed-loop run left behind."""
@@ -128,26 +148,16 @@ def closed_loop(
     )
     try:
         result = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "bcsr.launch",
-                "launch",
-                "--plant",
-                "hardware",
-                "--robot",
-                str(robot),
-                "--listen",
+            _launch_argv(
+                robot,
                 endpoint,
-                "--keys",
-                str(folder / "keys"),
+                folder / "keys",
                 "--seed",
                 str(seed),
                 *launch_flags,
-                "--json",
                 "--out",
                 str(folder / "run"),
-            ],
+            ),
             capture_output=True,
             text=True,
             timeout=LAUNCH_TIMEOUT_S,
@@ -283,26 +293,16 @@ def probe_latencies(folder: Path, seed: int = 0) -> np.ndarray:
         ),
     )
     launch = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "bcsr.launch",
-            "launch",
-            "--plant",
-            "hardware",
-            "--robot",
-            str(robot),
-            "--listen",
+        _launch_argv(
+            robot,
             endpoint,
-            "--keys",
-            str(folder / "keys"),
+            folder / "keys",
             "--fail",
             str(PROBE_SUBUNIT),
             "--align",
             "--max-time",
             str(PROBE_S),
-            "--json",
-        ],
+        ),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         cwd=folder,

@@ -41,6 +41,19 @@ def test_credentials_are_private_and_never_repr_their_password(tmp_path):
     assert os.path.isabs(world.dictionary_file)
 
 
+def _stop(launch: subprocess.Popen) -> None:
+    """End a launch that is still running as Ctrl-C would: it stops its children.
+
+    (A SIGKILL would leave them running: the launcher could not stop them.)
+    """
+    if launch.poll() is None:
+        launch.terminate()
+        try:
+            launch.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            launch.kill()
+
+
 def _attack(session: zenoh.Session, keys: protocol.Keys, stop: threading.Event):
     """Agent 3's credentials, used for everything but agent 3's own part."""
     forged_frame = protocol.StateFrame(10**9, 1.0, [0.0] * 12, [0.0] * 12, [0.0] * 12)
@@ -117,8 +130,7 @@ def test_an_intruder_is_refused_and_the_run_is_undisturbed(tmp_path):
             attacker.join(timeout=10)
     finally:
         stop.set()
-        if launch.poll() is None:
-            launch.kill()
+        _stop(launch)
     assert launch.returncode == 0, err[-3000:]
     summary = json.loads(out)
     assert summary["secure"] is True and summary["failures"] == []
@@ -179,8 +191,7 @@ def test_fuzz_with_agent_3s_credentials_touches_only_subunit_3(tmp_path):
             assert fuzzer.run(messages=10_000, seconds=60.0) == 10_000
             out, err = launch.communicate(timeout=600)
     finally:
-        if launch.poll() is None:
-            launch.kill()
+        _stop(launch)
     assert launch.returncode == 0, err[-3000:]
     summary = json.loads(out)
     assert summary["reached"] is True
@@ -223,8 +234,7 @@ def test_fuzz_on_an_insecure_launch_crashes_nothing_and_is_counted(tmp_path):
             out, err = launch.communicate(timeout=600)
             events.undeclare()
     finally:
-        if launch.poll() is None:
-            launch.kill()
+        _stop(launch)
     assert launch.returncode == 0, err[-3000:]
     summary = json.loads(out)
     # Nothing crashed. (Forged messages may still end a child's run early and

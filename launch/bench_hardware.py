@@ -116,7 +116,7 @@ def closed_loop(
     robot.write_text(rig_robot_file(ports[:subunits], ports[-1] if camera else None))
     endpoint = f"tcp/127.0.0.1:{ports[-2]}"
     # A secure launch, with credentials made here so that the rig's tracker has its.
-    keys = access.generate("robot", subunits, folder / "keys")
+    credentials = access.generate("robot", subunits, folder / "keys")
     rig = ProcessGroup(folder / "rig-logs")
     truth, wire_log, stats = (
         folder / "truth.jsonl",
@@ -140,7 +140,7 @@ def closed_loop(
             "--connect",
             endpoint,
             "--credentials",
-            str(keys[access.TRACKER]),
+            str(credentials[access.TRACKER]),
             "--max-time",
             str(LAUNCH_TIMEOUT_S),
             *emulator_flags,
@@ -277,7 +277,7 @@ def probe_latencies(folder: Path, seed: int = 0) -> np.ndarray:
     robot = folder / "robot.toml"
     robot.write_text(rig_robot_file(ports[:subunits], ports[-1]))
     endpoint = f"tcp/127.0.0.1:{ports[-2]}"
-    keys = access.generate("robot", subunits, folder / "keys")
+    credentials = access.generate("robot", subunits, folder / "keys")
     wire_log = folder / "wire.jsonl"
     group = ProcessGroup(folder / "logs")
     group.start(
@@ -314,7 +314,7 @@ def probe_latencies(folder: Path, seed: int = 0) -> np.ndarray:
             BusOptions(
                 connect=(endpoint,),
                 robot="robot",
-                credentials_file=str(keys[access.agent_role(PROBE_SUBUNIT)]),
+                credentials_file=str(credentials[access.agent_role(PROBE_SUBUNIT)]),
             ),
             give_up_after_s=60.0,
         )

@@ -62,6 +62,18 @@ def free_ports(count: int) -> list[int]:
             probe.close()
 
 
+def _rig_argv(robot: Path, seed: int, *flags: str) -> list[str]:
+    """``bcsr emulate`` playing the robot of ``robot`` (its file) from ``seed``."""
+    return python_module(
+        "bcsr.world.hardware.emulator",
+        "--robot",
+        str(robot),
+        "--seed",
+        str(seed),
+        *flags,
+    )
+
+
 def _launch_argv(robot: Path, endpoint: str, keys: Path, *flags: str) -> list[str]:
     """``bcsr launch --plant hardware`` on the rig's robot file, secure, as JSON."""
     return [
@@ -125,12 +137,9 @@ def closed_loop(
     )
     rig.start(
         "emulate",
-        python_module(
-            "bcsr.world.hardware.emulator",
-            "--robot",
-            str(robot),
-            "--seed",
-            str(seed),
+        _rig_argv(
+            robot,
+            seed,
             "--truth",
             str(truth),
             "--wire-log",
@@ -280,18 +289,7 @@ def probe_latencies(folder: Path, seed: int = 0) -> np.ndarray:
     credentials = access.generate("robot", subunits, folder / "keys")
     wire_log = folder / "wire.jsonl"
     group = ProcessGroup(folder / "logs")
-    group.start(
-        "emulate",
-        python_module(
-            "bcsr.world.hardware.emulator",
-            "--robot",
-            str(robot),
-            "--seed",
-            str(seed),
-            "--wire-log",
-            str(wire_log),
-        ),
-    )
+    group.start("emulate", _rig_argv(robot, seed, "--wire-log", str(wire_log)))
     launch = subprocess.Popen(
         _launch_argv(
             robot,

@@ -78,6 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
         robot_help="the robot file (TOML: units, modes, tracker, rates); its "
         "'robot' key names the robot on the bus",
     )
+    parser.set_defaults(robot=None)  # no robot name to fall back on: a file is needed
     return parser
 
 
@@ -97,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ):
         if not 0 < seconds < math.inf:
             parser.error(f"{flag} must be a positive number of seconds, got {seconds}")
-    if not any(a == "--robot" or a.startswith("--robot=") for a in (argv or sys.argv)):
+    if arguments.robot is None:
         parser.error("--robot FILE.toml is needed: the robot file (docs/hardware.md)")
     try:
         config = robot_file.load(arguments.robot)

@@ -112,6 +112,11 @@ class BusBackend:
         ]
         self._encoders = [protocol.CommandEncoder(i) for i in range(self.subunits)]
         self._tokens: dict[int, Any] = {}
+        self._declared.append(
+            self._resets.declare_matching_listener(
+                zenoh.handlers.Callback(self._notify_matching, indirect=False)
+            )
+        )
         atexit.register(self.close)  # leave the bus cleanly if the user never closes
         self._await_world()
 
@@ -129,6 +134,10 @@ class BusBackend:
                 self._frames[frame.seq] = frame
                 self._condition.notify_all()
 
+    def _notify_matching(self, _status: Any) -> None:
+        with self._condition:
+            self._condition.notify_all()
+
     def _on_event(self, sample: zenoh.Sample) -> None:
         event = protocol.decode_event(sample.payload.to_bytes()).message
         if event is None or event.kind != "refused":
@@ -144,9 +153,16 @@ class BusBackend:
             self._world_up = item[2] == zenoh.SampleKind.PUT
         return self._world_up
 
+    def _world_hears_resets(self) -> bool:
+        return bool(self._resets.matching_status.matching)
+
     def _await_world(self) -> None:
+        # The world's token can arrive before its reset subscriber's declaration (under
+        # access control a router checks that first), and a reset put with no matching
+        # subscriber is lost: so wait for both, the subscriber through zenoh's matching
+        # status.
         deadline = time.monotonic() + self.timeout_s
-        while not self._world_is_up():
+        while not (self._world_is_up() and self._world_hears_resets()):
             if time.monotonic() > deadline:
                 self.close()
                 raise ConnectionError(

@@ -154,7 +154,9 @@ class BusBackend:
         return self._world_up
 
     def _world_hears_resets(self) -> bool:
-        return bool(self._resets.matching_status.matching)
+        # zenoh-python's stub types matching_status as a bool; it is a MatchingStatus.
+        status: Any = self._resets.matching_status
+        return bool(status.matching)
 
     def _await_world(self) -> None:
         # The world's token can arrive before its reset subscriber's declaration (under

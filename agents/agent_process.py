@@ -80,13 +80,17 @@ class Agent:
         self._decoder = protocol.SubunitViewDecoder(subunit_id)
         self._encoder = protocol.CommandEncoder(subunit_id)
         self._policy_goal: Goal | None = None
+        self._frames = protocol.SequenceWindow()
         # Before the subscriber, and with the default congestion control (drop): the
         # callback's put never blocks (see the class docstring).
         self.publisher = session.declare_publisher(
             keys.command(subunit_id), express=True
         )
         self._subscribers = [
-            session.declare_subscriber(keys.state, guarded(self.on_state, self._error))
+            session.declare_subscriber(keys.state, guarded(self.on_state, self._error)),
+            session.liveliness().declare_subscriber(
+                keys.alive_world, self.on_world_presence, history=True
+            ),
         ]
 
     def _error(self, error: Exception) -> None:
@@ -115,8 +119,8 @@ class Agent:
         with self._lock:
             if view.goal_changed:  # kept in step with the decoder, frames old or new
                 self._policy_goal = protocol.policy_goal(view.goal, self.subunit_id)
-            if view.seq <= self.last_seq and view.seq != 0:
-                return  # a duplicate or an old frame (0: the world restarted)
+            if not self._frames.take(view.seq):
+                return  # a duplicate, an old frame, or one implausibly far ahead
             eta, pump_on = self.decide(view)
             if self.safe_stopped:
                 log.info("state frames are back")
@@ -124,6 +128,12 @@ class Agent:
             self.last_seq = view.seq
             self._last_word_at = time.monotonic()
             self.publish(view.seq, eta, pump_on, False)
+
+    def on_world_presence(self, sample: zenoh.Sample) -> None:
+        """The world's token came or went: a new world numbers its frames from 0."""
+        with self._lock:
+            self._frames.restart()
+            self.last_seq = -1  # a safe stop answers no frame of the new world
 
     def run(self) -> None:
         """Keep the watchdog until stopped.

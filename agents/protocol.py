@@ -289,6 +289,56 @@ class StateFrame(Message, kind="state"):
         return len(self.x_m)
 
 
+FRAME_WINDOW = 256
+"""How far past the last frame taken a receiver takes the next. A world publishes one
+frame per tick, so a genuine jump is a few frames lost on the way; taking any jump would
+let one forged frame with a huge number silence every genuine frame after it."""
+
+RESYNC_FRAMES = 3
+"""Consecutive frames outside the window that move a receiver onto them: a receiver
+that stalled for longer than the window follows its world again after three frames,
+and one forged frame never moves it."""
+
+
+class SequenceWindow:
+    """Which frame numbers a receiver takes from its world: a bounded window.
+
+    A frame is taken if its ``seq`` comes after the last one taken, by at most
+    ``ahead``. Any other frame (old, repeated, or too far ahead) is refused, unless it
+    and the ``resync_after - 1`` frames just before it run on one by one: then the
+    sender has really moved (a receiver that stalled, a world that restarted unseen),
+    and the window follows it. ``restart`` starts over, whatever the next frame's
+    number: for when the receiver sees its world's session end (its liveliness token
+    went, or a new one came), which a forged message cannot fake on a secure bus.
+    """
+
+    def __init__(self, ahead: int = FRAME_WINDOW, resync_after: int = RESYNC_FRAMES):
+        self.ahead = ahead
+        self.resync_after = resync_after
+        self.last: int | None = None
+        self.refused = 0
+        self._outside: int | None = None  # the last refused frame's seq
+        self._outside_run = 0  # how many refused frames ran on one by one to it
+
+    def take(self, seq: int) -> bool:
+        """Whether to take frame ``seq`` (and if so, it is the last one taken)."""
+        if self.last is None or self.last < seq <= self.last + self.ahead:
+            self.last, self._outside, self._outside_run = seq, None, 0
+            return True
+        running_on = self._outside is not None and seq == self._outside + 1
+        self._outside_run = self._outside_run + 1 if running_on else 1
+        self._outside = seq
+        if self._outside_run >= self.resync_after:
+            self.last, self._outside, self._outside_run = seq, None, 0
+            return True
+        self.refused += 1
+        return False
+
+    def restart(self) -> None:
+        """The sender's session ended or began: take its next frame, whatever it is."""
+        self.last, self._outside, self._outside_run = None, None, 0
+
+
 @dataclass(frozen=True)
 class CommandMessage(Message, kind="command", max_bytes=4096):
     """One agent's command: its wheg's η and its pump, answering one state frame.

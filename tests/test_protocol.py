@@ -679,3 +679,40 @@ def test_a_reset_rotation_is_nil_or_a_finite_number() -> None:
     for bad in (math.nan, math.inf, "north", [1.0]):
         decoded = protocol.decode_reset(rewired(reset, rotation_deg=bad), 12)
         assert decoded.message is None and "rotation_deg" in decoded.error, bad
+
+
+def _taken(stream: list[int]) -> list[bool]:
+    window = protocol.SequenceWindow()
+    return [window.take(seq) for seq in stream]
+
+
+def test_one_forged_frame_costs_a_receiver_at_most_two_genuine_frames() -> None:
+    """Brute force: a genuine stream 0..59 with one forged frame, of every number from
+    far behind to far beyond the window, inserted at every place. The receiver never
+    loses more than RESYNC_FRAMES - 1 genuine frames, and ends on the genuine last."""
+    genuine = list(range(60))
+    ahead = protocol.FRAME_WINDOW
+    for place in range(1, len(genuine) - protocol.RESYNC_FRAMES):
+        for forged in [*range(-3, 70), place + ahead - 1, place + ahead, 10**9, 2**62]:
+            stream = genuine[:place] + [forged] + genuine[place:]
+            window = protocol.SequenceWindow()
+            taken = [window.take(seq) for seq in stream]
+            lost = sum(not t for t in taken[:place] + taken[place + 1 :])
+            assert lost <= protocol.RESYNC_FRAMES - 1, (place, forged)
+            assert window.last == genuine[-1]
+
+
+def test_a_jump_beyond_the_window_is_followed_after_three_frames_in_a_row() -> None:
+    far = 10 * protocol.FRAME_WINDOW
+    assert _taken([0, 1, far, far + 1, far + 2, far + 3]) == [
+        True, True, False, False, True, True,
+    ]  # fmt: skip
+    # Scattered frames far away never move it.
+    assert _taken([0, far, 2 * far, 3 * far, 1]) == [True, False, False, False, True]
+
+
+def test_a_restart_takes_the_next_frame_whatever_its_number() -> None:
+    window = protocol.SequenceWindow()
+    assert window.take(5000) and not window.take(0)
+    window.restart()  # the world's liveliness token went
+    assert window.take(0) and window.take(1) and window.refused == 1

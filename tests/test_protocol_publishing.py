@@ -98,6 +98,7 @@ def test_the_agents_callback_only_puts_on_the_publisher_it_declared_first() -> N
     assert declared == [
         ("declare_publisher", KEYS.command(0)),
         ("declare_subscriber", KEYS.state),
+        ("declare_subscriber", KEYS.alive_world),  # liveliness: a new world's frames
     ]
     options = session.calls[0][2]
     assert options.get("congestion_control", zenoh.CongestionControl.DROP) == (

@@ -66,7 +66,9 @@ class Coordinator:
         self.dropped = 0
         self.summary: dict | None = None
         self._started = False
-        self._last_seq = -1
+        self._frames = protocol.SequenceWindow()
+        # Set by the world's token coming or going: a new world numbers from 0.
+        self._world_changed = threading.Event()
         self._goals_sent = 0
         self._finished = threading.Event()
         self._stopping = threading.Event()
@@ -79,7 +81,7 @@ class Coordinator:
         self._declared: list[zenoh.Subscriber[None] | zenoh.LivelinessToken] = [
             session.declare_subscriber(keys.state, self.frames.callback),
             session.liveliness().declare_subscriber(
-                keys.alive_world, self.world_presence.callback, history=True
+                keys.alive_world, self._on_world_presence, history=True
             ),
             session.liveliness().declare_token(keys.alive_coordinator),
         ]
@@ -92,9 +94,11 @@ class Coordinator:
             self.dropped += 1
             log.debug("dropped state: %s", decoded.error)
             return
-        if frame.seq <= self._last_seq or self._finished.is_set():
-            return
-        self._last_seq = frame.seq
+        if self._world_changed.is_set():
+            self._world_changed.clear()
+            self._frames.restart()
+        if self._finished.is_set() or not self._frames.take(frame.seq):
+            return  # a duplicate, an old frame, or one implausibly far ahead
         state = world_state(frame)
         if not self._started:
             self.task.start(state)
@@ -135,6 +139,10 @@ class Coordinator:
                 log.exception("state frame not answered")
         self._await_world_leaving()
         return self.summary
+
+    def _on_world_presence(self, sample: zenoh.Sample) -> None:
+        self._world_changed.set()
+        self.world_presence.callback(sample)
 
     def stop(self) -> None:
         """Make ``run`` return (safe to call from a signal handler)."""

@@ -119,6 +119,10 @@ class WorldProcess:
         self.alive: set[int] = set()
         self.coordinator_alive = False
         self.dropped = 0
+        # Well-formed messages refused as implausible, by reason: on an insecure bus,
+        # the trace of somebody else speaking for a role (docs/security.md).
+        self.refused: collections.Counter[str] = collections.Counter()
+        self._refusals_told: set[tuple[str, str]] = set()
         self.lockstep_timeouts = 0
         self.running = True
         self.outcome: dict | None = None
@@ -166,9 +170,30 @@ class WorldProcess:
             session.declare_subscriber(
                 keys.reset, guarded(self._on_reset, self._error)
             ),
+            # Only this process publishes under world/: anything there from another
+            # session is somebody posing as the world (access control, on a secure
+            # bus, keeps it from ever arriving).
+            session.declare_subscriber(
+                f"{keys.prefix}/world/**",
+                self._on_foreign_world_message,
+                allowed_origin=zenoh.Locality.REMOTE,
+            ),
         ]
         self.state_publisher = session.declare_publisher(keys.state, express=True)
         self.event_publisher = session.declare_publisher(keys.event)
+
+    def _refuse(self, reason: str, key: str) -> None:
+        """Count a refused message (the caller holds the condition); warn once."""
+        self.refused[reason] += 1
+        if (reason, key) not in self._refusals_told:
+            self._refusals_told.add((reason, key))
+            log.warning(
+                "refused a message on %s: %s (counted from now on)", key, reason
+            )
+
+    def _on_foreign_world_message(self, sample: zenoh.Sample) -> None:
+        with self._condition:
+            self._refuse("another session publishes as the world", str(sample.key_expr))
 
     def _error(self, error: Exception) -> None:
         with self._condition:
@@ -228,10 +253,25 @@ class WorldProcess:
                 )
                 return
             current = self.latest[command.subunit_id]
+            if command.state_seq > self._open_seq:
+                # Taking it would shut out every genuine command until the world's
+                # frames caught up with its number: for ever, for a huge one.
+                self._refuse("answers a frame not yet sent", key)
+                return
             if current is not None and command.state_seq < current.state_seq:
                 return  # overtaken by a newer one
             if command.state_seq < self._first_seq:
                 return  # answers a frame of an earlier episode
+            if (
+                current is not None
+                and command.state_seq == current.state_seq
+                and command.seq != current.seq
+                and not command.safe_stop  # stopping is always taken
+            ):
+                # An agent answers each frame once: a second answer has a second
+                # sender.
+                self._refuse("a second answer to one frame", key)
+                return
             now = time.monotonic()
             self.latest[command.subunit_id] = command
             self.received_at[command.subunit_id] = now
@@ -254,10 +294,24 @@ class WorldProcess:
                 self.dropped += 1
                 log.debug("dropped goal: %s", decoded.error)
                 return
-            if self.goal is not None and goal.seq < self.goal.seq:
+            key = str(sample.key_expr)
+            if goal.state_seq > self._open_seq:
+                self._refuse("computed from a frame not yet sent", key)
+                return
+            # Newest by the frame it answers, which the world bounds, rather than by
+            # the coordinator's own count (which one forged goal could set for ever,
+            # and a restarted coordinator starts over).
+            if self.goal is not None and goal.state_seq < self.goal.state_seq:
                 return
             if goal.state_seq < self._first_seq:
                 return  # computed from a frame of an earlier episode
+            if (
+                self.goal is not None
+                and goal.state_seq == self.goal.state_seq
+                and goal.seq != self.goal.seq
+            ):
+                self._refuse("a second goal for one frame", key)
+                return
             self.goal = goal
             if goal.state_seq >= self._open_seq:
                 self._goal_due = False
@@ -498,7 +552,7 @@ class WorldProcess:
         self._next_seq = seq + 1
         self.wall_s = time.monotonic() - started
 
-    def statistics(self) -> dict[str, float | None]:
+    def statistics(self) -> dict[str, Any]:
         """Figures of the run, for ``bcsr bench runtime`` and the logs."""
         latencies = sorted(self.latencies_s)
 
@@ -514,6 +568,7 @@ class WorldProcess:
             "latency_p50_s": percentile(0.50),
             "latency_p99_s": percentile(0.99),
             "dropped": self.dropped,
+            "refused": dict(self.refused),
             "lockstep_timeouts": self.lockstep_timeouts,
         }
 
@@ -548,11 +603,16 @@ class WorldProcess:
         item = self.outcomes.get(0)
         if item is not None:
             decoded = protocol.decode_outcome(item[1])
-            if decoded.message is not None:
-                self.outcome = decoded.message.summary
-                return True
             with self._condition:
-                self.dropped += 1
+                if decoded.message is None:
+                    self.dropped += 1
+                elif self.goal is None or not self.goal.done:
+                    # The coordinator reports only after its goal said done: this
+                    # outcome is not the coordinator's.
+                    self._refuse("an outcome before the task ended", item[0])
+                else:
+                    self.outcome = decoded.message.summary
+                    return True
         return False
 
     def _out_of_time(self, frame: protocol.StateFrame) -> bool:

@@ -481,16 +481,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                             "time_s": launch.time_s,
                         }
                     )
+                # The newest outcome counts, and only once the world has ended the
+                # run: the world takes the coordinator's outcome only after its done
+                # goal, so one that came earlier (forged, on an insecure bus) is
+                # superseded by the genuine one.
                 outcome = outcomes.get(0)
                 if outcome is not None:
                     decoded = protocol.decode_outcome(outcome[1]).message
                     if decoded is not None:
                         launch.outcome = decoded.summary
-                        break
                 if not processes.children["world"].running():
                     # The world waits for the outcome before it leaves, so it may
                     # have arrived here just now.
-                    outcome = outcomes.get(0.5)
+                    outcome = outcomes.get(0 if launch.outcome else 0.5)
                     if outcome is not None:
                         decoded = protocol.decode_outcome(outcome[1]).message
                         if decoded is not None:

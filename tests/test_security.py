@@ -26,6 +26,7 @@ from bcsr.launch.sim import run
 from bcsr.world.runtime.recording import read_records
 from bcsr.world.scenario import ScenarioOptions
 from tests.bus_fuzzer import BusFuzzer
+from tests.runtime_helpers import Collector
 
 
 def test_credentials_are_private_and_never_repr_their_password(tmp_path):
@@ -216,9 +217,9 @@ def test_fuzz_on_an_insecure_launch_crashes_nothing_and_is_counted(tmp_path):
                 keys.event,
                 lambda s: stopped.append(protocol.decode_event(s.payload.to_bytes())),
             )
-            # Malformed messages only: well-formed forgeries with future sequence
-            # numbers still end an insecure run at once (docs/security.md).
-            fuzzer = BusFuzzer(session, keys, 12, sequence_attacks=False)
+            # Stale and future sequence numbers too: the receivers' windows refuse
+            # them (protocol.SequenceWindow, and the world's bounds).
+            fuzzer = BusFuzzer(session, keys, 12)
             fuzzer.learn(keys.state)
             sent_at: list[tuple[float, str, bytes]] = []
             original = fuzzer.payload
@@ -258,3 +259,67 @@ def test_fuzz_on_an_insecure_launch_crashes_nothing_and_is_counted(tmp_path):
             expected += command is None or keys.command(command.subunit_id) != key
     assert expected > 1000
     assert dropped >= expected
+
+
+def test_on_an_insecure_bus_sequence_attacks_fail_and_the_rest_are_counted(tmp_path):
+    """The probe's one-shot forgeries (issue #14), once each mid-run: the sequence
+    attacks change nothing, and the world counts every other forgery it can tell."""
+    robot = "q" + uuid.uuid4().hex[:10]
+    keys = protocol.Keys(robot)
+    endpoint = free_loopback_endpoint()
+    launch = _launch(
+        tmp_path, robot, endpoint, "--insecure", "--clock", "lockstep", "--seed", "3"
+    )
+    try:
+        session = open_session(
+            BusOptions(connect=(endpoint,), robot=robot), give_up_after_s=60.0
+        )
+        with session:
+            frames = Collector(session, keys.state, protocol.decode_state)
+            events = Collector(session, keys.event, protocol.decode_event)
+            frames.wait_for(lambda frame: frame.seq >= 20, "frame 20")
+            forgeries = {
+                # state_seq far ahead: it would stop subunit 5 for the rest of the run
+                keys.command(5): protocol.CommandMessage(5, 0, 2**62, -1, False),
+                # a huge goal count on a stale frame: it would shut out real goals
+                keys.goal: protocol.GoalMessage(
+                    seq=2**62, state_seq=0, task="track", target_m=(-3.0, 0.0), jam=True
+                ),
+                # a frame far ahead: it would end the coordinator's task
+                keys.state: protocol.StateFrame(
+                    10**9, 1.0, [0.0] * 12, [0.0] * 12, [0.0] * 12
+                ),
+                keys.event: protocol.EventMessage("failed", 4, 1.0, time.time()),
+                keys.outcome: protocol.OutcomeMessage({"reached": True, "time_s": 1.2}),
+            }
+            for key, message in forgeries.items():
+                session.put(key, protocol.encode(message))
+            done = protocol.GoalMessage(
+                seq=2**62, state_seq=2**62, task="track", target_m=(0, 0), done=True
+            )
+            session.put(keys.goal, protocol.encode(done))
+            out, err = launch.communicate(timeout=600)
+            stopped = events.wait_for(lambda e: e.kind == "stopped", "stopped event")
+    finally:
+        _stop(launch)
+    assert launch.returncode == 0, err[-3000:]
+    summary = json.loads(out)
+    recorded = [
+        r
+        for r in read_records(tmp_path / "run" / "run.msgpack")
+        if r["kind"] == "frame"
+    ]
+    history = run(ScenarioOptions(align=True, seed=3)).history
+    assert len(recorded) == len(history)
+    for tick, frame in enumerate(recorded):
+        positions = np.column_stack([frame["x"], frame["y"]])
+        assert np.abs(positions - history.positions_m[tick]).max() <= 1e-6
+    assert summary["reached"] is True
+    assert summary["time_s"] == pytest.approx(history.times_s[-1])  # not the forged
+    refused = json.loads(stopped.detail)["refused"]
+    assert refused == {
+        "answers a frame not yet sent": 1,
+        "computed from a frame not yet sent": 1,
+        "another session publishes as the world": 2,
+        "an outcome before the task ended": 1,
+    }

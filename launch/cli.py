@@ -247,10 +247,28 @@ def command_keys(arguments: argparse.Namespace, parser: argparse.ArgumentParser)
         parser.error(str(error))
     if not 1 <= arguments.subunits <= protocol.MAX_SUBUNITS:
         parser.error(f"--subunits must be 1..{protocol.MAX_SUBUNITS}")
+    if (arguments.ca_cert is None) != (arguments.ca_key is None):
+        parser.error(
+            "--ca-cert and --ca-key go together: the lab authority's certificate "
+            "and its key"
+        )
+    if not arguments.tls and (arguments.host or arguments.ca_cert):
+        parser.error("--host, --ca-cert and --ca-key are for certificates: add --tls")
     out = Path(arguments.out)
     if out.exists() and any(out.iterdir()) and not arguments.force:
         parser.error(f"{out} is not empty: pass --force to replace its credentials")
-    files = access.generate(arguments.robot, arguments.subunits, out)
+    tls = None
+    if arguments.tls:
+        tls = access.TlsRequest(
+            tuple(arguments.host),
+            None
+            if arguments.ca_cert is None
+            else (Path(arguments.ca_cert), Path(arguments.ca_key)),
+        )
+    try:
+        files = access.generate(arguments.robot, arguments.subunits, out, tls)
+    except ValueError as error:
+        parser.error(str(error))
     print(
         f"credentials for robot {arguments.robot!r}, {arguments.subunits} subunits, "
         f"in {out} (each file readable by you alone):"
@@ -267,6 +285,28 @@ def command_keys(arguments: argparse.Namespace, parser: argparse.ArgumentParser)
         "  monitor.json: read-only observers; env.json: the PettingZoo bus backend; "
         "tracker.json: an external tracker"
     )
+    print(
+        f"  {files[access.ROUTER].name}: bcsr router; {access.ZENOHD_CONFIG_FILE}: "
+        "zenohd -c, started in this folder; both enforce the access rules"
+    )
+    print(
+        f"  {access.DICTIONARY_FILE}: the passwords, beside world.json and "
+        "router.json only"
+    )
+    if tls is not None:
+        names = ", ".join((*access.LOOPBACK_NAMES, *tls.hosts))
+        made = (
+            f"{access.CA_CERTIFICATE_FILE} and {access.CA_KEY_FILE}: a new "
+            f"certificate authority (keep {access.CA_KEY_FILE} off the robot)"
+            if tls.authority is None
+            else f"{access.CA_CERTIFICATE_FILE}: a copy of --ca-cert"
+        )
+        print(f"  {made}")
+        print(
+            f"  <role>.pem and <role>.key beside each <role>.json, valid for "
+            f"{names}; {access.CA_CERTIFICATE_FILE} goes with every role; use tls/ "
+            "endpoints"
+        )
     print("Copy each file only to the machine of the process that takes it.")
     return 0
 
@@ -441,11 +481,14 @@ def build_parser() -> argparse.ArgumentParser:
         "keys",
         help="make credentials for every role of a robot (a secure bus)",
         description="Write one credentials file per role (world, coordinator, "
-        "agent-<i>, monitor, env, tracker), each readable by its owner alone, for "
-        "zenoh's user/password authentication; the world's also carries the access "
-        "rules it enforces. Every process takes its file with --credentials FILE. "
-        "bcsr launch makes its own for every run; this is for deployments across "
-        "machines (docs/security.md).",
+        "agent-<i>, monitor, env, tracker, router), each readable by its owner "
+        "alone, for zenoh's user/password authentication; the world's and the "
+        "router's also carry the access rules they enforce, and zenohd.json5 is the "
+        "router's for the zenohd binary. With --tls, also a certificate authority "
+        "(or the lab's: --ca-cert/--ca-key) and per role a certificate whose common "
+        "name is the role's, for TLS with mutual authentication. Every process "
+        "takes its file with --credentials FILE. bcsr launch makes its own for every "
+        "run; this is for deployments across machines (docs/security.md).",
     )
     keys.add_argument(
         "--robot", default="robot", help="robot name (default: %(default)s)"
@@ -462,6 +505,33 @@ def build_parser() -> argparse.ArgumentParser:
     )
     keys.add_argument(
         "--force", action="store_true", help="replace credentials already in DIR"
+    )
+    tls = keys.add_argument_group("TLS (pip install 'bcsr[tls]')")
+    tls.add_argument(
+        "--tls",
+        action="store_true",
+        help="also make certificates: a certificate authority (ca.pem, ca.key) and "
+        "per role <role>.pem and <role>.key; the processes then take tls/ endpoints, "
+        "with mutual authentication",
+    )
+    tls.add_argument(
+        "--host",
+        action="append",
+        default=[],
+        metavar="NAME_OR_IP",
+        help="a name or address others reach the world (or router) by, added to "
+        "the certificates' names beside localhost, 127.0.0.1 and ::1 (repeatable)",
+    )
+    tls.add_argument(
+        "--ca-cert",
+        metavar="FILE",
+        help="sign with the lab's certificate authority instead of a new one: its "
+        "certificate (PEM); with --ca-key",
+    )
+    tls.add_argument(
+        "--ca-key",
+        metavar="FILE",
+        help="the lab authority's private key (PEM, unencrypted); with --ca-cert",
     )
     keys.set_defaults(handler=command_keys, parser=keys)
 

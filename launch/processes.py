@@ -2,9 +2,12 @@
 
 As honcho's ``Process``/``Manager``: every child gets its own session (process group),
 stopping sends SIGTERM to the group, waits a grace period, then SIGKILL. Unlike honcho,
-one child dying is an event to report, not a reason to stop the others.
+one child dying is an event to report, not a reason to stop the others. A child also
+dies with the launcher: Linux sends it SIGTERM when the launcher ends, however it ends
+(``prctl(PR_SET_PDEATHSIG)``), so not even a SIGKILL to the launcher leaves orphans.
 """
 
+import ctypes
 import os
 import signal
 import subprocess
@@ -45,14 +48,38 @@ class Child:
 Spawner = Callable[[Sequence[str], object], subprocess.Popen]
 
 
+PR_SET_PDEATHSIG = 1
+"""Linux ``prctl`` option: the signal a process gets when its parent ends."""
+
+
+def _die_with_parent(parent_pid: int) -> Callable[[], None]:
+    """A ``preexec_fn`` that makes the child get SIGTERM when the launcher ends.
+
+    The C library is looked up here, in the parent: between fork and exec the child
+    should do as little as it can (other threads' locks are frozen in it).
+    """
+    prctl = ctypes.CDLL(None, use_errno=True).prctl
+
+    def arrange() -> None:
+        prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != parent_pid:  # the launcher ended before prctl took hold
+            os._exit(1)
+
+    return arrange
+
+
 def spawn_in_own_group(argv: Sequence[str], log_file: object) -> subprocess.Popen:
-    """Start ``argv`` in a new session, so its whole group can be signalled."""
+    """Start ``argv`` in a new session, so its whole group can be signalled.
+
+    It ends with this process, where the platform can arrange it (Linux).
+    """
     return subprocess.Popen(
         list(argv),
         stdin=subprocess.DEVNULL,
         stdout=log_file,
         stderr=subprocess.STDOUT,
         start_new_session=True,
+        preexec_fn=_die_with_parent(os.getpid()) if sys.platform == "linux" else None,
     )
 
 
@@ -89,13 +116,24 @@ class ProcessGroup:
         clock: Callable[[], float] = time.time,
     ) -> None:
         self.children: dict[str, Child] = {}
+        self.exited: list[tuple[Child, int, int]] = []
+        """Every process that ended, in order: (child, its pid, its exit code)."""
         self.log_directory = log_directory
         self.spawn = spawn
         self.clock = clock
 
     def start(self, name: str, argv: list[str]) -> Child:
-        """Start (or restart) child ``name`` running ``argv``, logging to its file."""
+        """Start (or restart) child ``name`` running ``argv``, logging to its file.
+
+        A child restarted while it still runs is killed first: two processes with
+        one name would leave one unwatched, and it would outlive the launch.
+        """
         child = self.children.get(name) or Child(name, argv)
+        if child.popen is not None:
+            if child.running():
+                self.kill(name)
+            child.popen.wait()
+            self.poll()  # its exit is recorded before the next process replaces it
         if self.log_directory is not None:
             self.log_directory.mkdir(parents=True, exist_ok=True)
             child.log_path = self.log_directory / f"{name}.log"
@@ -113,11 +151,14 @@ class ProcessGroup:
         return child
 
     def kill(self, name: str) -> float:
-        """SIGKILL one child's group, as a fault; returns the wall time it was sent."""
+        """SIGKILL one child's group, as a fault; returns the wall time it was sent.
+
+        The time is taken before the signal, so no detection can precede it.
+        """
         child = self.children[name]
-        if child.popen is not None and child.running():
-            os.killpg(child.popen.pid, signal.SIGKILL)
         child.killed_at = self.clock()
+        if child.popen is not None and child.running():
+            _signal_group(child, signal.SIGKILL)
         return child.killed_at
 
     def poll(self) -> list[Child]:
@@ -129,6 +170,7 @@ class ProcessGroup:
                 if code is not None:
                     child.exit_code = code
                     exited.append(child)
+                    self.exited.append((child, child.popen.pid, code))
         return exited
 
     def stop_all(self, grace_s: float = GRACE_S) -> None:

@@ -9,6 +9,7 @@ child, with no orphans.
 
 import argparse
 import json
+import math
 import random
 import signal
 import socket
@@ -41,14 +42,30 @@ class WorldExited(Exception):
     """The world process ended before it was reachable."""
 
 
+COORDINATOR = "coordinator"
+"""What ``--kill``/``--restart`` call the coordinator, beside agent ids."""
+
+
 @dataclass(frozen=True)
 class Fault:
-    """A scheduled fault: kill these agents (or K random live ones), or restart one."""
+    """A scheduled fault: kill or restart agents (K random ones) or the coordinator."""
 
     at_s: float
     action: str  # "kill" or "restart"
     ids: tuple[int, ...] = ()
     random_count: int = 0
+    coordinator: bool = False
+
+    def describe(self) -> str:
+        """The fault as the command line gave it."""
+        what = (
+            COORDINATOR
+            if self.coordinator
+            else f"{self.random_count} random"
+            if self.random_count
+            else ",".join(map(str, self.ids))
+        )
+        return f"--{self.action} {what}@{self.at_s:g}"
 
 
 def _at(text: str) -> tuple[str, float]:
@@ -57,21 +74,24 @@ def _at(text: str) -> tuple[str, float]:
         seconds = float(when)
     except ValueError:
         seconds = -1.0
-    if not separator or not what or not seconds >= 0:
+    if not separator or not what or not 0 <= seconds < math.inf:
         raise argparse.ArgumentTypeError(
-            f"expected WHAT@SECONDS such as 3,7@10 — got {text!r}"
+            f"expected WHAT@SECONDS such as 3,7@10, with SECONDS finite and ≥ 0 — "
+            f"got {text!r}"
         )
     return what, seconds
 
 
 def kill_fault(text: str) -> Fault:
-    """Parse ``--kill ID[,ID]@SECONDS`` into a kill fault."""
+    """Parse ``--kill ID[,ID]@SECONDS`` (or ``coordinator@SECONDS``)."""
     what, seconds = _at(text)
+    if what == COORDINATOR:
+        return Fault(seconds, "kill", coordinator=True)
     try:
         ids = tuple(int(part) for part in what.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected ID[,ID]@SECONDS, got {text!r}"
+            f"expected ID[,ID]@SECONDS or coordinator@SECONDS, got {text!r}"
         ) from None
     return Fault(seconds, "kill", ids=ids)
 
@@ -85,11 +105,46 @@ def kill_random_fault(text: str) -> Fault:
 
 
 def restart_fault(text: str) -> Fault:
-    """Parse ``--restart ID@SECONDS`` into a restart fault."""
+    """Parse ``--restart ID@SECONDS`` (or ``coordinator@SECONDS``)."""
     what, seconds = _at(text)
+    if what == COORDINATOR:
+        return Fault(seconds, "restart", coordinator=True)
     if not what.isdigit():
-        raise argparse.ArgumentTypeError(f"expected ID@SECONDS, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected ID@SECONDS or coordinator@SECONDS, got {text!r}"
+        )
     return Fault(seconds, "restart", ids=(int(what),))
+
+
+def check_faults(faults: list[Fault], subunits: int, max_time_s: float) -> str:
+    """Why this fault schedule cannot be run as written ("" if it can)."""
+    for fault in faults:
+        bad = [i for i in fault.ids if not 0 <= i < subunits]
+        if bad:
+            return f"{fault.describe()}: ids {bad} are outside 0..{subunits - 1}"
+        if fault.random_count > subunits:
+            return f"{fault.describe()}: the robot has only {subunits} subunits"
+        if fault.at_s >= max_time_s:
+            return (
+                f"{fault.describe()}: the run ends at --max-time {max_time_s:g} s, "
+                "before this fault"
+            )
+    for fault in faults:
+        if fault.action != "restart" or fault.coordinator:
+            continue  # a coordinator may die of itself: restarting it is a remedy
+        (subunit,) = fault.ids
+        killed_before = any(
+            other.action == "kill"
+            and other.at_s < fault.at_s
+            and (subunit in other.ids or other.random_count)
+            for other in faults
+        )
+        if not killed_before:
+            return (
+                f"{fault.describe()}: agent {subunit} is not killed before then "
+                f"(give --kill {subunit}@SECONDS with SECONDS < {fault.at_s:g})"
+            )
+    return ""
 
 
 def free_loopback_endpoint() -> str:
@@ -217,6 +272,10 @@ class Launch:
                 self.keys.robot, self.options.subunits, folder / "keys"
             )
         self.kill_times: dict[int, float] = {}
+        # Children killed by a scheduled fault whose exit is still to be seen: their
+        # deaths are the experiment's, not failures of the launch.
+        self.scheduled_deaths: set[str] = set()
+        self.ended_by = ""  # why the run ended early: "world died", ...
         self.failures: list[dict] = []
         self.exits: list[dict] = []
         self.time_s = 0.0
@@ -235,6 +294,18 @@ class Launch:
         if not self.credentials:
             return []
         return ["--credentials", str(self.credentials[role])]
+
+    def coordinator_argv(self) -> list[str]:
+        """The argv of the coordinator process."""
+        return python_module(
+            "bcsr.world.coordinator.process",
+            *self._scenario_argv(WORLD_FIELDS + TASK_FIELDS),
+            "--robot",
+            self.keys.robot,
+            "--connect",
+            self.endpoint,
+            *self.credentials_argv(access.COORDINATOR),
+        )
 
     def agent_argv(self, subunit: int) -> list[str]:
         """The argv of the agent process of ``subunit``."""
@@ -306,18 +377,7 @@ class Launch:
                         f"{child.log_path}"
                     ) from None
                 self.endpoint = free_loopback_endpoint()
-        self.processes.start(
-            "coordinator",
-            python_module(
-                "bcsr.world.coordinator.process",
-                *self._scenario_argv(WORLD_FIELDS + TASK_FIELDS),
-                "--robot",
-                self.keys.robot,
-                "--connect",
-                self.endpoint,
-                *self.credentials_argv(access.COORDINATOR),
-            ),
-        )
+        self.processes.start(COORDINATOR, self.coordinator_argv())
         for subunit in range(self.options.subunits):
             if subunit not in self.options.failed:
                 self.processes.start(f"agent-{subunit}", self.agent_argv(subunit))
@@ -335,6 +395,13 @@ class Launch:
         """Apply every scheduled fault that is due by the current simulated time."""
         while self.faults and self.faults[0].at_s <= self.time_s + 1e-9:
             fault = self.faults.pop(0)
+            if fault.coordinator:
+                if fault.action == "kill":
+                    self.scheduled_deaths.add(COORDINATOR)
+                    self.processes.kill(COORDINATOR)
+                else:
+                    self.processes.start(COORDINATOR, self.coordinator_argv())
+                continue
             if fault.action == "restart":
                 for subunit in fault.ids:
                     self.processes.start(f"agent-{subunit}", self.agent_argv(subunit))
@@ -346,7 +413,42 @@ class Launch:
             for subunit in ids:
                 name = f"agent-{subunit}"
                 if name in self.processes.children:
+                    self.scheduled_deaths.add(name)
                     self.kill_times[subunit] = self.processes.kill(name)
+
+    def coordinator_restart_due(self) -> bool:
+        """Whether a ``--restart coordinator@S`` is still to come."""
+        return any(f.coordinator and f.action == "restart" for f in self.faults)
+
+    def record_exits(self, during_run: bool) -> list[dict]:
+        """Add the processes that ended since last asked to ``exits``; return them."""
+        self.processes.poll()
+        ended = []
+        for child, pid, code in self.processes.exited[len(self.exits) :]:
+            scheduled = child.name in self.scheduled_deaths and code < 0
+            if scheduled:
+                self.scheduled_deaths.discard(child.name)
+            # A clean exit is a death too while the task is on (no outcome yet):
+            # only the world may end without one, when time runs out.
+            died = (
+                during_run
+                and not scheduled
+                and (code != 0 or (self.outcome is None and child.name != "world"))
+            )
+            ended.append(
+                {
+                    "name": child.name,
+                    "pid": pid,
+                    "code": code,
+                    "signal": _signal_name(code),
+                    "time_s": self.time_s,
+                    "during_run": during_run,
+                    "scheduled": scheduled,
+                    "died": died,
+                }
+            )
+        self.exits.extend(ended)
+        return ended
 
     def on_event(self, event: protocol.EventMessage) -> None:
         """Record a failure the world reports, with its delay if we killed the agent."""
@@ -370,16 +472,16 @@ class Launch:
             for name, child in self.processes.children.items()
             if name.startswith("agent-")
         }
+        outcome = self.outcome or {
+            "reached": False,
+            "time_s": self.time_s,
+            "mean_speed_mps": None,
+            "final_na": None,
+        }
         return {
-            **(
-                self.outcome
-                or {
-                    "reached": False,
-                    "time_s": self.time_s,
-                    "mean_speed_mps": None,
-                    "final_na": None,
-                }
-            ),
+            **outcome,
+            "outcome": self.ended_by
+            or ("reached" if outcome.get("reached") else "not reached"),
             "clock": self.arguments.clock,
             "endpoint": self.endpoint,
             "secure": bool(self.credentials),
@@ -421,14 +523,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 access.load(Path(arguments.keys) / f"{role}.json")
             except ValueError as error:
                 parser.error(f"--keys {arguments.keys}: {error}")
-    bad = [
-        i
-        for f in arguments.kill + arguments.restart
-        for i in f.ids
-        if not 0 <= i < launch_probe.subunits
-    ]
-    if bad:
-        parser.error(f"fault ids {bad} are outside 0..{launch_probe.subunits - 1}")
+    refusal = check_faults(
+        arguments.kill + arguments.kill_random + arguments.restart,
+        launch_probe.subunits,
+        launch_probe.max_time_s,
+    )
+    if refusal:
+        parser.error(refusal)
     out = Path(arguments.out) if arguments.out else None
     record = arguments.record or (str(out / "run.msgpack") if out else None)
     logs = (out / "logs") if out else Path(tempfile.mkdtemp(prefix="bcsr-launch-"))
@@ -457,6 +558,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 session.declare_subscriber(launch.keys.event, events.callback),
                 session.declare_subscriber(launch.keys.outcome, outcomes.callback),
             ]
+
+            def take_outcome(timeout_s: float) -> None:
+                outcome = outcomes.get(timeout_s)
+                if outcome is not None:
+                    decoded = protocol.decode_outcome(outcome[1]).message
+                    if decoded is not None:
+                        launch.outcome = decoded.summary
+
             while not interrupted["signal"]:
                 item = states.get(0.05)
                 if item is not None:
@@ -473,31 +582,33 @@ def main(argv: Sequence[str] | None = None) -> int:
                     if event is not None:
                         launch.on_event(event)
                 launch.apply_faults()
-                for child in processes.poll():
-                    launch.exits.append(
-                        {
-                            "name": child.name,
-                            "code": child.exit_code,
-                            "time_s": launch.time_s,
-                        }
-                    )
                 # The newest outcome counts, and only once the world has ended the
                 # run: the world takes the coordinator's outcome only after its done
                 # goal, so one that came earlier (forged, on an insecure bus) is
                 # superseded by the genuine one.
-                outcome = outcomes.get(0)
-                if outcome is not None:
-                    decoded = protocol.decode_outcome(outcome[1]).message
-                    if decoded is not None:
-                        launch.outcome = decoded.summary
-                if not processes.children["world"].running():
-                    # The world waits for the outcome before it leaves, so it may
-                    # have arrived here just now.
-                    outcome = outcomes.get(0 if launch.outcome else 0.5)
-                    if outcome is not None:
-                        decoded = protocol.decode_outcome(outcome[1]).message
-                        if decoded is not None:
-                            launch.outcome = decoded.summary
+                take_outcome(0)
+                world_ended = not processes.children["world"].running()
+                coordinator = processes.children[COORDINATOR]
+                if (world_ended or not coordinator.running()) and not launch.outcome:
+                    # Both leave once the task has ended: its outcome, routed through
+                    # the world, may be a moment behind.
+                    take_outcome(0.5)
+                for ended in launch.record_exits(during_run=True):
+                    if ended["died"]:
+                        _say_death(ended, logs)
+                if (
+                    not world_ended
+                    and not coordinator.running()
+                    and launch.outcome is None
+                    and not launch.coordinator_restart_due()
+                ):
+                    # Nobody would end the task: the world would relay its last goal
+                    # until --max-time. End the run here, as an error.
+                    launch.ended_by = "coordinator died"
+                    break
+                if world_ended:
+                    if processes.children["world"].exit_code != 0:
+                        launch.ended_by = "world died"
                     break
             # Failures the world reported just before the end.
             time.sleep(0.05) if launch.outcome else None
@@ -510,7 +621,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if progress is not None:
             progress.close()
+        launch.record_exits(during_run=True)
         processes.stop_all()
+        launch.record_exits(during_run=False)
+    if interrupted["signal"]:
+        launch.ended_by = "interrupted"
     summary = launch.summary()
     summary["interrupted"] = bool(interrupted["signal"])
     summary["logs"] = str(logs)
@@ -527,11 +642,45 @@ def main(argv: Sequence[str] | None = None) -> int:
         _print(summary)
     if interrupted["signal"]:
         return 128 + interrupted["signal"]
+    if launch.ended_by:
+        print(
+            f"bcsr launch: error: the run ended early: {launch.ended_by}; see the "
+            f"logs in {logs}",
+            file=sys.stderr,
+        )
+        return 1
+    if any(ended["died"] for ended in summary["exits"]):
+        print(
+            "bcsr launch: error: a process died during the run (above)", file=sys.stderr
+        )
+        return 1
     return 0
 
 
+def _signal_name(code: int) -> str | None:
+    """``SIGKILL`` for a process killed by signal 9 (its code -9), else None."""
+    if code >= 0:
+        return None
+    try:
+        return signal.Signals(-code).name
+    except ValueError:
+        return f"signal {-code}"
+
+
+def _say_death(ended: dict, logs: Path) -> None:
+    """Tell the user at once that a child died of itself, and where its log is."""
+    how = f"killed by {ended['signal']}" if ended["signal"] else f"exit {ended['code']}"
+    print(
+        f"bcsr launch: {ended['name']} (pid {ended['pid']}) died at "
+        f"{ended['time_s']:.1f} s ({how}); its log: {logs / (ended['name'] + '.log')}",
+        file=sys.stderr,
+    )
+
+
 def _print(summary: dict) -> None:
-    outcome = "reached" if summary.get("reached") else "not reached"
+    outcome = summary.get("outcome") or (
+        "reached" if summary.get("reached") else "not reached"
+    )
     print(
         f"{outcome} after {summary.get('time_s', 0):.1f} s "
         f"({summary['clock']} clock, {len(summary['agents'])} agent processes)"
@@ -570,12 +719,15 @@ def _print(summary: dict) -> None:
             )
             + ")"
         )
-    if summary.get("exits"):
+    # Exits during the run only: at the end every child exits, and says so in the
+    # JSON summary.
+    early = [ended for ended in summary["exits"] if ended.get("during_run", True)]
+    if early:
         print(
             "process exits: "
             + ", ".join(
                 f"{ended['name']} (code {ended['code']} at {ended['time_s']:.1f} s)"
-                for ended in summary["exits"]
+                for ended in early
             )
         )
     for key in ("gif", "plot"):

@@ -197,7 +197,7 @@ def test_fuzz_with_agent_3s_credentials_touches_only_subunit_3(tmp_path):
     summary = json.loads(out)
     assert summary["reached"] is True
     assert {f["id"] for f in summary["failures"]} <= {3}
-    assert summary["exits"] == []  # no process ended early, none crashed
+    assert not any(ended["died"] for ended in summary["exits"])  # none crashed
 
 
 def test_fuzz_on_an_insecure_launch_crashes_nothing_and_is_counted(tmp_path):
@@ -241,6 +241,7 @@ def test_fuzz_on_an_insecure_launch_crashes_nothing_and_is_counted(tmp_path):
     # Nothing crashed. (Forged messages may still end a child's run early and
     # cleanly: an insecure bus trusts everyone on it.)
     assert all(ended["code"] == 0 for ended in summary["exits"]), summary["exits"]
+    assert len(summary["exits"]) == 14  # every child, each with its code
     stop = next(r.message for r in stopped if r.message and r.message.kind == "stopped")
     dropped = json.loads(stop.detail)["dropped"]
     # What the world must have counted: malformed commands and goals (by the codec,

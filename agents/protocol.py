@@ -360,6 +360,8 @@ class EventMessage(Message, kind="event"):
     """Something the world noticed. ``wall_time_s`` is ``time.time()`` at detection.
 
     Kinds: ``failed`` (a subunit's agent left, or never joined), ``rejoined``,
+    ``coordinator_lost`` (its liveliness token went: the world relays no goal, and
+    every subunit holds still), ``coordinator_joined`` (a coordinator is back),
     ``started`` (the run's first tick), ``stopped``.
     """
 

@@ -276,6 +276,7 @@ class Launch:
         # deaths are the experiment's, not failures of the launch.
         self.scheduled_deaths: set[str] = set()
         self.ended_by = ""  # why the run ended early: "world died", ...
+        self.coordinator_events: list[dict] = []
         self.failures: list[dict] = []
         self.exits: list[dict] = []
         self.time_s = 0.0
@@ -452,6 +453,17 @@ class Launch:
 
     def on_event(self, event: protocol.EventMessage) -> None:
         """Record a failure the world reports, with its delay if we killed the agent."""
+        if event.kind in ("coordinator_lost", "coordinator_joined"):
+            self.coordinator_events.append(
+                {"event": event.kind, "time_s": event.time_s}
+            )
+            if event.kind == "coordinator_lost":
+                print(
+                    f"bcsr launch: the world lost the coordinator at "
+                    f"{event.time_s:.1f} s: every subunit holds still"
+                    + (" until its restart" if self.coordinator_restart_due() else ""),
+                    file=sys.stderr,
+                )
         if event.kind == "failed" and event.subunit_id is not None:
             killed_at = self.kill_times.pop(event.subunit_id, None)
             self.failures.append(
@@ -488,6 +500,7 @@ class Launch:
             "agents": {k: v[-1] for k, v in agents.items()},
             "agent_pids": agents,
             "failures": self.failures,
+            "coordinator_events": self.coordinator_events,
             "exits": self.exits,
         }
 

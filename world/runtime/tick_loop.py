@@ -220,7 +220,20 @@ class WorldProcess:
         """Apply liveliness changes: agents joining, leaving, coming back."""
         for key, _, kind in self.presence.drain():
             if key == self.keys.alive_coordinator:
-                self.coordinator_alive = kind == zenoh.SampleKind.PUT
+                alive = kind == zenoh.SampleKind.PUT
+                if alive != self.coordinator_alive and self.started:
+                    if not alive:
+                        # Nobody computes goals now: relaying the last one would
+                        # drive the robot on past its target. With no goal every
+                        # subunit lifts and holds still, until a coordinator is back.
+                        with self._condition:
+                            self.goal = None
+                    self.event(
+                        "coordinator_" + ("joined" if alive else "lost"),
+                        None,
+                        "liveliness token " + ("declared" if alive else "dropped"),
+                    )
+                self.coordinator_alive = alive
                 continue
             subunit = self.keys.agent_id_of(key)
             if subunit is None or subunit >= self.plant.subunit_count:

@@ -4,7 +4,9 @@ On one machine everything runs with no router and no configuration: the world li
 on a loopback endpoint and every other process connects to it as a zenoh client, with
 multicast scouting off (nothing leaves 127.0.0.1). Across machines the same flags point
 the processes at each other or at a zenoh router, or ``--config FILE.json5`` takes a
-full zenoh configuration, as zenoh's own tools do.
+full zenoh configuration, as zenoh's own tools do. ``--credentials`` secures the links
+(``bcsr.agents.access``): user/password, access rules where the process listens, and
+with ``bcsr keys --tls`` credentials zenoh's TLS with mutual authentication.
 """
 
 import argparse
@@ -21,6 +23,9 @@ from bcsr.agents import access
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 """Where the world listens and the others connect unless told otherwise."""
 
+TLS_DEFAULT_ENDPOINT = "tls/127.0.0.1:7447"
+"""The same, for processes with TLS credentials (``bcsr keys --tls``)."""
+
 CONNECT_RETRY_S = (0.05, 1.0)
 """First and longest wait between connection attempts while the world is not up."""
 
@@ -34,8 +39,9 @@ class BusOptions:
     config_file: str | None = None
     robot: str = "robot"
     credentials_file: str | None = None
-    """A role's credentials (``bcsr keys``): user/password on every link, and for the
-    world the password dictionary and access rules it enforces."""
+    """A role's credentials (``bcsr keys``): user/password on every link (TLS too, if
+    they name certificates), and for a world or router that listens the password
+    dictionary and access rules it enforces."""
 
 
 ROBOT_HELP = "robot name: every key is under bcsr/<robot>/ (default: %(default)s)"
@@ -64,7 +70,8 @@ def add_bus_arguments(
         default=[],
         metavar="ENDPOINT",
         help="zenoh endpoint to connect to, e.g. tcp/192.168.1.5:7447 "
-        f"(repeatable; default: {DEFAULT_ENDPOINT})",
+        f"(repeatable; default: {DEFAULT_ENDPOINT}, or {TLS_DEFAULT_ENDPOINT} with "
+        "TLS credentials)",
     )
     bus.add_argument(
         "--config",
@@ -76,8 +83,9 @@ def add_bus_arguments(
         "--credentials",
         metavar="FILE",
         help="this process's role credentials, from bcsr keys: zenoh user/password "
-        "authentication (the world's also enforce the access rules); added to "
-        "--config if both are given",
+        "authentication (a world that listens also enforces the access rules); "
+        "from bcsr keys --tls also TLS with mutual authentication, on tls/ endpoints "
+        "only; added to --config if both are given",
     )
 
 
@@ -111,16 +119,63 @@ def bus_options(arguments: argparse.Namespace) -> BusOptions:
     )
 
 
-def make_config(options: BusOptions, serves: bool) -> zenoh.Config:
+def default_endpoint(credentials: "access.Credentials | None") -> str:
+    """Where to listen or connect when no endpoint is given: TLS with TLS credentials.
+
+    The same loopback address and port either way: a TLS deployment need not name
+    an endpoint on one machine any more than a plain one does.
+    """
+    return TLS_DEFAULT_ENDPOINT if credentials and credentials.tls else DEFAULT_ENDPOINT
+
+
+def _mode(conf: zenoh.Config) -> str:
+    return json.loads(conf.get_json("mode")) or "peer"  # zenoh's default mode
+
+
+def _endpoints(conf: zenoh.Config, which: str) -> list[str]:
+    """The ``listen`` or ``connect`` endpoints ``conf`` will use in its mode.
+
+    zenoh lets a list be given per mode ({router: [...], peer: [...]}), as its own
+    defaults are.
+    """
+    endpoints = json.loads(conf.get_json(f"{which}/endpoints"))
+    if isinstance(endpoints, dict):
+        endpoints = endpoints.get(_mode(conf))
+    return [str(endpoint) for endpoint in endpoints or []]
+
+
+def listens(conf: zenoh.Config) -> bool:
+    """Whether a session opened with ``conf`` accepts links (a client never does)."""
+    return _mode(conf) != "client" and bool(_endpoints(conf, "listen"))
+
+
+def make_config(
+    options: BusOptions, serves: bool, mode: str | None = None
+) -> zenoh.Config:
     """The zenoh configuration of a process.
 
     ``serves``: the world (or bridge), which others connect to. With no endpoints
-    given it listens on ``DEFAULT_ENDPOINT`` as a peer; every other process connects
-    there as a client. A world told to ``--connect`` (to a router) listens only where
-    ``--listen`` says. A ``--config`` file is used as it is, except that ``--listen``
+    given it listens on ``DEFAULT_ENDPOINT`` as a peer (``TLS_DEFAULT_ENDPOINT`` with
+    TLS credentials); every other process connects there as a client. A world told to
+    ``--connect`` (to a router) listens only where ``--listen`` says, and so by
+    default nowhere. ``mode``: another zenoh mode than those (``"router"``, for
+    ``bcsr router``). A ``--config`` file is used as it is, except that ``--listen``
     or ``--connect`` endpoints, if given, replace its list of listen or connect
     endpoints (they are not added to it).
+
+    With ``--credentials``, the role's user and password go on every link. Only a
+    session that listens also takes the password dictionary and the access rules:
+    they are for those who connect to it, and a world connected to a router must not
+    hold the router's link to the world's rules. With TLS credentials, zenoh's TLS
+    with mutual authentication on every link, which must then all be ``tls/``.
+    ``ValueError`` for an unreadable file or a bad endpoint, with no secret in it.
     """
+    credentials = (
+        access.load(options.credentials_file)
+        if options.credentials_file is not None
+        else None
+    )
+    fallback = default_endpoint(credentials)
     if options.config_file is not None:
         try:
             conf = zenoh.Config.from_file(options.config_file)
@@ -133,14 +188,15 @@ def make_config(options: BusOptions, serves: bool) -> zenoh.Config:
         conf.insert_json5("mode", json.dumps("peer" if serves else "client"))
         conf.insert_json5("scouting/multicast/enabled", "false")
         if serves and not options.listen and not options.connect:
-            conf.insert_json5("listen/endpoints", json.dumps([DEFAULT_ENDPOINT]))
+            conf.insert_json5("listen/endpoints", json.dumps([fallback]))
+        elif serves and not options.listen:
+            # Not zenoh's peer default (tcp/[::]:0: every interface, a random port,
+            # and no rules there, for a session that holds none).
+            conf.insert_json5("listen/endpoints", "[]")
         if not serves and not options.connect:
-            conf.insert_json5("connect/endpoints", json.dumps([DEFAULT_ENDPOINT]))
-    if options.credentials_file is not None:
-        credentials = access.load(options.credentials_file)
-        conf.insert_json5("transport/auth/usrpwd", json.dumps(credentials.usrpwd()))
-        if serves and credentials.access_control is not None:
-            conf.insert_json5("access_control", json.dumps(credentials.access_control))
+            conf.insert_json5("connect/endpoints", json.dumps([fallback]))
+    if mode is not None:
+        conf.insert_json5("mode", json.dumps(mode))
     try:
         if options.listen:
             conf.insert_json5("listen/endpoints", json.dumps(list(options.listen)))
@@ -148,7 +204,40 @@ def make_config(options: BusOptions, serves: bool) -> zenoh.Config:
             conf.insert_json5("connect/endpoints", json.dumps(list(options.connect)))
     except Exception as error:
         raise ValueError(f"bad zenoh endpoint: {error}") from None
+    if credentials is not None:
+        accepts = listens(conf)
+        conf.insert_json5(
+            "transport/auth/usrpwd", json.dumps(credentials.usrpwd(accepts))
+        )
+        if accepts and credentials.access_control is not None:
+            conf.insert_json5("access_control", json.dumps(credentials.access_control))
+        if credentials.tls is not None:
+            _check_tls(conf, options.credentials_file, credentials.tls)
+            conf.insert_json5(
+                "transport/link/tls", json.dumps(credentials.tls.zenoh(accepts))
+            )
     return conf
+
+
+def _check_tls(conf: zenoh.Config, credentials_file, tls: "access.TlsFiles") -> None:
+    """A clear ``ValueError`` before zenoh's own, for missing files or plain links.
+
+    A plain link with TLS credentials would send the password unencrypted, and the
+    rules (which match certificates too) would give it no rights anyway.
+    """
+    unreadable = tls.unreadable()
+    if unreadable:
+        raise ValueError(
+            f"credentials {credentials_file}: TLS file "
+            f"{', '.join(unreadable)} is missing or unreadable (bcsr keys --tls "
+            "writes them beside the credentials)"
+        )
+    for endpoint in _endpoints(conf, "listen") + _endpoints(conf, "connect"):
+        if endpoint.split("/", 1)[0] != "tls":
+            raise ValueError(
+                f"credentials {credentials_file} are for TLS (bcsr keys --tls): "
+                f"endpoint {endpoint} must be tls/HOST:PORT"
+            )
 
 
 def open_session(
@@ -195,7 +284,15 @@ def waiting_notice(log: "logging.Logger", options: BusOptions):
     At the default log level, at the first failed attempt and every tenth after: a
     process started before its world must not look hung.
     """
-    where = ", ".join(options.connect) or DEFAULT_ENDPOINT
+    try:
+        credentials = (
+            access.load(options.credentials_file)
+            if options.credentials_file is not None
+            else None
+        )
+    except ValueError:
+        credentials = None  # make_config says what is wrong with the file
+    where = ", ".join(options.connect) or default_endpoint(credentials)
 
     def notice(attempt: int, error: str) -> None:
         if attempt == 1 or attempt % 10 == 0:

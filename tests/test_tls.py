@@ -7,20 +7,36 @@ private network namespaces). Readiness is awaited on liveliness tokens or messag
 """
 
 import ipaddress
+import json
 import os
+import shutil
 import stat
 import subprocess
 import sys
+import uuid
+from pathlib import Path
 
 import pytest
+import zenoh
 from cryptography import x509
 from cryptography.x509.oid import NameOID
 
-from bcsr.agents import access
+from bcsr.agents import access, protocol
+from bcsr.agents.bus import BusOptions, make_config, open_session
+from bcsr.launch.launcher import free_loopback_endpoint
+from bcsr.launch.processes import ProcessGroup, agent_command, python_module
+from tests.runtime_helpers import PATIENCE_S, Collector
 
 ROLES_OF_THREE = {"world", "coordinator", "monitor", "env", "tracker", "router"} | {
     f"agent-{i}" for i in range(3)
 }
+
+
+SUBUNITS = 6
+"""The smallest robot, with a target it reaches in under 2 s of its time (18 lockstep
+ticks): each run here is a check of the links, not of the controller."""
+WORLD_SCENARIO = ("--subunits", str(SUBUNITS), "--max-time", "30")
+TASK_SCENARIO = (*WORLD_SCENARIO, "--target", "0.35,0")
 
 
 def bcsr(*arguments: str, cwd=None) -> subprocess.CompletedProcess:
@@ -171,3 +187,222 @@ def test_agents_never_load_cryptography():
         timeout=60,
     )
     assert probe.returncode == 0, probe.stderr
+
+
+def free_tls_endpoint(host: str = "127.0.0.1") -> str:
+    """``tls/HOST:PORT`` with a port nothing on loopback listens on now."""
+    port = free_loopback_endpoint().rsplit(":", 1)[1]
+    return f"tls/{host}:{port}"
+
+
+class Robot:
+    """One robot's credentials (``bcsr keys --tls``) and the processes run with them.
+
+    ``prefix``: what each process's argv starts with (``ip netns exec NS``, to run
+    it in a network namespace of its own).
+    """
+
+    def __init__(self, folder: Path, *hosts: str) -> None:
+        self.name = "tls" + uuid.uuid4().hex[:10]
+        self.keys = protocol.Keys(self.name)
+        self.folder = folder / "keys"
+        host_flags = [flag for host in hosts for flag in ("--host", host)]
+        made = bcsr(
+            "keys",
+            "--tls",
+            "--robot",
+            self.name,
+            "--subunits",
+            str(SUBUNITS),
+            "--out",
+            str(self.folder),
+            *host_flags,
+        )
+        assert made.returncode == 0, made.stderr
+        self.processes = ProcessGroup(folder / "logs")
+
+    def credentials(self, role: str) -> str:
+        return str(self.folder / f"{role}.json")
+
+    def start_world(self, *bus: str, prefix: tuple[str, ...] = ()) -> None:
+        self.processes.start(
+            "world",
+            [
+                *prefix,
+                *python_module(
+                    "bcsr.world.runtime.world_process",
+                    *WORLD_SCENARIO,
+                    "--clock",
+                    "lockstep",
+                    "--join-timeout",
+                    str(PATIENCE_S),
+                    "--robot",
+                    self.name,
+                    "--credentials",
+                    self.credentials(access.WORLD),
+                    *bus,
+                ),
+            ],
+        )
+
+    def start_coordinator(self, endpoint: str, prefix: tuple[str, ...] = ()) -> None:
+        self.processes.start(
+            "coordinator",
+            [
+                *prefix,
+                *python_module(
+                    "bcsr.world.coordinator.process",
+                    *TASK_SCENARIO,
+                    "--robot",
+                    self.name,
+                    "--connect",
+                    endpoint,
+                    "--credentials",
+                    self.credentials(access.COORDINATOR),
+                ),
+            ],
+        )
+
+    def start_agents(self, endpoint: str, prefix: tuple[str, ...] = ()) -> None:
+        for subunit in range(SUBUNITS):
+            role = access.agent_role(subunit)
+            self.processes.start(
+                role,
+                [
+                    *prefix,
+                    *agent_command(
+                        subunit,
+                        self.name,
+                        endpoint,
+                        "--credentials",
+                        self.credentials(role),
+                    ),
+                ],
+            )
+
+    def monitor(self, endpoint: str) -> zenoh.Session:
+        """The test's own session, as the monitor role, once the world is up."""
+        world = self.processes.children["world"]
+
+        def world_alive(attempt: int, error: str) -> None:
+            assert world.running(), self.log("world")
+
+        return open_session(
+            BusOptions(
+                connect=(endpoint,),
+                robot=self.name,
+                credentials_file=self.credentials(access.MONITOR),
+            ),
+            give_up_after_s=PATIENCE_S,
+            on_retry=world_alive,
+        )
+
+    def outcome(self, outcomes: Collector) -> dict:
+        """The run's summary, once the coordinator reports it and the world ends."""
+        summary = outcomes.wait_for(lambda message: True, "the run's outcome").summary
+        world = self.processes.children["world"].popen
+        assert world is not None
+        assert world.wait(timeout=PATIENCE_S) == 0, self.log("world")
+        return summary
+
+    def log(self, name: str) -> str:
+        path = self.processes.children[name].log_path
+        return path.read_text()[-3000:] if path is not None else ""
+
+
+def zenoh_client(endpoint: str, robot: Robot, role: str, certificate: bool):
+    """A hand-made client with ``role``'s user and password, and its certificate
+    only if ``certificate``: what an intruder holding a stolen password can build."""
+    credentials = access.load(robot.credentials(role))
+    assert credentials.tls is not None
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    conf.insert_json5("transport/auth/usrpwd", json.dumps(credentials.usrpwd(False)))
+    tls = {"root_ca_certificate": credentials.tls.root_ca_certificate}
+    if certificate:
+        tls = credentials.tls.zenoh(listens=False)
+    conf.insert_json5("transport/link/tls", json.dumps(tls))
+    return zenoh.open(conf)
+
+
+@pytest.fixture
+def robot(tmp_path):
+    made = Robot(tmp_path)
+    yield made
+    made.processes.stop_all()
+
+
+def test_only_a_listening_session_takes_the_dictionary_and_the_rules(robot):
+    world = robot.credentials(access.WORLD)
+    listening = make_config(
+        BusOptions(listen=(free_tls_endpoint(),), credentials_file=world), serves=True
+    )
+    assert json.loads(listening.get_json("access_control/enabled")) is True
+    assert json.loads(listening.get_json("transport/auth/usrpwd/dictionary_file"))
+    tls = json.loads(listening.get_json("transport/link/tls"))
+    assert tls["enable_mtls"] is True and tls["listen_certificate"].endswith(
+        "world.pem"
+    )
+    # Connected to a router, the world holds no rules, checks no passwords and
+    # listens nowhere (not on zenoh's peer default, every interface).
+    connected = make_config(
+        BusOptions(connect=(free_tls_endpoint(),), credentials_file=world), serves=True
+    )
+    assert json.loads(connected.get_json("access_control/enabled")) is False
+    assert (
+        json.loads(connected.get_json("transport/auth/usrpwd/dictionary_file")) is None
+    )
+    assert json.loads(connected.get_json("listen/endpoints")) == []
+    tls = json.loads(connected.get_json("transport/link/tls"))
+    assert tls["listen_certificate"] is None
+    assert tls["connect_certificate"].endswith("world.pem")
+    # No endpoint given: loopback, over TLS.
+    agent = make_config(
+        BusOptions(credentials_file=robot.credentials("agent-0")), serves=False
+    )
+    assert json.loads(agent.get_json("connect/endpoints")) == ["tls/127.0.0.1:7447"]
+
+
+def test_tls_credentials_refuse_missing_files_and_plain_endpoints(robot, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(robot.folder, copy)
+    (copy / "agent-0.key").unlink()
+    password = access.load(copy / "agent-0.json").password
+    for credentials, endpoint, message in [
+        (copy / "agent-0.json", free_tls_endpoint(), "agent-0.key is missing"),
+        (robot.credentials("agent-1"), "tcp/127.0.0.1:9", "must be tls/HOST:PORT"),
+    ]:
+        result = subprocess.run(
+            agent_command(0, robot.name, endpoint, "--credentials", str(credentials)),
+            capture_output=True,
+            text=True,
+            timeout=PATIENCE_S,
+        )
+        assert result.returncode == 2
+        assert message in result.stderr
+        assert "Traceback" not in result.stderr and password not in result.stderr
+
+
+def test_a_lockstep_run_over_tls_reaches_the_target(robot):
+    endpoint = free_tls_endpoint()
+    robot.start_world("--listen", endpoint)
+    with robot.monitor(endpoint) as session:
+        outcomes = Collector(session, robot.keys.outcome, protocol.decode_outcome)
+        # The right password without a certificate: mTLS refuses the link itself.
+        with pytest.raises(zenoh.ZError):
+            zenoh_client(endpoint, robot, "agent-3", certificate=False)
+        # Plain TCP to the TLS port: no zenoh session at all.
+        with pytest.raises(zenoh.ZError):
+            zenoh_client(
+                endpoint.replace("tls/", "tcp/"), robot, "agent-3", certificate=False
+            )
+        # The same password with its certificate gets in (so the two above were
+        # refused for what they lacked).
+        zenoh_client(endpoint, robot, "agent-3", certificate=True).close()
+        robot.start_coordinator(endpoint)
+        robot.start_agents(endpoint)
+        summary = robot.outcome(outcomes)
+    assert summary["reached"] is True, summary
+    assert summary["failed"] == [], summary

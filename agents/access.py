@@ -616,6 +616,7 @@ def access_control(
         f"{p}/coordinator/**",
         keys.reset,
         keys.tracker_poses,
+        keys.resume,
     ]
     grants: dict[str, list[dict[str, Any]]] = {
         WORLD: _writes(WORLD, [f"{p}/world/**"])
@@ -626,7 +627,11 @@ def access_control(
         + _announces(COORDINATOR, [keys.alive_coordinator])
         + _reads(COORDINATOR, [keys.state])
         + _watches(COORDINATOR, [keys.alive_world]),
-        MONITOR: _reads(MONITOR, [f"{p}/**"]) + _watches(MONITOR, [f"{p}/alive/**"]),
+        # Observers, and bcsr launch, which also tells a lockstep world it holds for
+        # faults that they have landed (a resume is all it can say).
+        MONITOR: _reads(MONITOR, [f"{p}/**"])
+        + _watches(MONITOR, [f"{p}/alive/**"])
+        + _writes(MONITOR, [keys.resume]),
         ENV: _writes(ENV, [f"{p}/coordinator/**", keys.all_commands, keys.reset])
         + _announces(ENV, [keys.alive_coordinator, keys.alive_agents])
         + _reads(ENV, [keys.state, keys.event])

@@ -22,6 +22,7 @@ Keys, all under ``bcsr/<robot>/`` so several robots share one bus:
 | ``coordinator/outcome`` | coordinator | ``OutcomeMessage`` when the task ends |
 | ``world/reset`` | PettingZoo env | ``ResetMessage`` (worlds with ``--serve``) |
 | ``tracker/poses`` | external tracker | ``TrackerPosesMessage`` (to a bridge) |
+| ``launch/resume`` | ``bcsr launch`` | ``ResumeMessage`` (a lockstep world held for faults) |
 | ``alive/world`` | world | liveliness token |
 | ``alive/coordinator`` | coordinator | liveliness token |
 | ``alive/agent/<id>`` | agent ``id`` | liveliness token |
@@ -157,6 +158,11 @@ class Keys:
     def tracker_poses(self) -> str:
         """Tag poses from an external tracker (``bcsr bridge`` with a bus tracker)."""
         return f"{self.prefix}/tracker/poses"
+
+    @property
+    def resume(self) -> str:
+        """The launcher's word that a held lockstep world may go on."""
+        return f"{self.prefix}/launch/resume"
 
     @property
     def alive_coordinator(self) -> str:
@@ -443,6 +449,29 @@ class TrackerPosesMessage(Message, kind="poses", max_bytes=65536):
             == len(self.heading_rad)
         ):
             raise Malformed("tags, x, y and th must have one entry per tag")
+
+
+@dataclass(frozen=True)
+class ResumeMessage(Message, kind="resume"):
+    """The launcher's answer to a lockstep world holding frame ``seq`` for faults.
+
+    A world started with ``--hold-at`` holds, before its first frame at or after each
+    of those times, until the launcher has applied the faults due then and says
+    what it did: the agents it killed (``gone``) and started again (``back``), and
+    ``coordinator`` ``"gone"`` or ``"back"`` (or ``""``). The world goes on once it
+    sees each of those liveliness changes, so every fault lands on its own tick in
+    every run.
+    """
+
+    seq: int = wire("seq", integer())
+    gone: list[int] = wire("gone", known_subunits(as_set=True), default_factory=list)
+    back: list[int] = wire("back", known_subunits(as_set=True), default_factory=list)
+    coordinator: str = wire("coordinator", choice(("", "gone", "back")), default="")
+
+
+def decode_resume(payload: bytes, subunit_count: int) -> DecodeResult:
+    """A ``ResumeMessage`` from bytes, or why it is malformed or out of range."""
+    return decode(payload, ResumeMessage, subunit_count=subunit_count)
 
 
 def decode_tracker_poses(payload: bytes) -> DecodeResult:

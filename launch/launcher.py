@@ -277,6 +277,7 @@ class Launch:
         self.scheduled_deaths: set[str] = set()
         self.ended_by = ""  # why the run ended early: "world died", ...
         self.coordinator_events: list[dict] = []
+        self.rejoins: list[dict] = []
         self.failures: list[dict] = []
         self.exits: list[dict] = []
         self.time_s = 0.0
@@ -342,6 +343,7 @@ class Launch:
                     *self._scenario_argv(WORLD_FIELDS),
                     "--clock",
                     self.arguments.clock,
+                    *self.hold_times_argv(),
                     "--robot",
                     self.keys.robot,
                     "--listen",
@@ -392,20 +394,58 @@ class Launch:
             if name.startswith("agent-") and child.running()
         ]
 
-    def apply_faults(self) -> None:
-        """Apply every scheduled fault that is due by the current simulated time."""
+    @property
+    def holds_world(self) -> bool:
+        """Whether the world holds at each fault's time until we say it landed.
+
+        In lockstep it does, so each fault lands on its own tick in every run
+        (``ResumeMessage``).
+        """
+        return self.arguments.clock == "lockstep" and self.robot_file is None
+
+    def hold_times_argv(self) -> list[str]:
+        """The world's ``--hold-at``: every fault's time, when it holds for them."""
+        if not (self.holds_world and self.faults):
+            return []
+        times = sorted({fault.at_s for fault in self.faults})
+        return ["--hold-at", ",".join(repr(t) for t in times)]
+
+    def resume(self, session: zenoh.Session, event: protocol.EventMessage) -> None:
+        """The world holds a frame: apply the faults due, and say what they did."""
+        try:
+            seq = int(event.detail)
+        except ValueError:
+            return  # not the world's (an insecure bus): it holds on, then goes on
+        self.time_s = max(self.time_s, event.time_s)
+        gone, back, coordinator = self.apply_faults()
+        message = protocol.ResumeMessage(seq, sorted(gone), sorted(back), coordinator)
+        session.put(self.keys.resume, protocol.encode(message))
+
+    def apply_faults(self) -> tuple[set[int], set[int], str]:
+        """Apply every scheduled fault due by the current simulated time.
+
+        Returns the agents killed, the agents started again, and what happened to
+        the coordinator (``"gone"``, ``"back"`` or ``""``).
+        """
+        gone: set[int] = set()
+        back: set[int] = set()
+        coordinator = ""
         while self.faults and self.faults[0].at_s <= self.time_s + 1e-9:
             fault = self.faults.pop(0)
             if fault.coordinator:
                 if fault.action == "kill":
                     self.scheduled_deaths.add(COORDINATOR)
                     self.processes.kill(COORDINATOR)
+                    coordinator = "gone"
                 else:
                     self.processes.start(COORDINATOR, self.coordinator_argv())
+                    coordinator = "back"
                 continue
             if fault.action == "restart":
                 for subunit in fault.ids:
                     self.processes.start(f"agent-{subunit}", self.agent_argv(subunit))
+                    gone.discard(subunit)
+                    back.add(subunit)
                 continue
             ids = list(fault.ids)
             if fault.random_count:
@@ -416,6 +456,9 @@ class Launch:
                 if name in self.processes.children:
                     self.scheduled_deaths.add(name)
                     self.kill_times[subunit] = self.processes.kill(name)
+                    back.discard(subunit)
+                    gone.add(subunit)
+        return gone, back, coordinator
 
     def coordinator_restart_due(self) -> bool:
         """Whether a ``--restart coordinator@S`` is still to come."""
@@ -464,6 +507,8 @@ class Launch:
                     + (" until its restart" if self.coordinator_restart_due() else ""),
                     file=sys.stderr,
                 )
+        if event.kind == "rejoined" and event.subunit_id is not None:
+            self.rejoins.append({"id": event.subunit_id, "time_s": event.time_s})
         if event.kind == "failed" and event.subunit_id is not None:
             killed_at = self.kill_times.pop(event.subunit_id, None)
             self.failures.append(
@@ -500,6 +545,7 @@ class Launch:
             "agents": {k: v[-1] for k, v in agents.items()},
             "agent_pids": agents,
             "failures": self.failures,
+            "rejoins": self.rejoins,
             "coordinator_events": self.coordinator_events,
             "exits": self.exits,
         }
@@ -592,9 +638,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                             )
                 for _, payload, _ in events.drain():
                     event = protocol.decode_event(payload).message
-                    if event is not None:
-                        launch.on_event(event)
-                launch.apply_faults()
+                    if event is None:
+                        continue
+                    if event.kind == "holding" and launch.holds_world:
+                        launch.resume(session, event)
+                    launch.on_event(event)
+                if not launch.holds_world:
+                    launch.apply_faults()
                 # The newest outcome counts, and only once the world has ended the
                 # run: the world takes the coordinator's outcome only after its done
                 # goal, so one that came earlier (forged, on an insecure bus) is

@@ -23,6 +23,7 @@ import math
 import signal
 import threading
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -59,6 +60,10 @@ realtime run does not grow without bound (12 agents fill it in 14 minutes)."""
 COMMAND_WATCHDOG_S = 0.5
 """Realtime: a subunit whose latest command is older than this stops: five control
 periods without word from its controller."""
+
+HOLD_TIMEOUT_S = 60.0
+"""Longest a lockstep world holds a frame for the launcher's faults: long enough for a
+restarted agent or coordinator to start on a loaded machine (a few seconds)."""
 
 
 class StopOnSignals:
@@ -105,6 +110,7 @@ class WorldProcess:
         recorder: Recorder | None = None,
         lockstep_timeout_s: float = LOCKSTEP_TIMEOUT_S,
         command_watchdog_s: float = COMMAND_WATCHDOG_S,
+        hold_at_s: Sequence[float] = (),
     ) -> None:
         self.session = session
         self.keys = keys
@@ -115,6 +121,9 @@ class WorldProcess:
         self.recorder = recorder
         self.lockstep_timeout_s = lockstep_timeout_s
         self.command_watchdog_s = command_watchdog_s
+        # Lockstep: simulated times at which to hold for the launcher's faults.
+        self.holds = sorted(hold_at_s) if self.lockstep else []
+        self.resumes = Inbox(keep_latest=False)
         n = plant.subunit_count
         self.alive: set[int] = set()
         self.coordinator_alive = False
@@ -167,6 +176,7 @@ class WorldProcess:
             ),
             session.declare_subscriber(keys.goal, guarded(self._on_goal, self._error)),
             session.declare_subscriber(keys.outcome, self.outcomes.callback),
+            session.declare_subscriber(keys.resume, self.resumes.callback),
             session.declare_subscriber(
                 keys.reset, guarded(self._on_reset, self._error)
             ),
@@ -464,6 +474,48 @@ class WorldProcess:
                 if not self.presence.pending():
                     self._condition.wait(remaining)
 
+    def _hold(self, seq: int) -> None:
+        """Hold frame ``seq`` until the launcher's faults due now have landed.
+
+        Says ``holding`` (the event's detail is ``seq``), takes the launcher's
+        ``ResumeMessage`` for ``seq``, then waits until every liveliness change it
+        names has been seen and applied: a killed agent is failed, and a restarted
+        one restored, before this frame, in every run alike.
+        """
+        while self.holds and self.plant.time_s >= self.holds[0] - 1e-9:
+            self.holds.pop(0)
+        self.event("holding", None, str(seq))
+        deadline = time.monotonic() + HOLD_TIMEOUT_S
+        resume = None
+        while resume is None and self.running and time.monotonic() < deadline:
+            item = self.resumes.get(max(0.0, deadline - time.monotonic()))
+            if item is None:
+                continue
+            decoded = protocol.decode_resume(item[1], self.plant.subunit_count)
+            if decoded.message is None:
+                with self._condition:
+                    self.dropped += 1
+            elif decoded.message.seq == seq:
+                resume = decoded.message
+        if resume is None:
+            log.warning("frame %d: no word from the launcher; going on", seq)
+            return
+
+        def landed() -> bool:
+            coordinator = {"gone": False, "back": True}.get(resume.coordinator)
+            return (
+                not set(resume.gone) & self.alive
+                and set(resume.back) <= self.alive
+                and coordinator in (None, self.coordinator_alive)
+            )
+
+        while self.running and time.monotonic() < deadline:
+            self._presence()
+            if landed():
+                return
+            self.presence.wait(min(0.1, max(0.0, deadline - time.monotonic())))
+        log.warning("frame %d: the launcher's faults did not all land", seq)
+
     def _still_awaited(self) -> bool:
         if self._awaiting == "agents":
             return bool(self._pending)
@@ -524,6 +576,8 @@ class WorldProcess:
         self.frames_published = 0
         self.ran_out_of_time = False
         while self.running and self._reset_pending is None:
+            if self.holds and self.plant.time_s >= self.holds[0] - 1e-9:
+                self._hold(seq)
             with self._condition:
                 frame = self.frame(seq)
             self._open(seq)

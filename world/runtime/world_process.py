@@ -70,8 +70,29 @@ def build_parser() -> argparse.ArgumentParser:
         help="seconds a lockstep tick waits for the agents, and then for the "
         "coordinator's goal (default: %(default)s)",
     )
+    run.add_argument(
+        "--hold-at",
+        type=_seconds_list,
+        default=[],
+        metavar="S[,S...]",
+        help="lockstep only: before the first frame at or after each of these "
+        "simulated times, hold until bcsr launch has applied its faults (it passes "
+        "this itself)",
+    )
     add_process_arguments(parser)
     return parser
+
+
+def _seconds_list(text: str) -> list[float]:
+    try:
+        seconds = [float(part) for part in text.split(",")]
+    except ValueError:
+        seconds = []
+    if not seconds or not all(0 <= s < math.inf for s in seconds):
+        raise argparse.ArgumentTypeError(
+            f"expected finite times ≥ 0 such as 10,20.5, got {text!r}"
+        )
+    return seconds
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -87,6 +108,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser.error(f"{flag} must be a positive number of seconds, got {seconds}")
     if arguments.serve and arguments.clock != "lockstep":
         parser.error("--serve needs --clock lockstep")
+    if arguments.hold_at and (arguments.clock != "lockstep" or arguments.serve):
+        parser.error("--hold-at needs --clock lockstep (and no --serve)")
     for flag, given in (
         ("--start-jammed", arguments.start_jammed),
         ("--rotation", arguments.rotation_deg is not None),
@@ -136,6 +159,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 options.max_time_s,
                 recorder,
                 lockstep_timeout_s=arguments.lockstep_timeout,
+                hold_at_s=arguments.hold_at,
             )
         signals.attach(world)
         try:

@@ -22,7 +22,7 @@ Keys, all under ``bcsr/<robot>/`` so several robots share one bus:
 | ``coordinator/outcome`` | coordinator | ``OutcomeMessage`` when the task ends |
 | ``world/reset`` | PettingZoo env | ``ResetMessage`` (worlds with ``--serve``) |
 | ``tracker/poses`` | external tracker | ``TrackerPosesMessage`` (to a bridge) |
-| ``launch/resume`` | ``bcsr launch`` | ``ResumeMessage`` (a lockstep world held for faults) |
+| ``launch/resume`` | ``bcsr launch`` | ``ResumeMessage`` (to a world held for faults) |
 | ``alive/world`` | world | liveliness token |
 | ``alive/coordinator`` | coordinator | liveliness token |
 | ``alive/agent/<id>`` | agent ``id`` | liveliness token |

@@ -14,6 +14,7 @@ frames come back.
 
 import argparse
 import logging
+import math
 import signal
 import sys
 import threading
@@ -40,6 +41,10 @@ WATCHDOG_S = 2.0
 world's lockstep timeout (1 s), so a slow neighbour holding up a lockstep tick does not
 stop everyone, and far shorter than the time a subunit takes to travel its own size."""
 
+WORLD_GONE_S = 60.0
+"""An agent whose world has been gone this long exits (code 3): the launcher that
+started it may be gone too, and an agent must never outlive its robot's run."""
+
 DUPLICATE_CHECK_S = 1.0
 """How long to look for another live agent with the same id before joining."""
 
@@ -64,8 +69,12 @@ class Agent:
         keys: protocol.Keys,
         subunit_id: int,
         watchdog_s: float = WATCHDOG_S,
+        world_gone_s: float = WORLD_GONE_S,
     ) -> None:
         self.session = session
+        self.world_gone_s = world_gone_s
+        self.world_gone_since: float | None = None  # None: the world is there
+        self.gave_up = False
         self.keys = keys
         self.subunit_id = subunit_id
         self.watchdog_s = watchdog_s
@@ -134,6 +143,9 @@ class Agent:
         with self._lock:
             self._frames.restart()
             self.last_seq = -1  # a safe stop answers no frame of the new world
+            self.world_gone_since = (
+                None if sample.kind == zenoh.SampleKind.PUT else time.monotonic()
+            )
 
     def run(self) -> None:
         """Keep the watchdog until stopped.
@@ -150,6 +162,15 @@ class Agent:
                     self.publish(max(self.last_seq, 0), 0, False, True)
                     self._last_word_at = time.monotonic()
                     silent_s = 0.0
+                gone_since = self.world_gone_since
+            if gone_since is not None and (
+                time.monotonic() - gone_since >= self.world_gone_s
+            ):
+                log.error(
+                    "the world has been gone for %.0f s: exiting", self.world_gone_s
+                )
+                self.gave_up = True
+                return
             self._stopping.wait(self.watchdog_s - silent_s)
 
     def stop(self) -> None:
@@ -194,6 +215,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="seconds without state before a safe stop (default: %(default)s)",
     )
+    parser.add_argument(
+        "--world-gone",
+        type=float,
+        default=WORLD_GONE_S,
+        metavar="S",
+        help="seconds the world may be gone (after it was there) before this agent "
+        "exits with code 3 (default: %(default)s)",
+    )
     add_process_arguments(parser)
     return parser
 
@@ -205,8 +234,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     configure_logging(arguments, f"agent {arguments.id}")
     if arguments.id < 0 or arguments.id >= protocol.MAX_SUBUNITS:
         parser.error(f"--id must be within 0..{protocol.MAX_SUBUNITS - 1}")
-    if not arguments.watchdog > 0:
-        parser.error("--watchdog must be positive")
+    for flag, seconds in (
+        ("--watchdog", arguments.watchdog),
+        ("--world-gone", arguments.world_gone),
+    ):
+        if not 0 < seconds < math.inf:
+            parser.error(f"{flag} must be a positive number of seconds, got {seconds}")
     try:
         keys = protocol.Keys(arguments.robot)
         options = bus_options(arguments)
@@ -232,7 +265,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         # Subscribe before announcing ourselves, so the first frame after the world
         # sees our token reaches us.
-        agent = Agent(session, keys, arguments.id, arguments.watchdog)
+        agent = Agent(
+            session, keys, arguments.id, arguments.watchdog, arguments.world_gone
+        )
 
         def stop(signum: int, frame: object) -> None:
             agent.stop()
@@ -248,6 +283,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         finally:
             agent.close()
             token.undeclare()
+    if agent.gave_up:
+        print(
+            f"bcsr agent: subunit {arguments.id}: the world has been gone for "
+            f"{arguments.world_gone:g} s; exiting",
+            file=sys.stderr,
+        )
+        return 3
     return 0
 
 

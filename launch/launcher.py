@@ -278,6 +278,7 @@ class Launch:
         self.ended_by = ""  # why the run ended early: "world died", ...
         self.coordinator_events: list[dict] = []
         self.rejoins: list[dict] = []
+        self.world_statistics: dict = {}  # from its stopped event
         self.failures: list[dict] = []
         self.exits: list[dict] = []
         self.time_s = 0.0
@@ -507,6 +508,19 @@ class Launch:
                     + (" until its restart" if self.coordinator_restart_due() else ""),
                     file=sys.stderr,
                 )
+        if event.kind == "stopped":
+            try:
+                self.world_statistics = json.loads(event.detail)
+            except ValueError:
+                pass  # not the world's (an insecure bus); it counts such messages
+            timeouts = self.world_statistics.get("lockstep_timeouts")
+            if timeouts:
+                print(
+                    f"bcsr launch: warning: {timeouts} lockstep ticks timed out "
+                    "waiting for an answer: this run is not an exact reproduction "
+                    "(the world's log names who was late)",
+                    file=sys.stderr,
+                )
         if event.kind == "rejoined" and event.subunit_id is not None:
             self.rejoins.append({"id": event.subunit_id, "time_s": event.time_s})
         if event.kind == "failed" and event.subunit_id is not None:
@@ -546,6 +560,7 @@ class Launch:
             "agent_pids": agents,
             "failures": self.failures,
             "rejoins": self.rejoins,
+            "world": self.world_statistics,
             "coordinator_events": self.coordinator_events,
             "exits": self.exits,
         }

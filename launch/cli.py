@@ -46,6 +46,11 @@ PROCESSES = {
         "bcsr.world.coordinator.process",
         "publish goals from the world's state frames",
     ),
+    "router": (
+        "bcsr.launch.router",
+        "run a zenoh router that every process connects to (passwords, access "
+        "rules, TLS)",
+    ),
     "launch": ("bcsr.launch.launcher", "start the world, the coordinator and N agents"),
     "render": ("bcsr.launch.replay", "draw a recorded run as a GIF"),
     "plot": ("bcsr.launch.replay", "plot a recorded run"),

@@ -13,6 +13,8 @@ import shutil
 import stat
 import subprocess
 import sys
+import threading
+import time
 import uuid
 from pathlib import Path
 
@@ -406,3 +408,114 @@ def test_a_lockstep_run_over_tls_reaches_the_target(robot):
         summary = robot.outcome(outcomes)
     assert summary["reached"] is True, summary
     assert summary["failed"] == [], summary
+
+
+def router_endpoint_up(robot: Robot, endpoint: str) -> zenoh.Session:
+    """The monitor's session on the router, once the router is up."""
+    router = robot.processes.children["router"]
+
+    def router_alive(attempt: int, error: str) -> None:
+        assert router.running(), robot.log("router")
+
+    return open_session(
+        BusOptions(
+            connect=(endpoint,),
+            robot=robot.name,
+            credentials_file=robot.credentials(access.MONITOR),
+        ),
+        give_up_after_s=PATIENCE_S,
+        on_retry=router_alive,
+    )
+
+
+def assert_agent_3_cannot_command_subunit_5(
+    robot: Robot, endpoint: str, monitor: zenoh.Session
+) -> None:
+    """Agent 3's full credentials (password and certificate) at the router: its own
+    commands pass, subunit 5's are dropped by the router's rules.
+
+    Each round puts subunit 5's command before subunit 3's on the same link, so
+    once one of 3's has reached the monitor, any of 5's let through would have too.
+    Rounds repeat until one gets through: a session just opened learns of the
+    monitor's subscriber a moment later, and sends nothing before.
+    """
+    received: list[protocol.CommandMessage] = []
+    arrived = threading.Event()
+
+    def on_command(sample: zenoh.Sample) -> None:
+        message = protocol.decode_command(sample.payload.to_bytes(), SUBUNITS).message
+        if message is not None:
+            received.append(message)
+            arrived.set()
+
+    subscriber = monitor.declare_subscriber(robot.keys.all_commands, on_command)
+    deadline = time.monotonic() + PATIENCE_S
+    with zenoh_client(endpoint, robot, "agent-3", certificate=True) as intruder:
+        sequence = 0
+        while not arrived.is_set() and time.monotonic() < deadline:
+            for subunit in (5, 3):
+                command = protocol.CommandMessage(subunit, sequence, 0, 1, False)
+                intruder.put(robot.keys.command(subunit), protocol.encode(command))
+            sequence += 1
+            arrived.wait(0.05)
+    subscriber.undeclare()
+    assert received, "agent 3's own commands never reached the monitor"
+    assert {command.subunit_id for command in received} == {3}
+
+
+def test_through_bcsr_router_over_tls(robot):
+    endpoint = free_tls_endpoint()
+    robot.processes.start(
+        "router",
+        python_module(
+            "bcsr.launch",
+            "router",
+            "--credentials",
+            robot.credentials(access.ROUTER),
+            "--listen",
+            endpoint,
+        ),
+    )
+    with router_endpoint_up(robot, endpoint) as session:
+        outcomes = Collector(session, robot.keys.outcome, protocol.decode_outcome)
+        # Everyone connects to the router; the world listens nowhere.
+        robot.start_world("--connect", endpoint)
+        robot.start_coordinator(endpoint)
+        robot.start_agents(endpoint)
+        summary = robot.outcome(outcomes)
+        assert summary["reached"] is True, summary
+        assert summary["failed"] == [], summary
+        assert_agent_3_cannot_command_subunit_5(robot, endpoint, session)
+        with pytest.raises(zenoh.ZError):
+            zenoh_client(endpoint, robot, "agent-3", certificate=False)
+    assert "bcsr router: listening on " + endpoint in robot.log("router")
+    router = robot.processes.children["router"].popen
+    assert router is not None
+    router.terminate()  # as Ctrl-C or a service manager ends it
+    assert router.wait(timeout=PATIENCE_S) == 0
+
+
+def test_zenohd_json5_configures_a_secure_router(robot, monkeypatch):
+    """The file for zenohd (not installable here), loaded as zenohd loads it and
+    opened as a router with zenoh's own library: passwords, mTLS and the rules."""
+    text = (robot.folder / access.ZENOHD_CONFIG_FILE).read_text()
+    assert '"tls/0.0.0.0:7447"' in text and "// A placeholder" in text
+    monkeypatch.chdir(robot.folder)  # its paths are relative, as zenohd reads them
+    conf = zenoh.Config.from_file(access.ZENOHD_CONFIG_FILE)
+    assert json.loads(conf.get_json("mode")) == "router"
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+    endpoint = free_tls_endpoint()
+    conf.insert_json5("listen/endpoints", json.dumps([endpoint]))
+    with zenoh.open(conf):
+        monitor = open_session(
+            BusOptions(
+                connect=(endpoint,),
+                robot=robot.name,
+                credentials_file=robot.credentials(access.MONITOR),
+            ),
+            give_up_after_s=PATIENCE_S,
+        )
+        with monitor:
+            assert_agent_3_cannot_command_subunit_5(robot, endpoint, monitor)
+            with pytest.raises(zenoh.ZError):
+                zenoh_client(endpoint, robot, "agent-3", certificate=False)

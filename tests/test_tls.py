@@ -519,3 +519,117 @@ def test_zenohd_json5_configures_a_secure_router(robot, monkeypatch):
             assert_agent_3_cannot_command_subunit_5(robot, endpoint, monitor)
             with pytest.raises(zenoh.ZError):
                 zenoh_client(endpoint, robot, "agent-3", certificate=False)
+
+
+IP = shutil.which("ip") or "/usr/sbin/ip"
+
+
+def ip(*arguments: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [IP, *arguments], capture_output=True, text=True, timeout=PATIENCE_S
+    )
+
+
+class Hosts:
+    """Three machines for the world, the coordinator and the agents.
+
+    As root: three network namespaces, the world's joined to each of the others (and
+    to this test's own namespace, for its monitor) by a veth pair on a /30 of
+    10.0.0.0/8, chosen from the pid so parallel runs do not clash. Elsewhere (not
+    root, or ``ip netns add`` refused): the world alone on loopback address
+    127.0.0.2, which the certificates must name just as they would a host's.
+    """
+
+    def __init__(self) -> None:
+        pid = os.getpid()
+        self.tag = f"{pid}-{uuid.uuid4().hex[:4]}"
+        self.namespaces: list[str] = []
+        self.isolated = False
+        base = f"10.{100 + pid % 100}.{(pid // 100) % 256}"
+        self.world_by = {
+            "coordinator": f"{base}.1",
+            "agents": f"{base}.5",
+            "test": f"{base}.9",
+        }
+        self.prefix: dict[str, tuple[str, ...]] = {
+            "world": (),
+            "coordinator": (),
+            "agents": (),
+        }
+        if os.geteuid() == 0 and self._isolate(base, pid):
+            self.isolated = True
+        else:
+            self.world_by = dict.fromkeys(self.world_by, "127.0.0.2")
+
+    def _isolate(self, base: str, pid: int) -> bool:
+        names = {who: f"bcsr-{self.tag}-{who}" for who in self.prefix}
+        for name in names.values():
+            if ip("netns", "add", name).returncode != 0:
+                return False
+            self.namespaces.append(name)
+            ip("-n", name, "link", "set", "lo", "up")
+        world = names["world"]
+        # veth names: at most 15 characters.
+        links = [
+            ("coordinator", f"v{pid}c", f"{base}.1", f"{base}.2"),
+            ("agents", f"v{pid}a", f"{base}.5", f"{base}.6"),
+            ("test", f"v{pid}t", f"{base}.9", f"{base}.10"),
+        ]
+        for who, link, world_address, other_address in links:
+            steps = [
+                ("link", "add", f"{link}w", "type", "veth", "peer", "name", link),
+                ("link", "set", f"{link}w", "netns", world),
+                ("-n", world, "addr", "add", f"{world_address}/30", "dev", f"{link}w"),
+                ("-n", world, "link", "set", f"{link}w", "up"),
+            ]
+            where: tuple[str, ...] = ()
+            if who != "test":  # the test's end stays here, in its own namespace
+                steps.append(("link", "set", link, "netns", names[who]))
+                where = ("-n", names[who])
+            steps += [
+                (*where, "addr", "add", f"{other_address}/30", "dev", link),
+                (*where, "link", "set", link, "up"),
+            ]
+            for step in steps:
+                done = ip(*step)
+                assert done.returncode == 0, (step, done.stderr)
+        self.prefix = {who: (IP, "netns", "exec", name) for who, name in names.items()}
+        return True
+
+    def remove(self) -> None:
+        # Deleting the world's namespace deletes its veth pairs, the test's end too.
+        for name in self.namespaces:
+            ip("netns", "del", name)
+
+
+@pytest.fixture
+def hosts():
+    made = Hosts()
+    yield made
+    made.remove()
+
+
+def test_world_coordinator_and_agents_on_three_hosts_over_tls(tmp_path, hosts):
+    robot = Robot(tmp_path, *sorted(set(hosts.world_by.values())))
+    port = free_loopback_endpoint().rsplit(":", 1)[1]
+    endpoints = {
+        who: f"tls/{address}:{port}" for who, address in hosts.world_by.items()
+    }
+    try:
+        listen = [
+            flag
+            for endpoint in sorted(set(endpoints.values()))
+            for flag in ("--listen", endpoint)
+        ]
+        robot.start_world(*listen, prefix=hosts.prefix["world"])
+        with robot.monitor(endpoints["test"]) as session:
+            outcomes = Collector(session, robot.keys.outcome, protocol.decode_outcome)
+            robot.start_coordinator(
+                endpoints["coordinator"], prefix=hosts.prefix["coordinator"]
+            )
+            robot.start_agents(endpoints["agents"], prefix=hosts.prefix["agents"])
+            summary = robot.outcome(outcomes)
+    finally:
+        robot.processes.stop_all()
+    assert summary["reached"] is True, summary
+    assert summary["failed"] == [], summary

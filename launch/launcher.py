@@ -253,7 +253,6 @@ class Launch:
             self.keys = protocol.Keys(self.robot_file.robot)
         else:
             self.keys = protocol.Keys(arguments.robot)
-        self.endpoint = arguments.listen or free_loopback_endpoint()
         self.faults = sorted(
             arguments.kill + arguments.kill_random + arguments.restart,
             key=lambda fault: fault.at_s,
@@ -264,6 +263,7 @@ class Launch:
             self.credentials = {
                 role: Path(arguments.keys) / f"{role}.json"
                 for role in access.roles(self.options.subunits)
+                if (Path(arguments.keys) / f"{role}.json").exists()
             }
         elif not arguments.insecure:
             # Fresh credentials for every launch, private to its log folder.
@@ -271,6 +271,11 @@ class Launch:
             self.credentials = access.generate(
                 self.keys.robot, self.options.subunits, folder / "keys"
             )
+        # Keys made with --tls speak TLS only: the free port is a tls/ endpoint then.
+        self.scheme = "tcp"
+        if self.credentials and access.load(self.credentials[access.MONITOR]).tls:
+            self.scheme = "tls"
+        self.endpoint = arguments.listen or self.free_endpoint()
         self.kill_times: dict[int, float] = {}
         # Children killed by a scheduled fault whose exit is still to be seen: their
         # deaths are the experiment's, not failures of the launch.
@@ -283,6 +288,10 @@ class Launch:
         self.exits: list[dict] = []
         self.time_s = 0.0
         self.outcome: dict | None = None
+
+    def free_endpoint(self) -> str:
+        """A free loopback endpoint, in the scheme the credentials speak."""
+        return free_loopback_endpoint().replace("tcp/", f"{self.scheme}/", 1)
 
     def _scenario_argv(self, fields: tuple[str, ...]) -> list[str]:
         """The scenario's flags for a child: ``fields`` of it, and its robot."""
@@ -380,7 +389,7 @@ class Launch:
                         f"the world could not listen on {self.endpoint}; see its log "
                         f"{child.log_path}"
                     ) from None
-                self.endpoint = free_loopback_endpoint()
+                self.endpoint = self.free_endpoint()
         self.processes.start(COORDINATOR, self.coordinator_argv())
         for subunit in range(self.options.subunits):
             if subunit not in self.options.failed:
@@ -592,7 +601,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as error:
         parser.error(str(error))
     if arguments.keys:
-        for role in access.roles(launch_probe.subunits):
+        # The roles this launch starts or is (a folder may lack the others, such as
+        # a router's, made by an older bcsr keys).
+        started = [access.WORLD, access.COORDINATOR, access.MONITOR] + [
+            access.agent_role(i) for i in range(launch_probe.subunits)
+        ]
+        for role in started:
             try:
                 access.load(Path(arguments.keys) / f"{role}.json")
             except ValueError as error:
@@ -625,6 +639,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ConnectionError as error:
             print(f"bcsr launch: error: {error}", file=sys.stderr)
             return 1
+        except ValueError as error:  # an endpoint the credentials cannot speak
+            print(f"bcsr launch: error: {error}", file=sys.stderr)
+            return 2
         with session:
             states, events, outcomes = Inbox(True), Inbox(False), Inbox(True)
             subscribers = [

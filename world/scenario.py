@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from bcsr.agents import paper
+from bcsr.agents import paper, protocol
 from bcsr.agents.tracking import TRACKING_COSTS, TrackingCost
 from bcsr.world.coordinator import algorithm1
 from bcsr.world.coordinator.shapes import SHAPE_NAMES, ShapeName
@@ -39,6 +39,13 @@ JamMode = Literal["never", "auto", "always"]
 JAM_MODES: tuple[JamMode, ...] = ("never", "auto", "always")
 """``never``; ``auto``: Algorithm 1's rule (jam once NA ≥ NA_desired scaled to N, then
 stay jammed); ``always``: the coordinator holds every pump on from its first goal."""
+
+MAX_SUBUNITS = protocol.MAX_SUBUNITS
+"""The most subunits a scenario may have: the wire protocol's limit (1024), past which
+every state frame is too long for an agent to take, so every agent would drop every
+frame. The physics itself closes the loop much further (its layout to 1e-9 m up to
+about 17 000 subunits in a circle), so this is the binding limit, and the one limit
+everywhere: ``ScenarioOptions`` checks it before anything is built."""
 
 TUNABLE_ROBOT_PARAMETERS = tuple(
     f.name for f in dataclasses.fields(RobotParameters) if f.name != "subunit_count"
@@ -80,6 +87,11 @@ class ScenarioOptions:
         problems = []
         if self.subunits < 6:
             problems.append(f"subunits must be at least 6, got {self.subunits}")
+        if self.subunits > MAX_SUBUNITS:
+            problems.append(
+                f"subunits must be at most {MAX_SUBUNITS}, the most the wire protocol "
+                f"carries (agents/protocol.py MAX_SUBUNITS), got {self.subunits}"
+            )
         if self.arena not in ARENAS:
             problems.append(
                 f"arena must be one of {', '.join(ARENAS)}, got {self.arena!r}"
@@ -133,7 +145,7 @@ class ScenarioOptions:
                 f"{', '.join(unknown)}; known: {', '.join(TUNABLE_ROBOT_PARAMETERS)}"
                 + (" (the count is subunits)" if "subunit_count" in unknown else "")
             )
-        elif self.subunits >= 6:
+        elif 6 <= self.subunits <= MAX_SUBUNITS:
             try:
                 check_stable(self.robot, self.simulation)
             except ValueError as error:

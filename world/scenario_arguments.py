@@ -19,7 +19,12 @@ from bcsr.agents.tracking import TRACKING_COSTS
 from bcsr.world.coordinator.shapes import SHAPE_NAMES
 from bcsr.world.physics.arenas import ARENAS
 from bcsr.world.physics.simulation import SEED_MAX, STARTS
-from bcsr.world.scenario import JAM_MODES, ScenarioOptions, read_robot_params
+from bcsr.world.scenario import (
+    JAM_MODES,
+    MAX_SUBUNITS,
+    ScenarioOptions,
+    read_robot_params,
+)
 
 DEFAULTS = ScenarioOptions()
 
@@ -137,7 +142,8 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
         type=positive(int),
         default=DEFAULTS.subunits,
         metavar="N",
-        help="number of subunits, at least 6 (default: %(default)s)",
+        help=f"number of subunits, 6 to {MAX_SUBUNITS} (the wire protocol's limit) "
+        "(default: %(default)s)",
     )
     world.add_argument(
         "--arena",

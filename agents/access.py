@@ -596,6 +596,31 @@ def _writes(
     ]
 
 
+def _asks(
+    rule_id: str, key_exprs: list[str], answerers: list[str]
+) -> list[dict[str, Any]]:
+    """Querying ``key_exprs``, and receiving the replies.
+
+    Also learning of the queryables, which are declared on the wider ``answerers``.
+    """
+    return [
+        _rule(
+            f"{rule_id}: find answerers", ["declare_queryable"], answerers, ["egress"]
+        ),
+        _rule(f"{rule_id}: ask", ["query"], key_exprs, ["ingress"]),
+        _rule(f"{rule_id}: answers", ["reply"], key_exprs, ["egress"]),
+    ]
+
+
+def _answers(rule_id: str, key_exprs: list[str]) -> list[dict[str, Any]]:
+    """Answering queries on ``key_exprs`` (for a world connected to a router)."""
+    return [
+        _rule(f"{rule_id}: answer", ["declare_queryable"], key_exprs, ["ingress"]),
+        _rule(f"{rule_id}: be asked", ["query"], key_exprs, ["egress"]),
+        _rule(f"{rule_id}: reply", ["reply"], key_exprs, ["ingress"]),
+    ]
+
+
 def _announces(rule_id: str, key_exprs: list[str]) -> list[dict[str, Any]]:
     return [_rule(f"{rule_id}: token", ["liveliness_token"], key_exprs, ["ingress"])]
 
@@ -622,7 +647,8 @@ def access_control(
         WORLD: _writes(WORLD, [f"{p}/world/**"])
         + _announces(WORLD, [keys.alive_world])
         + _reads(WORLD, world_reads)
-        + _watches(WORLD, [f"{p}/alive/**"]),
+        + _watches(WORLD, [f"{p}/alive/**"])
+        + _answers(WORLD, [keys.all_claims]),
         COORDINATOR: _writes(COORDINATOR, [f"{p}/coordinator/**"])
         + _announces(COORDINATOR, [keys.alive_coordinator])
         + _reads(COORDINATOR, [keys.state])
@@ -645,6 +671,7 @@ def access_control(
             + _announces(role, [keys.alive_agent(i)])
             + _reads(role, [keys.state])
             + _watches(role, [keys.alive_agent(i), keys.alive_world])
+            + _asks(role, [keys.claim(i)], answerers=[keys.all_claims])
         )
     return {
         "enabled": True,

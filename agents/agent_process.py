@@ -45,8 +45,12 @@ WORLD_GONE_S = 60.0
 """An agent whose world has been gone this long exits (code 3): the launcher that
 started it may be gone too, and an agent must never outlive its robot's run."""
 
-DUPLICATE_CHECK_S = 1.0
-"""How long to look for another live agent with the same id before joining."""
+CLAIM_PATIENCE_S = 2.0
+"""How long an agent refused its id keeps asking: long enough for the world to see a
+killed predecessor's token go (milliseconds), far shorter than a live rival lasts."""
+
+CLAIM_NOTICE_S = 5.0
+"""How often an agent waiting for a world to grant its id says so."""
 
 
 class Agent:
@@ -197,6 +201,45 @@ class Agent:
             subscriber.undeclare()
 
 
+def claim(session: zenoh.Session, keys: protocol.Keys, subunit_id: int) -> str:
+    """Ask the world for ``subunit_id``; "" once granted, else why not.
+
+    The world decides one claim at a time, so of agents started at once for one
+    subunit exactly one is granted it. Waits for a world to answer, saying so.
+    """
+    request = protocol.encode(
+        protocol.ClaimMessage(subunit_id, str(session.info.zid()))
+    )
+    started = time.monotonic()
+    refused_since: float | None = None
+    next_notice = started + CLAIM_NOTICE_S
+    while True:
+        for reply in session.get(keys.claim(subunit_id), payload=request, timeout=1.0):
+            if reply.ok is None:
+                continue
+            answer = protocol.decode_claim_reply(reply.ok.payload.to_bytes()).message
+            if answer is None:
+                continue
+            if answer.granted:
+                return ""
+            now = time.monotonic()
+            refused_since = refused_since or now
+            if now - refused_since >= CLAIM_PATIENCE_S:
+                return answer.detail
+            break
+        else:
+            if time.monotonic() >= next_notice:
+                log.warning(
+                    "no world has granted subunit %d yet (%.0f s); waiting",
+                    subunit_id,
+                    time.monotonic() - started,
+                )
+                next_notice += CLAIM_NOTICE_S
+        # No answer (no world yet), or refused (a predecessor may be leaving): ask
+        # again shortly.
+        time.sleep(0.1)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser of ``bcsr agent``."""
     parser = argparse.ArgumentParser(
@@ -251,15 +294,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(error))
     with session:
         token_key = keys.alive_agent(arguments.id)
-        others = [
-            reply
-            for reply in session.liveliness().get(token_key, timeout=DUPLICATE_CHECK_S)
-            if reply.ok is not None
-        ]
-        if others:
+        refusal = claim(session, keys, arguments.id)
+        if refusal:
             print(
-                f"bcsr agent: error: subunit {arguments.id} of robot "
-                f"{arguments.robot!r} already has a live agent",
+                f"bcsr agent: error: robot {arguments.robot!r}: {refusal}",
                 file=sys.stderr,
             )
             return 2

@@ -26,6 +26,7 @@ Keys, all under ``bcsr/<robot>/`` so several robots share one bus:
 | ``alive/world`` | world | liveliness token |
 | ``alive/coordinator`` | coordinator | liveliness token |
 | ``alive/agent/<id>`` | agent ``id`` | liveliness token |
+| ``agent/<id>/claim`` | world (queryable) | ``ClaimMessage`` in, ``ClaimReply`` out |
 """
 
 import math
@@ -139,6 +140,15 @@ class Keys:
     def all_commands(self) -> str:
         """Commands of every agent (for the world's subscriber)."""
         return f"{self.prefix}/agent/*/command"
+
+    def claim(self, subunit_id: int) -> str:
+        """Where agent ``subunit_id`` asks the world for its id (a query)."""
+        return f"{self.prefix}/agent/{subunit_id}/claim"
+
+    @property
+    def all_claims(self) -> str:
+        """Every agent's claim key (for the world's queryable)."""
+        return f"{self.prefix}/agent/*/claim"
 
     def alive_agent(self, subunit_id: int) -> str:
         """Liveliness token of one agent."""
@@ -467,6 +477,36 @@ class ResumeMessage(Message, kind="resume"):
     gone: list[int] = wire("gone", known_subunits(as_set=True), default_factory=list)
     back: list[int] = wire("back", known_subunits(as_set=True), default_factory=list)
     coordinator: str = wire("coordinator", choice(("", "gone", "back")), default="")
+
+
+@dataclass(frozen=True)
+class ClaimMessage(Message, kind="claim"):
+    """An agent asking the world for subunit ``subunit_id`` before it announces itself.
+
+    ``session`` is the asking zenoh session's id. The world answers one claim at a
+    time, so of two agents started at once for one subunit exactly one is granted it.
+    """
+
+    subunit_id: int = wire("id", known_subunit())
+    session: str = wire("session", text())
+
+
+@dataclass(frozen=True)
+class ClaimReply(Message, kind="claim_reply"):
+    """The world's answer to a ``ClaimMessage``; ``detail`` says why not."""
+
+    granted: bool = wire("granted", flag())
+    detail: str = wire("detail", text_or_empty(), default="")
+
+
+def decode_claim(payload: bytes, subunit_count: int) -> DecodeResult:
+    """A ``ClaimMessage`` from bytes, or why it is malformed or out of range."""
+    return decode(payload, ClaimMessage, subunit_count=subunit_count)
+
+
+def decode_claim_reply(payload: bytes) -> DecodeResult:
+    """A ``ClaimReply`` from bytes, or the reason it is malformed."""
+    return decode(payload, ClaimReply)
 
 
 def decode_resume(payload: bytes, subunit_count: int) -> DecodeResult:

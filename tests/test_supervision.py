@@ -333,3 +333,27 @@ def test_lockstep_faults_land_on_their_tick_and_two_runs_agree(tmp_path, launche
         ["world", "coordinator", "agent-2", *(f"agent-{i}" for i in range(12))]
     )
     assert _await_gone(_every_pid(first) + _every_pid(second)) == []
+
+
+def test_of_twenty_agents_started_at_once_for_one_subunit_exactly_one_joins(tmp_path):
+    """The world grants each subunit to one agent session at a time (a queryable it
+    answers one claim after another), so the race has one winner, every time."""
+    bus = Bus(tmp_path / "logs")
+    try:
+        bus.start_world("--subunits", "6", "--max-time", "600")
+        bus.wait_alive(bus.keys.alive_world)
+        for copy in range(20):
+            bus.start_agent(3, name=f"agent-3-copy-{copy}")
+        copies = [bus.processes.children[f"agent-3-copy-{i}"] for i in range(20)]
+        deadline = time.monotonic() + PATIENCE_S
+        while sum(c.running() for c in copies) > 1 and time.monotonic() < deadline:
+            time.sleep(0.1)  # polling the processes: 19 must end of themselves
+        running = [c for c in copies if c.running()]
+        assert len(running) == 1
+        for loser in copies:
+            if loser is not running[0]:
+                assert loser.popen.returncode == 2
+                assert "already has a live agent" in loser.log_path.read_text()
+        bus.wait_alive(bus.keys.alive_agent(3))
+    finally:
+        bus.close()

@@ -61,6 +61,10 @@ COMMAND_WATCHDOG_S = 0.5
 """Realtime: a subunit whose latest command is older than this stops: five control
 periods without word from its controller."""
 
+CLAIM_PENDING_S = 5.0
+"""How long a subunit granted to an agent stays its own before the agent announces
+itself (its liveliness token): an agent that died in between frees it after this."""
+
 HOLD_TIMEOUT_S = 60.0
 """Longest a lockstep world holds a frame for the launcher's faults: long enough for a
 restarted agent or coordinator to start on a loaded machine (a few seconds)."""
@@ -162,11 +166,15 @@ class WorldProcess:
         self._condition = threading.Condition()
         self.presence = Inbox(keep_latest=False, condition=self._condition)
         self.outcomes = Inbox(keep_latest=True, condition=self._condition)
+        # Which agent session each subunit is granted to (None: announced without a
+        # claim, as the env does), when, and whether its token has been seen.
+        self._claims: dict[int, tuple[str | None, float, bool]] = {}
         liveliness = session.liveliness()
+        self._claim_queryable = session.declare_queryable(keys.all_claims)
         self._declared: list[Any] = [
             liveliness.declare_token(keys.alive_world),
             liveliness.declare_subscriber(
-                keys.alive_agents, self.presence.callback, history=True
+                keys.alive_agents, self._on_agent_token, history=True
             ),
             liveliness.declare_subscriber(
                 keys.alive_coordinator, self.presence.callback, history=True
@@ -191,6 +199,64 @@ class WorldProcess:
         ]
         self.state_publisher = session.declare_publisher(keys.state, express=True)
         self.event_publisher = session.declare_publisher(keys.event)
+        self._claim_server = threading.Thread(
+            target=self._serve_claims, name="claims", daemon=True
+        )
+        self._claim_server.start()
+
+    # ------------------------------------------------------------------ claims
+    def _on_agent_token(self, sample: zenoh.Sample) -> None:
+        """An agent's token came or went: its claim is announced, or freed."""
+        subunit = self.keys.agent_id_of(str(sample.key_expr))
+        if subunit is not None:
+            with self._condition:
+                claim = self._claims.get(subunit)
+                if sample.kind == zenoh.SampleKind.PUT:
+                    session = claim[0] if claim else None
+                    self._claims[subunit] = (session, time.monotonic(), True)
+                elif claim is not None and claim[2]:
+                    del self._claims[subunit]
+        self.presence.callback(sample)
+
+    def _serve_claims(self) -> None:
+        """Answer agents' claims one at a time, on a thread of ours.
+
+        Not in a callback: the replies are zenoh calls, which callbacks must not make.
+        """
+        try:
+            for query in self._claim_queryable:
+                self._answer_claim(query)
+                del query  # a query ends (for its asker) only once dropped
+        except zenoh.ZError:
+            pass  # undeclared: the world is closing
+
+    def _answer_claim(self, query: zenoh.Query) -> None:
+        key = str(query.key_expr)
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        claim = protocol.decode_claim(payload, self.plant.subunit_count).message
+        with self._condition:
+            if claim is None or self.keys.agent_id_of(key) != claim.subunit_id:
+                self.dropped += 1
+                reply = protocol.ClaimReply(False, "a malformed claim")
+            else:
+                reply = self._decide_claim(claim.subunit_id, claim.session)
+        query.reply(query.key_expr, protocol.encode(reply))
+
+    def _decide_claim(self, subunit: int, session: str) -> protocol.ClaimReply:
+        """Grant ``subunit`` to ``session`` unless another agent holds it.
+
+        The caller holds the condition: one claim is decided at a time.
+        """
+        now = time.monotonic()
+        claim = self._claims.get(subunit)
+        if claim is not None and claim[0] != session:
+            _, granted_at, announced = claim
+            if announced or now - granted_at < CLAIM_PENDING_S:
+                return protocol.ClaimReply(
+                    False, f"subunit {subunit} already has a live agent"
+                )
+        self._claims[subunit] = (session, now, False)
+        return protocol.ClaimReply(True)
 
     def _refuse(self, reason: str, key: str) -> None:
         """Count a refused message (the caller holds the condition); warn once."""
@@ -693,6 +759,8 @@ class WorldProcess:
             )
 
     def close(self) -> None:
-        """Undeclare the subscribers and the liveliness token."""
+        """Undeclare the subscribers, the claims' queryable and the token."""
         for declared in self._declared:
             declared.undeclare()
+        self._claim_queryable.undeclare()
+        self._claim_server.join(timeout=5)

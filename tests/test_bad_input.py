@@ -52,3 +52,16 @@ def test_the_most_subunits_the_protocol_carries_runs() -> None:
     result = bcsr("sim", "--subunits", "1024", "--max-time", "0.1", "--json")
     assert result.returncode == 0, result.stderr
     assert '"subunits": 1024' in result.stdout
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["sim", "--max-time", "1e308"],
+        ["launch", "--clock", "lockstep", "--align", "--max-time", "1e308"],
+        ["world", "--max-time", "1e300"],
+        ["coordinator", "--max-time", "2592001"],
+    ],
+)
+def test_a_run_longer_than_30_days(arguments: list[str]) -> None:
+    assert_refused(bcsr(*arguments), "--max-time", "at most 2592000 s (30 days)")

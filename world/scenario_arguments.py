@@ -42,6 +42,13 @@ WORLD_FIELDS = (
 )
 """What the world itself needs to know: the robot and its surroundings."""
 
+MAX_TIME_S = 30 * 86_400.0
+"""The longest run ``--max-time`` takes: 30 days of the robot's own time. The paper's
+longest experiment lasts 600 s and a soak test hours; a month is far past both, and
+still a run someone could mean (in realtime it lasts a month). Beyond some bound a
+run's tick count overflows (``1e308`` s) or it never ends (``1e300`` s is 1e301
+ticks)."""
+
 TASK_FIELDS = ("target_m", "align", "jam", "rock", "na_desired", "cost", "shape")
 """What the robot is asked to do (the coordinator's part)."""
 
@@ -99,6 +106,24 @@ def positive(kind: type):
         value = _number(kind, text)
         if not (math.isfinite(value) and value > 0):
             raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+        return value
+
+    return parse
+
+
+def seconds_up_to(limit_s: float, meaning: str):
+    """An argparse type for a positive number of seconds up to ``limit_s``.
+
+    ``meaning``: the limit in words (``"30 days"``), said in the refusal.
+    """
+
+    def parse(text: str) -> float:
+        value = _number(float, text)
+        if not (math.isfinite(value) and 0 < value <= limit_s):
+            raise argparse.ArgumentTypeError(
+                f"must be positive and at most {limit_s:.15g} s ({meaning}), got "
+                f"{text!r}"
+            )
         return value
 
     return parse
@@ -199,10 +224,11 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
     world.add_argument(
         "--max-time",
         dest="max_time_s",
-        type=positive(float),
+        type=seconds_up_to(MAX_TIME_S, "30 days"),
         default=DEFAULTS.max_time_s,
         metavar="S",
-        help="simulated seconds before giving up (default: %(default)s)",
+        help=f"simulated seconds before giving up, at most {MAX_TIME_S:.15g} (30 days) "
+        "(default: %(default)s)",
     )
     world.add_argument(
         "--robot-params",

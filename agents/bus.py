@@ -10,8 +10,10 @@ with ``bcsr keys --tls`` credentials zenoh's TLS with mutual authentication.
 """
 
 import argparse
+import ipaddress
 import json
 import logging
+import re
 import threading
 import time
 from dataclasses import dataclass
@@ -28,6 +30,88 @@ TLS_DEFAULT_ENDPOINT = "tls/127.0.0.1:7447"
 
 CONNECT_RETRY_S = (0.05, 1.0)
 """First and longest wait between connection attempts while the world is not up."""
+
+
+ZENOH_PROTOCOLS = (
+    "tcp",
+    "udp",
+    "tls",
+    "quic",
+    "ws",
+    "unixsock-stream",
+    "unixpipe",
+    "serial",
+    "vsock",
+)
+"""The link protocols of zenoh's endpoints (``<proto>/<address>``). Which of them this
+zenoh build includes is zenoh's to say when it opens; a name outside these is a typo,
+which zenoh would take and then retry forever."""
+
+HOST_PORT_PROTOCOLS = ("tcp", "udp", "tls", "quic")
+"""Protocols whose address is ``HOST:PORT`` (an IPv6 host in brackets)."""
+
+_HOSTNAME = re.compile(r"[A-Za-z0-9_]([A-Za-z0-9_.-]{0,252})")
+"""A host name as a resolver takes it: letters, digits, ``-``, ``_`` and dots."""
+
+
+def endpoint_problem(endpoint: str) -> str | None:
+    """Why ``endpoint`` is not a zenoh endpoint, or None if it is one.
+
+    ``<proto>/<address>[?<metadata>][#<config>]``, with ``proto`` one of
+    ``ZENOH_PROTOCOLS`` and, for tcp, udp, tls and quic, an address ``HOST:PORT``
+    with a port 0..65535 (``tcp/0.0.0.0:7447``, ``tls/[::1]:7447``,
+    ``tcp/robot.local:7447``). Only the form is checked: whether the host is reachable
+    is for opening to find.
+    """
+    proto, slash, rest = endpoint.partition("/")
+    address = rest.split("#", 1)[0].split("?", 1)[0]
+    if not (proto and slash and address):
+        return (
+            f"{endpoint!r} is not a zenoh endpoint <protocol>/<address>, such as "
+            "tcp/127.0.0.1:7447"
+        )
+    if proto not in ZENOH_PROTOCOLS:
+        return (
+            f"{endpoint!r}: unknown protocol {proto!r}; zenoh's are "
+            f"{', '.join(ZENOH_PROTOCOLS)}"
+        )
+    if proto not in HOST_PORT_PROTOCOLS:
+        return None
+    host, colon, port = address.rpartition(":")
+    if not (colon and host):
+        return (
+            f"{endpoint!r}: a {proto} address is HOST:PORT, such as "
+            f"{proto}/127.0.0.1:7447"
+        )
+    if not (port.isascii() and port.isdigit() and int(port) <= 65535):
+        return f"{endpoint!r}: the port must be a number 0..65535, got {port!r}"
+    if host.startswith("[") and host.endswith("]"):
+        try:
+            ipaddress.IPv6Address(host[1:-1].split("%", 1)[0])
+        except ValueError:
+            return f"{endpoint!r}: {host} is not an IPv6 address"
+        return None
+    if ":" in host or "[" in host or "]" in host:
+        return (
+            f"{endpoint!r}: an IPv6 host goes in brackets, such as {proto}/[::1]:7447"
+        )
+    if host.replace(".", "").isdigit():
+        try:
+            ipaddress.IPv4Address(host)
+        except ValueError:
+            return f"{endpoint!r}: {host} is not an IPv4 address"
+        return None
+    if not _HOSTNAME.fullmatch(host):
+        return f"{endpoint!r}: {host!r} is not a host name or address"
+    return None
+
+
+def endpoint(text: str) -> str:
+    """An argparse type for a zenoh endpoint (``endpoint_problem``)."""
+    problem = endpoint_problem(text)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return text
 
 
 @dataclass(frozen=True)
@@ -60,6 +144,7 @@ def add_bus_arguments(
     bus.add_argument(
         "--listen",
         action="append",
+        type=endpoint,
         default=[],
         metavar="ENDPOINT",
         help="zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)",
@@ -67,6 +152,7 @@ def add_bus_arguments(
     bus.add_argument(
         "--connect",
         action="append",
+        type=endpoint,
         default=[],
         metavar="ENDPOINT",
         help="zenoh endpoint to connect to, e.g. tcp/192.168.1.5:7447 "
@@ -204,6 +290,17 @@ def make_config(
             conf.insert_json5("connect/endpoints", json.dumps(list(options.connect)))
     except Exception as error:
         raise ValueError(f"bad zenoh endpoint: {error}") from None
+    for which, given in (("listen", options.listen), ("connect", options.connect)):
+        # Given ones are the flags'; the others a --config file's (or our defaults).
+        source = (
+            f"argument --{which}"
+            if given
+            else f"--config {options.config_file}: {which} endpoint"
+        )
+        for address in _endpoints(conf, which):
+            problem = endpoint_problem(address)
+            if problem is not None:
+                raise ValueError(f"{source}: {problem}")
     if credentials is not None:
         accepts = listens(conf)
         conf.insert_json5(

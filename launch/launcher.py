@@ -23,7 +23,7 @@ from pathlib import Path
 import zenoh
 
 from bcsr.agents import access, protocol
-from bcsr.agents.bus import BusOptions, Inbox, open_session
+from bcsr.agents.bus import BusOptions, Inbox, endpoint_problem, open_session
 from bcsr.launch.processes import ProcessGroup, agent_command, python_module
 from bcsr.launch.progress import Progress
 from bcsr.world.scenario_arguments import (
@@ -581,6 +581,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     arguments = parser.parse_args(argv)
     if arguments.keys and arguments.insecure:
         parser.error("--keys and --insecure contradict each other")
+    if arguments.listen is not None:
+        problem = endpoint_problem(arguments.listen)
+        if problem is not None:
+            parser.error(f"argument --listen: {problem}")
     if arguments.plant == "hardware":
         from bcsr.world.hardware import config as robot_file
 

@@ -4,6 +4,8 @@ Each case runs the real command in a subprocess, as a user would, and expects a 
 before anything is built or opened: never a traceback, never a silent hang.
 """
 
+import json
+import socket
 import subprocess
 import sys
 
@@ -65,3 +67,46 @@ def test_the_most_subunits_the_protocol_carries_runs() -> None:
 )
 def test_a_run_longer_than_30_days(arguments: list[str]) -> None:
     assert_refused(bcsr(*arguments), "--max-time", "at most 2592000 s (30 days)")
+
+
+@pytest.mark.parametrize(
+    ("arguments", "flag", "says"),
+    [
+        (["launch", "--listen", "foo"], "--listen", "<protocol>/<address>"),
+        (["agent", "--id", "0", "--connect", "bogus://x"], "--connect", "protocol"),
+        (
+            ["agent", "--id", "0", "--connect", "tcp/127.0.0.1:notaport"],
+            "--connect",
+            "0..65535",
+        ),
+        (["world", "--listen", "tcp/127.0.0.1:70000"], "--listen", "0..65535"),
+        (["coordinator", "--connect", "tcp/::1:7447"], "--connect", "brackets"),
+        (["bridge", "--connect", "tcp/1.2.3.4"], "--connect", "HOST:PORT"),
+        (["router", "--listen", "tcp/999.1.1.1:7447"], "--listen", "IPv4"),
+    ],
+)
+def test_a_bad_endpoint_is_refused_at_once(
+    arguments: list[str], flag: str, says: str
+) -> None:
+    # An agent used to retry such an endpoint forever, saying nothing.
+    assert_refused(bcsr(*arguments), flag, says)
+
+
+def test_a_valid_endpoint_off_loopback_still_launches() -> None:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    result = bcsr(
+        "launch",
+        "--listen",
+        f"tcp/0.0.0.0:{port}",
+        "--clock",
+        "lockstep",
+        "--subunits",
+        "6",
+        "--max-time",
+        "0.5",
+        "--json",
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["endpoint"] == f"tcp/0.0.0.0:{port}"

@@ -110,3 +110,15 @@ def test_a_valid_endpoint_off_loopback_still_launches() -> None:
     )
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["endpoint"] == f"tcp/0.0.0.0:{port}"
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["--clock", "lockstep", "--lockstep-timeout", "1e308"],
+        ["--join-timeout", "1e308"],
+        ["--lockstep-timeout", "86401"],
+    ],
+)
+def test_a_world_timeout_longer_than_a_day(arguments: list[str]) -> None:
+    assert_refused(bcsr("world", *arguments), "timeout", "at most 86400 (a day)")

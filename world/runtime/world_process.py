@@ -29,6 +29,12 @@ from bcsr.world.runtime.tick_loop import (
 from bcsr.world.scenario import build_simulation
 from bcsr.world.scenario_arguments import add_world_arguments, scenario_from_arguments
 
+MAX_TIMEOUT_S = 86_400.0
+"""The longest ``--join-timeout`` and ``--lockstep-timeout``: a day. Either is a wait
+for processes that are late or gone; a day outlasts any start-up or stall someone
+waits out on purpose (a debugger at a breakpoint included). Python's thread waits
+overflow past ``threading.TIMEOUT_MAX`` (about 9.2e9 s), which ``1e308`` was."""
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser of ``bcsr world``."""
@@ -60,7 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=JOIN_TIMEOUT_S,
         metavar="S",
-        help="seconds to wait for agents before starting (default: %(default)s)",
+        help="seconds to wait for agents before starting, at most a day "
+        "(default: %(default)s)",
     )
     run.add_argument(
         "--lockstep-timeout",
@@ -68,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=LOCKSTEP_TIMEOUT_S,
         metavar="S",
         help="seconds a lockstep tick waits for the agents, and then for the "
-        "coordinator's goal (default: %(default)s)",
+        "coordinator's goal, at most a day (default: %(default)s)",
     )
     run.add_argument(
         "--hold-at",
@@ -104,8 +111,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         ("--join-timeout", arguments.join_timeout),
         ("--lockstep-timeout", arguments.lockstep_timeout),
     ):
-        if not 0 < seconds < math.inf:
-            parser.error(f"{flag} must be a positive number of seconds, got {seconds}")
+        if not 0 < seconds <= MAX_TIMEOUT_S:
+            parser.error(
+                f"{flag} must be a positive number of seconds, at most "
+                f"{MAX_TIMEOUT_S:.15g} (a day), got {seconds:g}"
+            )
     if arguments.serve and arguments.clock != "lockstep":
         parser.error("--serve needs --clock lockstep")
     if arguments.hold_at and (arguments.clock != "lockstep" or arguments.serve):

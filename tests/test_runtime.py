@@ -14,7 +14,13 @@ from bcsr.launch.processes import python_module
 from bcsr.launch.sim import run
 from bcsr.world.runtime.recording import read_records
 from bcsr.world.scenario import ScenarioOptions
-from tests.runtime_helpers import PATIENCE_S, Bus, Collector, run_launch
+from tests.runtime_helpers import (
+    PATIENCE_S,
+    Bus,
+    Collector,
+    assert_no_lockstep_timeouts,
+    run_launch,
+)
 
 
 @pytest.fixture
@@ -41,8 +47,11 @@ def test_killed_agents_are_detected_and_the_robot_still_arrives(tmp_path) -> Non
     detected = {failure["id"]: failure for failure in summary["failures"]}
     assert set(detected) == {2, 7}
     for failure in detected.values():
+        # The order of events, not their speed (that is `bcsr bench runtime`'s): the
+        # kill lands on its own tick, and its detection comes after the kill.
+        assert failure["time_s"] == pytest.approx(10.0)
         assert failure["detection_delay_s"] is not None
-        assert failure["detection_delay_s"] < 1.0
+        assert failure["detection_delay_s"] >= 0
     assert sorted(summary["failed"]) == [2, 7]
 
 
@@ -50,6 +59,7 @@ def test_lockstep_run_reproduces_bcsr_sim_at_every_tick(tmp_path) -> None:
     summary = run_launch(
         "--align", "--jam", "--seed", "3", "--clock", "lockstep", out=tmp_path
     )
+    assert_no_lockstep_timeouts(summary)
     frames = [r for r in read_records(tmp_path / "run.msgpack") if r["kind"] == "frame"]
     history = run(ScenarioOptions(align=True, jam="auto", seed=3)).history
     assert len(frames) == len(history)
@@ -219,6 +229,10 @@ def test_malformed_messages_on_every_key_crash_nothing_and_are_counted(bus) -> N
     frame = states.wait_for(lambda f: f.dropped >= sent_to_world, "the drops counted")
     assert frame.dropped >= sent_to_world
     token.undeclare()
+    # Said once per key at the default level (WARNING), not once per message.
+    log = bus.processes.children["world"].log_path.read_text()
+    for key in (bus.keys.command(0), bus.keys.goal, bus.keys.reset):
+        assert log.count(f"WARNING dropped a malformed message on {key}:") == 1, key
     running = {name: child.running() for name, child in bus.processes.children.items()}
     assert all(running.values()), running
 

@@ -70,8 +70,7 @@ class EpisodeServer(WorldProcess):
         )
         with self._condition:
             if decoded.message is None:
-                self.dropped += 1
-                log.debug("dropped reset: %s", decoded.error)
+                self._drop(str(sample.key_expr), decoded.error)
                 return
             unservable = self._unservable(decoded.message)
             if unservable:  # well formed, but not an episode this world can run

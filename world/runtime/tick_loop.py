@@ -136,6 +136,7 @@ class WorldProcess:
         # the trace of somebody else speaking for a role (docs/security.md).
         self.refused: collections.Counter[str] = collections.Counter()
         self._refusals_told: set[tuple[str, str]] = set()
+        self._drops_told: set[str] = set()
         self.lockstep_timeouts = 0
         self.running = True
         self.outcome: dict | None = None
@@ -236,7 +237,7 @@ class WorldProcess:
         claim = protocol.decode_claim(payload, self.plant.subunit_count).message
         with self._condition:
             if claim is None or self.keys.agent_id_of(key) != claim.subunit_id:
-                self.dropped += 1
+                self._drop(key, "a malformed claim")
                 reply = protocol.ClaimReply(False, "a malformed claim")
             else:
                 reply = self._decide_claim(claim.subunit_id, claim.session)
@@ -257,6 +258,23 @@ class WorldProcess:
                 )
         self._claims[subunit] = (session, now, False)
         return protocol.ClaimReply(True)
+
+    def _drop(self, key: str, reason: str) -> None:
+        """Count a malformed message (the caller holds the condition).
+
+        Warns once per key, so that a flood neither goes unseen nor floods the log.
+        """
+        self.dropped += 1
+        if key not in self._drops_told:
+            self._drops_told.add(key)
+            log.warning(
+                "dropped a malformed message on %s: %s (all are counted in the "
+                "stopped event; more on this key are logged at DEBUG)",
+                key,
+                reason,
+            )
+        else:
+            log.debug("dropped a malformed message on %s: %s", key, reason)
 
     def _refuse(self, reason: str, key: str) -> None:
         """Count a refused message (the caller holds the condition); warn once."""
@@ -314,7 +332,7 @@ class WorldProcess:
             subunit = self.keys.agent_id_of(key)
             if subunit is None or subunit >= self.plant.subunit_count:
                 with self._condition:
-                    self.dropped += 1
+                    self._drop(key, "a token of no subunit of this robot")
                 continue
             if kind == zenoh.SampleKind.PUT:
                 self.alive.add(subunit)
@@ -336,10 +354,7 @@ class WorldProcess:
         command = decoded.message
         with self._condition:
             if command is None or self._agent_ids.get(key) != command.subunit_id:
-                self.dropped += 1
-                log.debug(
-                    "dropped command on %s: %s", key, decoded.error or "wrong key"
-                )
+                self._drop(key, decoded.error or "its id is not its key's")
                 return
             current = self.latest[command.subunit_id]
             if command.state_seq > self._open_seq:
@@ -380,8 +395,7 @@ class WorldProcess:
         goal = decoded.message
         with self._condition:
             if goal is None:
-                self.dropped += 1
-                log.debug("dropped goal: %s", decoded.error)
+                self._drop(str(sample.key_expr), decoded.error)
                 return
             key = str(sample.key_expr)
             if goal.state_seq > self._open_seq:
@@ -409,8 +423,9 @@ class WorldProcess:
     def _on_reset(self, sample: zenoh.Sample) -> None:
         """The reset subscriber's callback: this world serves no episodes; drop it."""
         with self._condition:
-            self.dropped += 1
-        log.debug("dropped reset: this world does not serve episodes (--serve)")
+            self._drop(
+                str(sample.key_expr), "this world serves no episodes (no --serve)"
+            )
 
     def _notify_if_complete(self) -> None:
         if self.lockstep and not self._still_awaited():
@@ -560,7 +575,7 @@ class WorldProcess:
             decoded = protocol.decode_resume(item[1], self.plant.subunit_count)
             if decoded.message is None:
                 with self._condition:
-                    self.dropped += 1
+                    self._drop(item[0], decoded.error)
             elif decoded.message.seq == seq:
                 resume = decoded.message
         if resume is None:
@@ -738,7 +753,7 @@ class WorldProcess:
             decoded = protocol.decode_outcome(item[1])
             with self._condition:
                 if decoded.message is None:
-                    self.dropped += 1
+                    self._drop(item[0], decoded.error)
                 elif self.goal is None or not self.goal.done:
                     # The coordinator reports only after its goal said done: this
                     # outcome is not the coordinator's.

@@ -153,3 +153,12 @@ def run_launch(*flags: str, out: Path) -> dict:
     )
     assert result.returncode == 0, result.stderr[-3000:]
     return json.loads(result.stdout)
+
+
+def assert_no_lockstep_timeouts(summary: dict) -> None:
+    """A lockstep run reproduces ``bcsr sim`` only if no tick timed out: say so
+    first, rather than fail on a diverged trajectory."""
+    assert summary["world"]["lockstep_timeouts"] == 0, (
+        "a lockstep tick timed out (a process stalled past the world's lockstep "
+        "timeout), so this run cannot reproduce bcsr sim exactly"
+    )

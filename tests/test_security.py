@@ -26,7 +26,7 @@ from bcsr.launch.sim import run
 from bcsr.world.runtime.recording import read_records
 from bcsr.world.scenario import ScenarioOptions
 from tests.bus_fuzzer import BusFuzzer
-from tests.runtime_helpers import Collector
+from tests.runtime_helpers import Collector, assert_no_lockstep_timeouts
 
 
 def test_credentials_are_private_and_never_repr_their_password(tmp_path):
@@ -134,6 +134,7 @@ def test_an_intruder_is_refused_and_the_run_is_undisturbed(tmp_path):
         _stop(launch)
     assert launch.returncode == 0, err[-3000:]
     summary = json.loads(out)
+    assert_no_lockstep_timeouts(summary)
     assert summary["secure"] is True and summary["failures"] == []
     frames = [
         r
@@ -305,6 +306,7 @@ def test_on_an_insecure_bus_sequence_attacks_fail_and_the_rest_are_counted(tmp_p
         _stop(launch)
     assert launch.returncode == 0, err[-3000:]
     summary = json.loads(out)
+    assert_no_lockstep_timeouts(summary)
     recorded = [
         r
         for r in read_records(tmp_path / "run" / "run.msgpack")

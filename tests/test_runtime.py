@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import msgpack
 import numpy as np
@@ -229,10 +230,22 @@ def test_malformed_messages_on_every_key_crash_nothing_and_are_counted(bus) -> N
     frame = states.wait_for(lambda f: f.dropped >= sent_to_world, "the drops counted")
     assert frame.dropped >= sent_to_world
     token.undeclare()
-    # Said once per key at the default level (WARNING), not once per message.
-    log = bus.processes.children["world"].log_path.read_text()
-    for key in (bus.keys.command(0), bus.keys.goal, bus.keys.reset):
-        assert log.count(f"WARNING dropped a malformed message on {key}:") == 1, key
+    # Said once per key at the default level (WARNING), not once per message. (The
+    # count above may be reached before the last key's messages: read the log until
+    # each key has been warned of.)
+    warnings = [
+        f"WARNING dropped a malformed message on {key}:"
+        for key in (bus.keys.command(0), bus.keys.goal, bus.keys.reset)
+    ]
+    log_path = bus.processes.children["world"].log_path
+    deadline = time.monotonic() + PATIENCE_S
+    while time.monotonic() < deadline:
+        log = log_path.read_text()
+        if all(warning in log for warning in warnings):
+            break
+        time.sleep(0.05)  # polling a file: it has no notification to wait on
+    for warning in warnings:
+        assert log.count(warning) == 1, warning
     running = {name: child.running() for name, child in bus.processes.children.items()}
     assert all(running.values()), running
 

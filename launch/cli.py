@@ -92,7 +92,7 @@ def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) 
     if arguments.out is not None:
         out = Path(arguments.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        (out / "summary.json").write_text(_json(summary, indent=2) + "\n")
         pictures = {
             "gif": write_gif(result.history, out / "run.gif"),
             "plot": write_plot(result.history, out / "run.png"),
@@ -100,10 +100,20 @@ def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) 
         # A run with nothing to draw gets no picture, and the summary names none.
         summary |= {key: str(path) for key, path in pictures.items() if path}
     if arguments.json:
-        print(json.dumps(summary))
+        print(_json(summary))
     else:
         _print_summary(summary)
     return 130 if summary["interrupted"] else 0
+
+
+def _json(summary: dict[str, object], indent: int | None = None) -> str:
+    """``summary`` as strict JSON: a NaN or infinite value (a run gone wrong) is null.
+
+    Python's json module would write NaN and Infinity, which JSON has not.
+    """
+    from bcsr.launch.experiments.report import json_ready
+
+    return json.dumps(json_ready(summary), indent=indent, allow_nan=False)
 
 
 def _print_summary(summary: dict[str, object]) -> None:

@@ -24,6 +24,7 @@ import zenoh
 
 from bcsr.agents import access, protocol
 from bcsr.agents.bus import BusOptions, Inbox, endpoint_problem, open_session
+from bcsr.launch.experiments.report import json_ready
 from bcsr.launch.processes import ProcessGroup, agent_command, python_module
 from bcsr.launch.progress import Progress
 from bcsr.world.scenario_arguments import (
@@ -730,13 +731,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     summary["logs"] = str(logs)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        (out / "summary.json").write_text(
+            json.dumps(json_ready(summary), indent=2, allow_nan=False) + "\n"
+        )
         if record and Path(record).exists():
             from bcsr.launch.replay import write_pictures
 
             summary.update(write_pictures(Path(record), out))
     if arguments.json:
-        print(json.dumps(summary))
+        # Strict JSON: a NaN or infinite figure (a run gone wrong) is null.
+        print(json.dumps(json_ready(summary), allow_nan=False))
     else:
         _print(summary)
     if interrupted["signal"]:

@@ -122,3 +122,32 @@ def test_a_valid_endpoint_off_loopback_still_launches() -> None:
 )
 def test_a_world_timeout_longer_than_a_day(arguments: list[str]) -> None:
     assert_refused(bcsr("world", *arguments), "timeout", "at most 86400 (a day)")
+
+
+@pytest.mark.parametrize(
+    ("arguments", "flag"),
+    [
+        (["sim", "--target", "1.7e308,1.7e308", "--json"], "--target"),
+        (["sim", "--target=-1001,0"], "--target"),
+        (["launch", "--target", "0,2000"], "--target"),
+        (["coordinator", "--target", "5000,0"], "--target"),
+        (
+            ["sim", "--arena", "corridor", "--corridor-width", "1e308"],
+            "--corridor-width",
+        ),
+        (["world", "--corridor-width", "1001"], "--corridor-width"),
+    ],
+)
+def test_a_place_beyond_the_arena_bound(arguments: list[str], flag: str) -> None:
+    assert_refused(bcsr(*arguments), flag, "1000 m (1 km, the arena's bound)")
+
+
+def test_json_at_the_arena_bound_is_strict_json() -> None:
+    result = bcsr("sim", "--target=-1000,1000", "--max-time", "0.1", "--json")
+    assert result.returncode == 0, result.stderr
+
+    def refuse(constant: str) -> None:
+        raise AssertionError(f"{constant} is not JSON")
+
+    summary = json.loads(result.stdout, parse_constant=refuse)
+    assert summary["target_m"] == [-1000.0, 1000.0]

@@ -53,8 +53,16 @@ TASK_FIELDS = ("target_m", "align", "jam", "rock", "na_desired", "cost", "shape"
 """What the robot is asked to do (the coordinator's part)."""
 
 
+ARENA_BOUND_M = 1000.0
+"""How far from the origin, on either axis, a point option (``--target``) may lie, and
+the widest ``--corridor-width``: 1 km. The largest robot (1024 subunits) starts in a
+circle of 30 m, and at its whegs' 4 cm/s a kilometre is 7 hours' drive; past some bound
+the distances overflow (a target at 1.7e308 m made the summary's distance infinite,
+which is not JSON)."""
+
+
 def point(text: str) -> tuple[float, float]:
-    """Parse ``X,Y`` in metres."""
+    """Parse ``X,Y`` in metres, each within ``ARENA_BOUND_M`` of the origin."""
     try:
         x_text, y_text = text.split(",")
         value = (float(x_text), float(y_text))
@@ -64,6 +72,11 @@ def point(text: str) -> tuple[float, float]:
         ) from None
     if not all(math.isfinite(v) for v in value):
         raise argparse.ArgumentTypeError(f"coordinates must be finite, got {text!r}")
+    if not all(abs(v) <= ARENA_BOUND_M for v in value):
+        raise argparse.ArgumentTypeError(
+            f"coordinates must be within ±{ARENA_BOUND_M:.15g} m (1 km, the arena's "
+            f"bound), got {text!r}"
+        )
     return value
 
 
@@ -111,17 +124,17 @@ def positive(kind: type):
     return parse
 
 
-def seconds_up_to(limit_s: float, meaning: str):
-    """An argparse type for a positive number of seconds up to ``limit_s``.
+def positive_up_to(limit: float, unit: str, meaning: str):
+    """An argparse type for a positive number up to ``limit``.
 
-    ``meaning``: the limit in words (``"30 days"``), said in the refusal.
+    ``unit`` and ``meaning`` (``"s"``, ``"30 days"``) say the limit in the refusal.
     """
 
     def parse(text: str) -> float:
         value = _number(float, text)
-        if not (math.isfinite(value) and 0 < value <= limit_s):
+        if not (math.isfinite(value) and 0 < value <= limit):
             raise argparse.ArgumentTypeError(
-                f"must be positive and at most {limit_s:.15g} s ({meaning}), got "
+                f"must be positive and at most {limit:.15g} {unit} ({meaning}), got "
                 f"{text!r}"
             )
         return value
@@ -179,10 +192,10 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
     world.add_argument(
         "--corridor-width",
         dest="corridor_width_m",
-        type=positive(float),
+        type=positive_up_to(ARENA_BOUND_M, "m", "1 km, the arena's bound"),
         default=DEFAULTS.corridor_width_m,
         metavar="M",
-        help="corridor width in metres (default: %(default)s)",
+        help="corridor width in metres, at most 1 km (default: %(default)s)",
     )
     world.add_argument(
         "--start",
@@ -224,7 +237,7 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
     world.add_argument(
         "--max-time",
         dest="max_time_s",
-        type=seconds_up_to(MAX_TIME_S, "30 days"),
+        type=positive_up_to(MAX_TIME_S, "s", "30 days"),
         default=DEFAULTS.max_time_s,
         metavar="S",
         help=f"simulated seconds before giving up, at most {MAX_TIME_S:.15g} (30 days) "
@@ -249,8 +262,9 @@ def add_task_arguments(parser: argparse.ArgumentParser) -> None:
         dest="target_m",
         type=point,
         metavar="X,Y",
-        help="target position in metres (default: the arena's, 1.5 m beyond the "
-        "starting circle on the open floor); for --shape, the shape's centre",
+        help="target position in metres, X and Y within ±1000 (default: the arena's, "
+        "1.5 m beyond the starting circle on the open floor); for --shape, the "
+        "shape's centre",
     )
     task.add_argument(
         "--align",

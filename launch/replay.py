@@ -16,7 +16,12 @@ from bcsr.agents.alignment import normalised_alignment
 from bcsr.agents.policy import target_direction_rad
 from bcsr.launch.history import History
 from bcsr.world.coordinator.shapes import shape_rms_error_m
-from bcsr.world.runtime.recording import read_records
+from bcsr.world.runtime.recording import (
+    check_frame,
+    check_header,
+    read_records,
+    unwritable,
+)
 
 
 def history_from_recording(path: Path) -> History:
@@ -24,18 +29,28 @@ def history_from_recording(path: Path) -> History:
 
     A recording with a header and no frames (a run stopped before its first tick) is
     a run with no data, not a bad file: its History is empty, and the pictures code
-    draws nothing from it.
+    draws nothing from it. A header or frame that cannot be drawn (a size past the
+    protocol's, a NaN, a list of the wrong length, a failed id that is no subunit's)
+    is a ValueError naming it, raised before anything is allocated for it.
     """
     records = iter(read_records(path))
     header = next(records, None)
     if header is None or header.get("kind") != "header":
         raise ValueError(f"{path} is not a bcsr recording (no header)")
+    subunits = check_header(header)
     history = History(
-        subunit_count=int(header["subunits"]),
+        subunit_count=subunits,
         subunit_spacing_m=float(header["spacing_m"]),
         walls=[tuple(map(tuple, wall)) for wall in header.get("walls", [])],
     )
-    frames = [record for record in records if record.get("kind") == "frame"]
+    frames = []
+    for record in records:
+        if record.get("kind") == "frame":
+            try:
+                check_frame(record, subunits)
+            except ValueError as error:
+                raise ValueError(f"frame {len(frames)}: {error}") from None
+            frames.append(record)
     # The task's target or shape is fixed for a run: take it from any frame's goal
     # (frame 0 has none yet), so every frame gets the same metrics.
     goals = [frame["goal"] for frame in frames if frame.get("goal")]
@@ -121,12 +136,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     arguments = parser.parse_args(argv)
     from bcsr.launch.pictures import write_gif, write_plot
 
+    problem = unwritable(arguments.output)
+    if problem:
+        parser.error(f"-o {arguments.output}: {problem}")
     try:
         history = history_from_recording(Path(arguments.file))
     except (OSError, ValueError, KeyError, TypeError) as error:
         parser.error(f"cannot read {arguments.file}: {error}")
     writer = write_gif if command == "render" else write_plot
-    written = writer(history, Path(arguments.output))
+    try:
+        written = writer(history, Path(arguments.output))
+    except OSError as error:
+        parser.error(f"cannot write {arguments.output}: {error.strerror or error}")
     if written is None:
         print(
             f"bcsr {command}: no data in {arguments.file} ({len(history)} frames); "

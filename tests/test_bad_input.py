@@ -5,11 +5,15 @@ before anything is built or opened: never a traceback, never a silent hang.
 """
 
 import json
+import math
 import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+
+from bcsr.world.runtime.recording import Recorder
 
 BCSR = [sys.executable, "-m", "bcsr.launch"]
 TIMEOUT_S = 30
@@ -151,3 +155,76 @@ def test_json_at_the_arena_bound_is_strict_json() -> None:
 
     summary = json.loads(result.stdout, parse_constant=refuse)
     assert summary["target_m"] == [-1000.0, 1000.0]
+
+
+SUBUNITS = 12
+HEADER = {"robot": "robot", "subunits": SUBUNITS, "spacing_m": 0.18, "walls": []}
+
+
+def frame(t: float = 0.0, **changes: object) -> dict[str, object]:
+    """A frame record as the world writes it, with ``changes``."""
+    angles = [2 * math.pi * i / SUBUNITS for i in range(SUBUNITS)]
+    return {
+        "kind": "frame",
+        "t": t,
+        "x": [0.3 * math.cos(a) for a in angles],
+        "y": [0.3 * math.sin(a) for a in angles],
+        "th": [a + math.pi / 2 for a in angles],
+        "centre": [0.0, 0.0],
+        "goal": {"target": [2.0, 0.0], "desired": None},
+        "failed": [],
+        "jam": 0.0,
+        "eta": [0] * SUBUNITS,
+        **changes,
+    }
+
+
+def recording(path: Path, header: dict, *frames: dict) -> Path:
+    recorder = Recorder(path, header)
+    for record in frames:
+        recorder.write(record)
+    recorder.close()
+    return path
+
+
+@pytest.mark.parametrize("command", ["render", "plot"])
+@pytest.mark.parametrize(
+    ("header", "changes", "says"),
+    [
+        ({}, {"failed": [99]}, "failed ids [99] are not subunits 0..11"),
+        ({}, {"x": [math.nan] * SUBUNITS}, "x must be 12 finite numbers"),
+        ({}, {"eta": [0, 0, 0]}, "eta must be 12 values"),
+        ({"subunits": 1e12}, {}, "subunits must be a whole number 1..1024"),
+    ],
+)
+def test_a_recording_that_cannot_be_drawn(
+    tmp_path: Path, command: str, header: dict, changes: dict, says: str
+) -> None:
+    record = recording(
+        tmp_path / "run.msgpack", {**HEADER, **header}, frame(), frame(0.1, **changes)
+    )
+    output = tmp_path / "out.gif"
+    assert_refused(bcsr(command, str(record), "-o", str(output)), says)
+    assert not output.exists()
+
+
+@pytest.mark.parametrize("command", ["render", "plot"])
+def test_an_output_under_a_regular_file(tmp_path: Path, command: str) -> None:
+    record = recording(tmp_path / "run.msgpack", HEADER, frame(), frame(0.1))
+    (tmp_path / "file").write_text("")
+    result = bcsr(command, str(record), "-o", str(tmp_path / "file" / "out.png"))
+    assert_refused(result, "is a file, not a folder")
+
+
+@pytest.mark.parametrize("command", ["render", "plot"])
+def test_a_recording_cut_short_still_draws_to_its_last_whole_frame(
+    tmp_path: Path, command: str
+) -> None:
+    record = recording(
+        tmp_path / "run.msgpack", HEADER, frame(), frame(0.1), frame(0.2)
+    )
+    record.write_bytes(record.read_bytes()[:-7])  # the recorder died mid-frame
+    output = tmp_path / "out.png"
+    result = bcsr(command, str(record), "-o", str(output))
+    assert result.returncode == 0, result.stderr
+    assert output.stat().st_size > 1000

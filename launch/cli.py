@@ -70,6 +70,13 @@ def command_sim(arguments: argparse.Namespace, parser: argparse.ArgumentParser) 
         options = scenario_from_arguments(arguments)
     except ValueError as error:
         parser.error(str(error))
+    if arguments.out is not None:
+        # Before the run, not after it: what it writes must have somewhere to go.
+        problem = _unwritable(
+            Path(arguments.out), ("summary.json", "run.gif", "run.png")
+        )
+        if problem:
+            parser.error(f"--out: {problem}")
     progress = None if arguments.json else Progress(options.max_time_s, "bcsr sim")
 
     def report(time_s: float, metrics: dict[str, float]) -> None:
@@ -219,8 +226,11 @@ def command_experiment(
 
 def _unwritable(folder: Path, files: tuple[str, ...]) -> str | None:
     """Why ``folder`` cannot take these files, or None if it can (made if missing)."""
-    if folder.exists() and not folder.is_dir():
-        return f"{folder} is a file, not a folder"
+    existing = folder  # the folder, or the nearest of its parents that exists
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        return f"{existing} is a file, not a folder"
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:

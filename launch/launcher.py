@@ -27,6 +27,7 @@ from bcsr.agents.bus import BusOptions, Inbox, endpoint_problem, open_session
 from bcsr.launch.experiments.report import json_ready
 from bcsr.launch.processes import ProcessGroup, agent_command, python_module
 from bcsr.launch.progress import Progress
+from bcsr.world.runtime.recording import unwritable
 from bcsr.world.scenario_arguments import (
     TASK_FIELDS,
     WORLD_FIELDS,
@@ -625,6 +626,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(refusal)
     out = Path(arguments.out) if arguments.out else None
     record = arguments.record or (str(out / "run.msgpack") if out else None)
+    # Before the run, not after it: what it leaves must have somewhere to go.
+    for flag, path in (
+        ("--out", out / "summary.json" if out else None),
+        ("--record", record),
+    ):
+        problem = unwritable(path) if path is not None else None
+        if problem:
+            parser.error(f"{flag}: {problem}")
     logs = (out / "logs") if out else Path(tempfile.mkdtemp(prefix="bcsr-launch-"))
     processes = ProcessGroup(logs)
     launch = Launch(arguments, processes)

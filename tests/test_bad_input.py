@@ -228,3 +228,20 @@ def test_a_recording_cut_short_still_draws_to_its_last_whole_frame(
     result = bcsr(command, str(record), "-o", str(output))
     assert result.returncode == 0, result.stderr
     assert output.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["sim", "--max-time", "0.1", "--out", "{file}/run"],
+        ["launch", "--out", "{file}/run"],
+        ["launch", "--record", "{file}/run.msgpack"],
+        ["world", "--record", "{file}/run.msgpack"],
+    ],
+)
+def test_run_outputs_under_a_regular_file_are_refused_before_the_run(
+    tmp_path: Path, arguments: list[str]
+) -> None:
+    (tmp_path / "file").write_text("")
+    given = [argument.format(file=tmp_path / "file") for argument in arguments]
+    assert_refused(bcsr(*given), "is a file, not a folder")

@@ -19,7 +19,7 @@ from bcsr.agents.bus import (
     open_session,
 )
 from bcsr.world.runtime.episodes import EpisodeServer
-from bcsr.world.runtime.recording import Recorder
+from bcsr.world.runtime.recording import Recorder, unwritable
 from bcsr.world.runtime.tick_loop import (
     JOIN_TIMEOUT_S,
     LOCKSTEP_TIMEOUT_S,
@@ -116,6 +116,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{flag} must be a positive number of seconds, at most "
                 f"{MAX_TIMEOUT_S:.15g} (a day), got {seconds:g}"
             )
+    problem = unwritable(arguments.record) if arguments.record else None
+    if problem:
+        parser.error(f"--record: {problem}")
     if arguments.serve and arguments.clock != "lockstep":
         parser.error("--serve needs --clock lockstep")
     if arguments.hold_at and (arguments.clock != "lockstep" or arguments.serve):

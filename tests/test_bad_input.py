@@ -245,3 +245,8 @@ def test_run_outputs_under_a_regular_file_are_refused_before_the_run(
     (tmp_path / "file").write_text("")
     given = [argument.format(file=tmp_path / "file") for argument in arguments]
     assert_refused(bcsr(*given), "is a file, not a folder")
+
+
+def test_a_huge_rotation_is_the_same_rotation_within_a_turn():
+    result = bcsr("sim", "--rotation", "1e9", "--max-time", "1", "--json")
+    assert result.returncode == 0, result.stderr

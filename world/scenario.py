@@ -204,6 +204,15 @@ def build_arena(options: ScenarioOptions) -> Arena:
     return make_arena(options.arena, **arena_options)
 
 
+def _within_a_turn(degrees: float) -> float:
+    """The same rotation, within one turn.
+
+    A huge angle (1e9°) loses the precision the loop's layout needs to close; angles
+    within a turn are kept exactly as given.
+    """
+    return degrees if abs(degrees) <= 360.0 else math.remainder(degrees, 360.0)
+
+
 def build_simulation(options: ScenarioOptions) -> Simulation:
     """The simulation for ``options`` at its initial state (what the world owns)."""
     return Simulation(
@@ -213,7 +222,7 @@ def build_simulation(options: ScenarioOptions) -> Simulation:
         start=options.start,
         rotation_rad=initial_rotation_rad(options.seed)
         if options.rotation_deg is None
-        else math.radians(options.rotation_deg),
+        else math.radians(_within_a_turn(options.rotation_deg)),
         failed=options.failed,
         seed=options.seed,
         jam_level=1.0 if options.start_jammed else 0.0,

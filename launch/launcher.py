@@ -171,7 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="ID[,ID]@SECONDS",
-        help="SIGKILL these agents then",
+        help="SIGKILL these agents then; 'coordinator@S' kills the coordinator (the "
+        "run then ends with an error unless a --restart coordinator@S follows)",
     )
     faults.add_argument(
         "--kill-random",
@@ -187,7 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="ID@SECONDS",
-        help="start a killed agent again then",
+        help="start a killed agent again then (one never killed before is refused; "
+        "one a random kill spared is killed first); 'coordinator@S' starts a new "
+        "coordinator. In lockstep every fault lands on exactly its tick",
     )
     run = parser.add_argument_group("run")
     run.add_argument(
@@ -450,12 +453,19 @@ class Launch:
                     self.processes.kill(COORDINATOR)
                     coordinator = "gone"
                 else:
+                    if self.processes.children[COORDINATOR].running():
+                        self.scheduled_deaths.add(COORDINATOR)  # replaced, not dead
                     self.processes.start(COORDINATOR, self.coordinator_argv())
                     coordinator = "back"
                 continue
             if fault.action == "restart":
                 for subunit in fault.ids:
-                    self.processes.start(f"agent-{subunit}", self.agent_argv(subunit))
+                    name = f"agent-{subunit}"
+                    if self.processes.children[name].running():
+                        # A random kill spared it: its successor replaces it, and
+                        # the kill that makes room is the schedule's.
+                        self.scheduled_deaths.add(name)
+                    self.processes.start(name, self.agent_argv(subunit))
                     gone.discard(subunit)
                     back.add(subunit)
                 continue
@@ -730,7 +740,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if progress is not None:
             progress.close()
-        launch.record_exits(during_run=True)
+        for ended in launch.record_exits(during_run=True):
+            if ended["died"]:
+                _say_death(ended, logs)
         processes.stop_all()
         launch.record_exits(during_run=False)
     if interrupted["signal"]:

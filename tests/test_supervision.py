@@ -357,3 +357,24 @@ def test_of_twenty_agents_started_at_once_for_one_subunit_exactly_one_joins(tmp_
         bus.wait_alive(bus.keys.alive_agent(3))
     finally:
         bus.close()
+
+
+def test_a_restart_of_a_running_agent_kills_it_first(tmp_path, launches):
+    """``--restart 3@4`` after ``--kill-random 1@2`` is allowed (the random kill may
+    take 3); when it took another, agent 3 is still running at 4 s, and the launcher
+    kills it before starting its successor: no agent-3 process outlives the launch."""
+    # Seeded so that the random kill takes agent 1, and agent 3 still runs at 4 s.
+    flags = ("--subunits", "6", "--clock", "lockstep", "--max-time", "8", "--seed", "1")
+    launch = Launch(tmp_path, *flags, "--kill-random", "1@2", "--restart", "3@4")
+    launches.append(launch)
+    code, summary, err = launch.finish()
+    assert code == 0, err[-3000:]
+    assert [f["id"] for f in summary["failures"]] == [1, 3]  # 3: replaced
+    assert len(summary["agent_pids"]["3"]) == 2
+    first_agent_3 = [e for e in summary["exits"] if e["name"] == "agent-3"][0]
+    assert first_agent_3["code"] == -signal.SIGKILL and first_agent_3["scheduled"]
+    assert _await_gone(_every_pid(summary)) == []
+    assert sorted(e["pid"] for e in summary["exits"]) == sorted(
+        [pid for history in summary["agent_pids"].values() for pid in history]
+        + [e["pid"] for e in summary["exits"] if not e["name"].startswith("agent-")]
+    )

@@ -579,8 +579,10 @@ class Launch:
             "secure": bool(self.credentials),
             "agents": {k: v[-1] for k, v in agents.items()},
             "agent_pids": agents,
-            "failures": self.failures,
-            "rejoins": self.rejoins,
+            # In time order, ties by id: failures on one tick are listed alike in
+            # every run, whichever liveliness change reached the world first.
+            "failures": sorted(self.failures, key=lambda f: (f["time_s"], f["id"])),
+            "rejoins": sorted(self.rejoins, key=lambda r: (r["time_s"], r["id"])),
             "world": self.world_statistics,
             "coordinator_events": self.coordinator_events,
             "exits": self.exits,

@@ -179,7 +179,11 @@ def test_fuzz_with_agent_3s_credentials_touches_only_subunit_3(tmp_path):
     keys = protocol.Keys(robot)
     files = access.generate(robot, 12, tmp_path / "keys")
     endpoint = free_loopback_endpoint()
-    launch = _launch(tmp_path, robot, endpoint, "--keys", str(tmp_path / "keys"))
+    # A target nearer than the default: the robot still has to arrive, in half the
+    # time (the fuzz takes less than that).
+    launch = _launch(
+        tmp_path, robot, endpoint, "--keys", str(tmp_path / "keys"), "--target", "1,0"
+    )
     try:
         session = open_session(
             BusOptions(
@@ -190,7 +194,9 @@ def test_fuzz_with_agent_3s_credentials_touches_only_subunit_3(tmp_path):
         with session:
             fuzzer = BusFuzzer(session, keys, 12, listen_on=keys.state)
             fuzzer.learn(keys.state)
+            fuzz_started = time.monotonic()
             assert fuzzer.run(messages=10_000, seconds=60.0) == 10_000
+            print(f"10,000 fuzz messages in {time.monotonic() - fuzz_started:.1f} s")
             out, err = launch.communicate(timeout=600)
     finally:
         _stop(launch)

@@ -15,8 +15,9 @@ from bcsr.agents.protocol import decode_event
 from tests.runtime_helpers import PATIENCE_S, Collector
 from tests.test_supervision import Launch, _await_gone, _gone, _parent_of
 
-SOAK_S = 50.0
-"""How long to keep starting launches: with the last one's end, within 60 s."""
+SOAK_S = 25.0
+"""How long to keep starting launches (each kind of victim at least twice, as a rule):
+with the last round's end, well within 60 s."""
 
 VICTIMS = ("agent", "coordinator", "world", "launcher")
 

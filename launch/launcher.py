@@ -845,9 +845,13 @@ def _print(summary: dict) -> None:
             )
             + ")"
         )
-    # Exits during the run only: at the end every child exits, and says so in the
-    # JSON summary.
-    early = [ended for ended in summary["exits"] if ended.get("during_run", True)]
+    # Kills and deaths only: every child exits at the end, cleanly, as the JSON
+    # summary lists.
+    early = [
+        ended
+        for ended in summary["exits"]
+        if ended.get("during_run", True) and (ended["code"] != 0 or ended.get("died"))
+    ]
     if early:
         print(
             "process exits: "

@@ -218,3 +218,20 @@ def test_launch_passes_the_robot_params_to_every_process(tmp_path):
     default = json.loads(sim("--max-time", "3").stdout)
     assert summary["final_distance_m"] == in_process["final_distance_m"]
     assert summary["final_distance_m"] != default["final_distance_m"]
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"max_time_s": 1e308},
+        {"max_time_s": math.nan},
+        {"target_m": (1.7e308, 0.0)},
+        {"target_m": (0.0, -1001.0)},
+        {"corridor_width_m": 1e9},
+    ],
+)
+def test_scenario_options_refuse_what_the_flags_refuse(options):
+    """The bounds live in ScenarioOptions, so the env's options and a world's reset
+    are held to them as the command line is."""
+    with pytest.raises(ValueError):
+        ScenarioOptions(**options)

@@ -47,6 +47,20 @@ frame. The physics itself closes the loop much further (its layout to 1e-9 m up 
 about 17 000 subunits in a circle), so this is the binding limit, and the one limit
 everywhere: ``ScenarioOptions`` checks it before anything is built."""
 
+MAX_TIME_S = 30 * 86_400.0
+"""The longest run a scenario may ask for (``--max-time``): 30 days of the robot's own
+time. The paper's longest experiment lasts 600 s and a soak test hours; a month is far
+past both, and still a run someone could mean (in realtime it lasts a month). Beyond
+some bound a run's tick count overflows (``1e308`` s) or it never ends (``1e300`` s is
+1e301 ticks)."""
+
+ARENA_BOUND_M = 1000.0
+"""How far from the origin, on either axis, a scenario's target (``--target``) may
+lie, and the widest corridor (``--corridor-width``): 1 km. The largest robot (1024
+subunits) starts in a circle of 30 m, and at its whegs' 4 cm/s a kilometre is 7 hours'
+drive; past some bound the distances overflow (a target at 1.7e308 m made the
+summary's distance infinite, which is not JSON)."""
+
 TUNABLE_ROBOT_PARAMETERS = tuple(
     f.name for f in dataclasses.fields(RobotParameters) if f.name != "subunit_count"
 )
@@ -126,13 +140,22 @@ class ScenarioOptions:
                 "rotation must be a finite number of degrees, "
                 f"got {self.rotation_deg!r}"
             )
-        if self.target_m is not None and not all(map(math.isfinite, self.target_m)):
-            problems.append(f"target must be finite, got {self.target_m}")
-        if not (math.isfinite(self.max_time_s) and self.max_time_s > 0):
-            problems.append(f"max time must be positive, got {self.max_time_s}")
-        if not (math.isfinite(self.corridor_width_m) and self.corridor_width_m > 0):
+        if self.target_m is not None and not all(
+            math.isfinite(v) and abs(v) <= ARENA_BOUND_M for v in self.target_m
+        ):
             problems.append(
-                f"corridor width must be positive, got {self.corridor_width_m}"
+                f"target must be within ±{ARENA_BOUND_M:g} m on each axis, got "
+                f"{self.target_m}"
+            )
+        if not 0 < self.max_time_s <= MAX_TIME_S:
+            problems.append(
+                f"max time must be positive and at most {MAX_TIME_S:g} s (30 days), "
+                f"got {self.max_time_s}"
+            )
+        if not 0 < self.corridor_width_m <= ARENA_BOUND_M:
+            problems.append(
+                f"corridor width must be positive and at most {ARENA_BOUND_M:g} m, "
+                f"got {self.corridor_width_m}"
             )
         if not 0.0 < self.na_desired <= 1.0:
             problems.append(

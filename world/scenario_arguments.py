@@ -20,8 +20,10 @@ from bcsr.world.coordinator.shapes import SHAPE_NAMES
 from bcsr.world.physics.arenas import ARENAS
 from bcsr.world.physics.simulation import SEED_MAX, STARTS
 from bcsr.world.scenario import (
+    ARENA_BOUND_M,
     JAM_MODES,
     MAX_SUBUNITS,
+    MAX_TIME_S,
     ScenarioOptions,
     read_robot_params,
 )
@@ -42,23 +44,8 @@ WORLD_FIELDS = (
 )
 """What the world itself needs to know: the robot and its surroundings."""
 
-MAX_TIME_S = 30 * 86_400.0
-"""The longest run ``--max-time`` takes: 30 days of the robot's own time. The paper's
-longest experiment lasts 600 s and a soak test hours; a month is far past both, and
-still a run someone could mean (in realtime it lasts a month). Beyond some bound a
-run's tick count overflows (``1e308`` s) or it never ends (``1e300`` s is 1e301
-ticks)."""
-
 TASK_FIELDS = ("target_m", "align", "jam", "rock", "na_desired", "cost", "shape")
 """What the robot is asked to do (the coordinator's part)."""
-
-
-ARENA_BOUND_M = 1000.0
-"""How far from the origin, on either axis, a point option (``--target``) may lie, and
-the widest ``--corridor-width``: 1 km. The largest robot (1024 subunits) starts in a
-circle of 30 m, and at its whegs' 4 cm/s a kilometre is 7 hours' drive; past some bound
-the distances overflow (a target at 1.7e308 m made the summary's distance infinite,
-which is not JSON)."""
 
 
 def point(text: str) -> tuple[float, float]:

@@ -250,3 +250,8 @@ def test_run_outputs_under_a_regular_file_are_refused_before_the_run(
 def test_a_huge_rotation_is_the_same_rotation_within_a_turn():
     result = bcsr("sim", "--rotation", "1e9", "--max-time", "1", "--json")
     assert result.returncode == 0, result.stderr
+
+
+@pytest.mark.parametrize("flag", ["--max-time", "--join-timeout"])
+def test_the_bridge_bounds_its_times(flag):
+    assert_refused(bcsr("bridge", "--robot", "robot.toml", flag, "1e308"), flag)

@@ -34,6 +34,7 @@ from bcsr.world.physics.simulation import (
     Simulation,
     initial_rotation_rad,
 )
+from bcsr.world.runtime.plant import MAX_TIME_S
 
 JamMode = Literal["never", "auto", "always"]
 JAM_MODES: tuple[JamMode, ...] = ("never", "auto", "always")
@@ -46,13 +47,6 @@ every state frame is too long for an agent to take, so every agent would drop ev
 frame. The physics itself closes the loop much further (its layout to 1e-9 m up to
 about 17 000 subunits in a circle), so this is the binding limit, and the one limit
 everywhere: ``ScenarioOptions`` checks it before anything is built."""
-
-MAX_TIME_S = 30 * 86_400.0
-"""The longest run a scenario may ask for (``--max-time``): 30 days of the robot's own
-time. The paper's longest experiment lasts 600 s and a soak test hours; a month is far
-past both, and still a run someone could mean (in realtime it lasts a month). Beyond
-some bound a run's tick count overflows (``1e308`` s) or it never ends (``1e300`` s is
-1e301 ticks)."""
 
 ARENA_BOUND_M = 1000.0
 """How far from the origin, on either axis, a scenario's target (``--target``) may

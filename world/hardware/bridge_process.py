@@ -9,7 +9,6 @@ several times, in a ``finally``.
 """
 
 import argparse
-import math
 import sys
 import threading
 import time
@@ -26,9 +25,11 @@ from bcsr.world.hardware import config as robot_file
 from bcsr.world.hardware.plant import HardwarePlant
 from bcsr.world.hardware.tracker import BusTracker, CameraTracker, Tracker
 from bcsr.world.hardware.units import UnitLinks
+from bcsr.world.runtime.plant import MAX_TIME_S
 from bcsr.world.runtime.recording import Recorder
 from bcsr.world.runtime.tick_loop import (
     JOIN_TIMEOUT_S,
+    MAX_TIMEOUT_S,
     StopOnSignals,
     WorldProcess,
     log,
@@ -92,12 +93,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             "the hardware bridge runs in realtime only: real physics does not wait "
             "for the agents (no --clock lockstep)"
         )
-    for flag, seconds in (
-        ("--max-time", arguments.max_time_s),
-        ("--join-timeout", arguments.join_timeout),
+    for flag, seconds, most in (
+        ("--max-time", arguments.max_time_s, MAX_TIME_S),
+        ("--join-timeout", arguments.join_timeout, MAX_TIMEOUT_S),
     ):
-        if not 0 < seconds < math.inf:
-            parser.error(f"{flag} must be a positive number of seconds, got {seconds}")
+        if not 0 < seconds <= most:
+            parser.error(
+                f"{flag} must be a positive number of seconds, at most {most:g}, "
+                f"got {seconds:g}"
+            )
     if arguments.robot is None:
         parser.error("--robot FILE.toml is needed: the robot file (docs/hardware.md)")
     try:

@@ -12,6 +12,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
+MAX_TIME_S = 30 * 86_400.0
+"""The longest run a world, a bridge or a scenario may ask for (``--max-time``): 30 days
+of the robot's own time. The paper's longest experiment lasts 600 s and a soak test
+hours; a month is far past both, and still a run someone could mean (in realtime it
+lasts a month). Beyond some bound a run's tick count overflows (``1e308`` s) or it
+never ends (``1e300`` s is 1e301 ticks)."""
+
 
 class Plant(Protocol):
     """A robot that takes η and pump commands once a control period."""

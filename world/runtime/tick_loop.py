@@ -61,6 +61,14 @@ COMMAND_WATCHDOG_S = 0.5
 """Realtime: a subunit whose latest command is older than this stops: five control
 periods without word from its controller."""
 
+MAX_TIMEOUT_S = 86_400.0
+"""The longest ``--join-timeout`` and ``--lockstep-timeout`` of a world or a bridge: a
+day. Either is a wait for processes that are late or gone; a day outlasts any start-up
+or stall someone waits out on purpose (a debugger at a breakpoint included). Python's
+thread waits overflow past ``threading.TIMEOUT_MAX`` (about 9.2e9 s), which ``1e308``
+was."""
+
+
 CLAIM_PENDING_S = 5.0
 """How long a subunit granted to an agent stays its own before the agent announces
 itself (its liveliness token): an agent that died in between frees it after this."""

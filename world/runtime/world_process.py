@@ -23,17 +23,12 @@ from bcsr.world.runtime.recording import Recorder, unwritable
 from bcsr.world.runtime.tick_loop import (
     JOIN_TIMEOUT_S,
     LOCKSTEP_TIMEOUT_S,
+    MAX_TIMEOUT_S,
     StopOnSignals,
     WorldProcess,
 )
 from bcsr.world.scenario import build_simulation
 from bcsr.world.scenario_arguments import add_world_arguments, scenario_from_arguments
-
-MAX_TIMEOUT_S = 86_400.0
-"""The longest ``--join-timeout`` and ``--lockstep-timeout``: a day. Either is a wait
-for processes that are late or gone; a day outlasts any start-up or stall someone
-waits out on purpose (a debugger at a breakpoint included). Python's thread waits
-overflow past ``threading.TIMEOUT_MAX`` (about 9.2e9 s), which ``1e308`` was."""
 
 
 def build_parser() -> argparse.ArgumentParser:

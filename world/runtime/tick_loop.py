@@ -73,6 +73,9 @@ CLAIM_PENDING_S = 5.0
 """How long a subunit granted to an agent stays its own before the agent announces
 itself (its liveliness token): an agent that died in between frees it after this."""
 
+HOLD_REPEAT_S = 1.0
+"""How often a held world says again that it holds."""
+
 HOLD_TIMEOUT_S = 60.0
 """Longest a lockstep world holds a frame for the launcher's faults: long enough for a
 restarted agent or coordinator to start on a loaded machine (a few seconds)."""
@@ -197,13 +200,16 @@ class WorldProcess:
             session.declare_subscriber(
                 keys.reset, guarded(self._on_reset, self._error)
             ),
-            # Only this process publishes under world/: anything there from another
-            # session is somebody posing as the world (access control, on a secure
-            # bus, keeps it from ever arriving).
-            session.declare_subscriber(
-                f"{keys.prefix}/world/**",
-                self._on_foreign_world_message,
-                allowed_origin=zenoh.Locality.REMOTE,
+            # Only this process publishes state and events: any from another session
+            # is somebody posing as the world (access control, on a secure bus, keeps
+            # them from ever arriving). Resets, under world/ too, are the env's.
+            *(
+                session.declare_subscriber(
+                    key,
+                    self._on_foreign_world_message,
+                    allowed_origin=zenoh.Locality.REMOTE,
+                )
+                for key in (keys.state, keys.event)
             ),
         ]
         self.state_publisher = session.declare_publisher(keys.state, express=True)
@@ -264,7 +270,8 @@ class WorldProcess:
                 return protocol.ClaimReply(
                     False, f"subunit {subunit} already has a live agent"
                 )
-        self._claims[subunit] = (session, now, False)
+        announced = claim is not None and claim[0] == session and claim[2]
+        self._claims[subunit] = (session, now, announced)  # a repeat keeps its token
         return protocol.ClaimReply(True)
 
     def _drop(self, key: str, reason: str) -> None:
@@ -573,11 +580,13 @@ class WorldProcess:
         """
         while self.holds and self.plant.time_s >= self.holds[0] - 1e-9:
             self.holds.pop(0)
-        self.event("holding", None, str(seq))
         deadline = time.monotonic() + HOLD_TIMEOUT_S
         resume = None
         while resume is None and self.running and time.monotonic() < deadline:
-            item = self.resumes.get(max(0.0, deadline - time.monotonic()))
+            # Said again every second: a launcher that missed it (its subscription
+            # still on its way at the first tick) hears the next.
+            self.event("holding", None, str(seq))
+            item = self.resumes.get(min(HOLD_REPEAT_S, deadline - time.monotonic()))
             if item is None:
                 continue
             decoded = protocol.decode_resume(item[1], self.plant.subunit_count)
@@ -726,6 +735,8 @@ class WorldProcess:
             "dropped": self.dropped,
             "refused": dict(self.refused),
             "lockstep_timeouts": self.lockstep_timeouts,
+            # A signal (SIGTERM, Ctrl-C) ended the run before its task or time did.
+            "stopped_by_signal": not self.running,
         }
 
     def _await_outcome(self) -> None:

@@ -39,6 +39,10 @@ from bcsr.world.scenario_arguments import (
 
 WORLD_START_ATTEMPTS = 3
 
+STOPPED_WAIT_S = 1.0
+"""How long, after the world exits, to wait for its last events (its stopped event
+carries the run's figures): they leave before it exits, and are a moment behind."""
+
 
 class WorldExited(Exception):
     """The world process ended before it was reachable."""
@@ -289,6 +293,11 @@ class Launch:
         self.coordinator_events: list[dict] = []
         self.rejoins: list[dict] = []
         self.world_statistics: dict = {}  # from its stopped event
+        self.resumes: dict[int, protocol.ResumeMessage] = {}  # by the held frame
+        # Where the run was when each scheduled kill was sent: its exit is stamped
+        # then, not when it was next polled.
+        self.kill_time_s: dict[str, float] = {}
+        self.outcome_awaited_for: tuple[bool, bool] = (False, False)
         self.failures: list[dict] = []
         self.exits: list[dict] = []
         self.time_s = 0.0
@@ -389,6 +398,7 @@ class Launch:
                 )
                 break
             except WorldExited:
+                self.scheduled_deaths.add("world")  # a lost port race, not a death
                 if self.arguments.listen or attempt == WORLD_START_ATTEMPTS - 1:
                     raise ConnectionError(
                         f"the world could not listen on {self.endpoint}; see its log "
@@ -431,10 +441,13 @@ class Launch:
             seq = int(event.detail)
         except ValueError:
             return  # not the world's (an insecure bus): it holds on, then goes on
-        self.time_s = max(self.time_s, event.time_s)
-        gone, back, coordinator = self.apply_faults()
-        message = protocol.ResumeMessage(seq, sorted(gone), sorted(back), coordinator)
-        session.put(self.keys.resume, protocol.encode(message))
+        if seq not in self.resumes:  # the world says it again until it hears us
+            self.time_s = max(self.time_s, event.time_s)
+            gone, back, coordinator = self.apply_faults()
+            self.resumes[seq] = protocol.ResumeMessage(
+                seq, sorted(gone), sorted(back), coordinator
+            )
+        session.put(self.keys.resume, protocol.encode(self.resumes[seq]))
 
     def apply_faults(self) -> tuple[set[int], set[int], str]:
         """Apply every scheduled fault due by the current simulated time.
@@ -449,22 +462,20 @@ class Launch:
             fault = self.faults.pop(0)
             if fault.coordinator:
                 if fault.action == "kill":
-                    self.scheduled_deaths.add(COORDINATOR)
-                    self.processes.kill(COORDINATOR)
+                    if self._schedule_death(COORDINATOR):
+                        self.processes.kill(COORDINATOR)
                     coordinator = "gone"
                 else:
-                    if self.processes.children[COORDINATOR].running():
-                        self.scheduled_deaths.add(COORDINATOR)  # replaced, not dead
+                    self._schedule_death(COORDINATOR)  # if running: replaced, not dead
                     self.processes.start(COORDINATOR, self.coordinator_argv())
                     coordinator = "back"
                 continue
             if fault.action == "restart":
                 for subunit in fault.ids:
                     name = f"agent-{subunit}"
-                    if self.processes.children[name].running():
-                        # A random kill spared it: its successor replaces it, and
-                        # the kill that makes room is the schedule's.
-                        self.scheduled_deaths.add(name)
+                    # If a random kill spared it, its successor replaces it, and the
+                    # kill that makes room is the schedule's.
+                    self._schedule_death(name)
                     self.processes.start(name, self.agent_argv(subunit))
                     gone.discard(subunit)
                     back.add(subunit)
@@ -475,12 +486,19 @@ class Launch:
                 ids = self.random.sample(live, min(fault.random_count, len(live)))
             for subunit in ids:
                 name = f"agent-{subunit}"
-                if name in self.processes.children:
-                    self.scheduled_deaths.add(name)
+                if name in self.processes.children and self._schedule_death(name):
                     self.kill_times[subunit] = self.processes.kill(name)
                     back.discard(subunit)
                     gone.add(subunit)
         return gone, back, coordinator
+
+    def _schedule_death(self, name: str) -> bool:
+        """Note that the schedule kills ``name`` now, if it runs; whether it does."""
+        if not self.processes.children[name].running():
+            return False
+        self.scheduled_deaths.add(name)
+        self.kill_time_s[name] = self.time_s
+        return True
 
     def coordinator_restart_due(self) -> bool:
         """Whether a ``--restart coordinator@S`` is still to come."""
@@ -507,7 +525,9 @@ class Launch:
                     "pid": pid,
                     "code": code,
                     "signal": _signal_name(code),
-                    "time_s": self.time_s,
+                    "time_s": self.kill_time_s.pop(child.name, self.time_s)
+                    if scheduled
+                    else self.time_s,
                     "during_run": during_run,
                     "scheduled": scheduled,
                     "died": died,
@@ -683,6 +703,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     if decoded is not None:
                         launch.outcome = decoded.summary
 
+            world_ended = False
             while not interrupted["signal"]:
                 item = states.get(0.05)
                 if item is not None:
@@ -710,10 +731,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 take_outcome(0)
                 world_ended = not processes.children["world"].running()
                 coordinator = processes.children[COORDINATOR]
-                if (world_ended or not coordinator.running()) and not launch.outcome:
-                    # Both leave once the task has ended: its outcome, routed through
-                    # the world, may be a moment behind.
-                    take_outcome(0.5)
+                gone = (world_ended, not coordinator.running())
+                if any(gone) and not launch.outcome:
+                    if gone != launch.outcome_awaited_for:
+                        # Both leave once the task has ended: its outcome, routed
+                        # through the world, may be a moment behind (waited for once
+                        # per exit seen, not on every pass).
+                        take_outcome(0.5)
+                        launch.outcome_awaited_for = gone
                 for ended in launch.record_exits(during_run=True):
                     if ended["died"]:
                         _say_death(ended, logs)
@@ -728,15 +753,35 @@ def main(argv: Sequence[str] | None = None) -> int:
                     launch.ended_by = "coordinator died"
                     break
                 if world_ended:
-                    if processes.children["world"].exit_code != 0:
-                        launch.ended_by = "world died"
                     break
-            # Failures the world reported just before the end.
-            time.sleep(0.05) if launch.outcome else None
-            for _, payload, _ in events.drain():
-                event = protocol.decode_event(payload).message
-                if event is not None:
-                    launch.on_event(event)
+            # The world's last events (its stopped event last of all) may be a
+            # moment behind its exit: wait for them, bounded.
+            deadline = time.monotonic() + (STOPPED_WAIT_S if world_ended else 0.05)
+            while time.monotonic() < deadline:
+                for _, payload, _ in events.drain():
+                    event = protocol.decode_event(payload).message
+                    if event is not None:
+                        launch.on_event(event)
+                if launch.world_statistics:
+                    break
+                events.wait(max(0.0, deadline - time.monotonic()))
+            world = processes.children["world"]
+            if (
+                world_ended
+                and not launch.ended_by
+                and (
+                    world.exit_code != 0
+                    or launch.world_statistics.get("stopped_by_signal")
+                )
+            ):
+                # Killed, crashed, or stopped by a signal (`kill PID`) mid-run.
+                launch.ended_by = "world died"
+                if world.exit_code == 0:
+                    print(
+                        "bcsr launch: the world was stopped by a signal before the "
+                        f"run ended; its log: {logs / 'world.log'}",
+                        file=sys.stderr,
+                    )
             for subscriber in subscribers:
                 subscriber.undeclare()
     finally:

@@ -77,7 +77,9 @@ class Agent:
     ) -> None:
         self.session = session
         self.world_gone_s = world_gone_s
-        self.world_gone_since: float | None = None  # None: the world is there
+        # When the world was last seen going (None: it is there). From the start, in
+        # case it goes before our token subscription reports it: then no DELETE comes.
+        self.world_gone_since: float | None = time.monotonic()
         self.gave_up = False
         self.keys = keys
         self.subunit_id = subunit_id
@@ -201,11 +203,17 @@ class Agent:
             subscriber.undeclare()
 
 
-def claim(session: zenoh.Session, keys: protocol.Keys, subunit_id: int) -> str:
+def claim(
+    session: zenoh.Session,
+    keys: protocol.Keys,
+    subunit_id: int,
+    give_up_after_s: float = WORLD_GONE_S,
+) -> str | None:
     """Ask the world for ``subunit_id``; "" once granted, else why not.
 
     The world decides one claim at a time, so of agents started at once for one
-    subunit exactly one is granted it. Waits for a world to answer, saying so.
+    subunit exactly one is granted it. Waits for a world to answer, saying so, and
+    returns None if none has after ``give_up_after_s``.
     """
     request = protocol.encode(
         protocol.ClaimMessage(subunit_id, str(session.info.zid()))
@@ -228,6 +236,8 @@ def claim(session: zenoh.Session, keys: protocol.Keys, subunit_id: int) -> str:
                 return answer.detail
             break
         else:
+            if time.monotonic() - started >= give_up_after_s:
+                return None
             if time.monotonic() >= next_notice:
                 log.warning(
                     "no world has granted subunit %d yet (%.0f s); waiting",
@@ -294,7 +304,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(str(error))
     with session:
         token_key = keys.alive_agent(arguments.id)
-        refusal = claim(session, keys, arguments.id)
+        refusal = claim(session, keys, arguments.id, arguments.world_gone)
+        if refusal is None:
+            print(
+                f"bcsr agent: subunit {arguments.id}: no world of robot "
+                f"{arguments.robot!r} answered for {arguments.world_gone:g} s; exiting",
+                file=sys.stderr,
+            )
+            return 3
         if refusal:
             print(
                 f"bcsr agent: error: robot {arguments.robot!r}: {refusal}",

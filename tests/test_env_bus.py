@@ -60,6 +60,11 @@ def test_the_bus_gives_the_in_process_run_exactly(served):
         for ours, theirs in zip(bus_rows, local_rows, strict=True):
             assert np.abs(ours - theirs).max() <= 1e-9
     over_the_bus.close()
+    # The env's resets (under world/ too) are its own to send: nothing was refused.
+    assert (
+        "refused a message"
+        not in served.processes.children["world"].log_path.read_text()
+    )
 
 
 def test_the_corridor_over_the_bus_is_the_in_process_corridor(served):

@@ -33,6 +33,9 @@ def _children(pid: int) -> list[int]:
 def _one_run(tmp_path, rng: random.Random, victim: str) -> None:
     launch = Launch(tmp_path, "--subunits", "6", "--max-time", "600")
     try:
+        # Subscribed first: a declaration takes a moment to reach the world, and the
+        # failure event comes milliseconds after the kill.
+        events = Collector(launch.bus.open(), launch.keys.event, decode_event)
         for subunit in range(6):
             launch.bus.wait_alive(launch.keys.alive_agent(subunit))
         children = _children(launch.popen.pid)
@@ -48,7 +51,6 @@ def _one_run(tmp_path, rng: random.Random, victim: str) -> None:
             "coordinator": "coordinator.process",
             "world": "world_process",
         }[victim]
-        events = Collector(launch.bus.open(), launch.keys.event, decode_event)
         os.kill(launch.pid_of(module), signal.SIGKILL)
         if victim == "agent":
             # The robot goes on without it (the world fails the subunit): end the

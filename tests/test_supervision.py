@@ -126,6 +126,20 @@ def test_a_world_killed_mid_run_is_reported_and_fails_the_launch(tmp_path, launc
     assert _await_gone(_every_pid(summary)) == []
 
 
+def test_a_world_stopped_by_hand_mid_run_fails_the_launch(tmp_path, launches):
+    """`kill PID` (SIGTERM): the world stops cleanly, exit 0, but the run is cut
+    short, and the launch says so."""
+    launch = Launch(tmp_path, "--subunits", "6", "--max-time", "600")
+    launches.append(launch)
+    launch.frames().wait_for(lambda frame: frame.seq >= 10, "frame 10")
+    os.kill(launch.pid_of("world_process"), signal.SIGTERM)
+    code, summary, err = launch.finish()
+    assert code == 1
+    assert "stopped by a signal" in err
+    assert summary["outcome"] == "world died"
+    assert summary["world"]["stopped_by_signal"] is True
+
+
 def test_a_coordinator_killed_mid_run_is_seen_by_the_world_and_fails_the_launch(
     tmp_path, launches
 ):

@@ -67,8 +67,6 @@ class Coordinator:
         self.summary: dict | None = None
         self._started = False
         self._frames = protocol.SequenceWindow()
-        # Set by the world's token coming or going: a new world numbers from 0.
-        self._world_changed = threading.Event()
         self._goals_sent = 0
         self._finished = threading.Event()
         self._stopping = threading.Event()
@@ -94,9 +92,6 @@ class Coordinator:
             self.dropped += 1
             log.debug("dropped state: %s", decoded.error)
             return
-        if self._world_changed.is_set():
-            self._world_changed.clear()
-            self._frames.restart()
         if self._finished.is_set() or not self._frames.take(frame.seq):
             return  # a duplicate, an old frame, or one implausibly far ahead
         state = world_state(frame)
@@ -132,6 +127,9 @@ class Coordinator:
             item = self.frames.get(0.5)
             if item is None:
                 continue
+            if item[0] == self.keys.alive_world:
+                self._frames.restart()  # a world came or went: a new one counts from 0
+                continue
             try:
                 self.answer(item[1])
             except Exception:  # a bug answering one frame must not end the run
@@ -141,7 +139,9 @@ class Coordinator:
         return self.summary
 
     def _on_world_presence(self, sample: zenoh.Sample) -> None:
-        self._world_changed.set()
+        # Into the frames' queue too, in order: the old world's frames still queued
+        # are taken before the window starts over, the new world's after.
+        self.frames.callback(sample)
         self.world_presence.callback(sample)
 
     def stop(self) -> None:

@@ -233,9 +233,11 @@ def test_malformed_messages_on_every_key_crash_nothing_and_are_counted(bus) -> N
     # Said once per key at the default level (WARNING), not once per message. (The
     # count above may be reached before the last key's messages: read the log until
     # each key has been warned of.)
+    # (The keys counted above: the goals may be lost on the way, as zenoh's default
+    # congestion control drops a put under a burst.)
     warnings = [
         f"WARNING dropped a malformed message on {key}:"
-        for key in (bus.keys.command(0), bus.keys.goal, bus.keys.reset)
+        for key in (bus.keys.command(0), bus.keys.reset)
     ]
     log_path = bus.processes.children["world"].log_path
     deadline = time.monotonic() + PATIENCE_S

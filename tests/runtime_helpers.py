@@ -13,12 +13,18 @@ import time
 import uuid
 from pathlib import Path
 
+import numpy as np
+import pytest
 import zenoh
 
 from bcsr.agents import protocol
 from bcsr.agents.bus import BusOptions, open_session
+from bcsr.launch.history import History
 from bcsr.launch.launcher import free_loopback_endpoint
 from bcsr.launch.processes import ProcessGroup, agent_command, python_module
+from bcsr.launch.sim import run
+from bcsr.world.runtime.recording import read_records
+from bcsr.world.scenario import ScenarioOptions
 
 PATIENCE_S = 60.0
 """Upper bound on any wait, so a broken runtime fails the test instead of hanging it.
@@ -45,6 +51,21 @@ class Bus:
                 "--robot",
                 self.robot,
                 "--listen",
+                self.endpoint,
+                *flags,
+            ),
+        )
+
+    def start_world_behind_hub(self, *flags: str) -> None:
+        """A world that connects to the test's hub (``open_hub``) instead of
+        listening, so the bus outlives it: it can be killed and started again."""
+        self.processes.start(
+            "world",
+            python_module(
+                "bcsr.world.runtime.world_process",
+                "--robot",
+                self.robot,
+                "--connect",
                 self.endpoint,
                 *flags,
             ),
@@ -121,6 +142,11 @@ class Collector:
                 self.messages.append(message)
                 self._condition.notify_all()
 
+    def clear(self) -> None:
+        """Forget the messages collected so far."""
+        with self._condition:
+            self.messages.clear()
+
     def wait_for(self, predicate, what: str):
         deadline = time.monotonic() + PATIENCE_S
         with self._condition:
@@ -162,3 +188,20 @@ def assert_no_lockstep_timeouts(summary: dict) -> None:
         "a lockstep tick timed out (a process stalled past the world's lockstep "
         "timeout), so this run cannot reproduce bcsr sim exactly"
     )
+
+
+def assert_reproduces_sim(
+    summary: dict, recording: Path, options: ScenarioOptions
+) -> tuple[list[dict], History]:
+    """The lockstep run ``recording`` is ``bcsr sim``'s run of ``options``: the same
+    positions at every tick (within 1 µm) and the same end. Returns its frames and
+    sim's history, for the caller's own checks of each tick."""
+    assert_no_lockstep_timeouts(summary)
+    frames = [r for r in read_records(recording) if r["kind"] == "frame"]
+    history = run(options).history
+    assert len(frames) == len(history)
+    for tick, frame in enumerate(frames):
+        positions = np.column_stack([frame["x"], frame["y"]])
+        assert np.abs(positions - history.positions_m[tick]).max() <= 1e-6
+    assert summary["time_s"] == pytest.approx(history.times_s[-1])
+    return frames, history

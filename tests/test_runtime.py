@@ -12,14 +12,13 @@ import pytest
 
 from bcsr.agents import access, protocol
 from bcsr.launch.processes import python_module
-from bcsr.launch.sim import run
 from bcsr.world.runtime.recording import read_records
 from bcsr.world.scenario import ScenarioOptions
 from tests.runtime_helpers import (
     PATIENCE_S,
     Bus,
     Collector,
-    assert_no_lockstep_timeouts,
+    assert_reproduces_sim,
     run_launch,
 )
 
@@ -60,15 +59,13 @@ def test_lockstep_run_reproduces_bcsr_sim_at_every_tick(tmp_path) -> None:
     summary = run_launch(
         "--align", "--jam", "--seed", "3", "--clock", "lockstep", out=tmp_path
     )
-    assert_no_lockstep_timeouts(summary)
-    frames = [r for r in read_records(tmp_path / "run.msgpack") if r["kind"] == "frame"]
-    history = run(ScenarioOptions(align=True, jam="auto", seed=3)).history
-    assert len(frames) == len(history)
+    frames, history = assert_reproduces_sim(
+        summary,
+        tmp_path / "run.msgpack",
+        ScenarioOptions(align=True, jam="auto", seed=3),
+    )
     for tick, frame in enumerate(frames):
-        positions = np.column_stack([frame["x"], frame["y"]])
-        assert np.abs(positions - history.positions_m[tick]).max() <= 1e-6
         assert frame["eta"] == history.eta[tick].tolist()
-    assert summary["time_s"] == pytest.approx(history.times_s[-1])
 
 
 def test_a_run_that_ends_by_time_reports_the_coordinators_outcome(tmp_path) -> None:
@@ -115,21 +112,8 @@ def test_agents_stop_safely_when_the_world_dies(bus) -> None:
     commands = Collector(
         hub, bus.keys.all_commands, lambda payload: protocol.decode_command(payload, 6)
     )
-    bus.processes.start(
-        "world",
-        python_module(
-            "bcsr.world.runtime.world_process",
-            "--robot",
-            bus.robot,
-            "--connect",
-            bus.endpoint,
-            "--subunits",
-            "6",
-            "--clock",
-            "realtime",
-            "--max-time",
-            "600",
-        ),
+    bus.start_world_behind_hub(
+        "--subunits", "6", "--clock", "realtime", "--max-time", "600"
     )
     bus.start_coordinator("--subunits", "6", "--max-time", "600")
     for subunit in range(6):

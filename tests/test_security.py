@@ -15,18 +15,15 @@ import threading
 import time
 import uuid
 
-import numpy as np
 import pytest
 import zenoh
 
 from bcsr.agents import access, protocol
 from bcsr.agents.bus import BusOptions, open_session
 from bcsr.launch.launcher import free_loopback_endpoint
-from bcsr.launch.sim import run
-from bcsr.world.runtime.recording import read_records
 from bcsr.world.scenario import ScenarioOptions
 from tests.bus_fuzzer import BusFuzzer
-from tests.runtime_helpers import Collector, assert_no_lockstep_timeouts
+from tests.runtime_helpers import Collector, assert_reproduces_sim
 
 
 def test_credentials_are_private_and_never_repr_their_password(tmp_path):
@@ -134,20 +131,11 @@ def test_an_intruder_is_refused_and_the_run_is_undisturbed(tmp_path):
         _stop(launch)
     assert launch.returncode == 0, err[-3000:]
     summary = json.loads(out)
-    assert_no_lockstep_timeouts(summary)
     assert summary["secure"] is True and summary["failures"] == []
-    frames = [
-        r
-        for r in read_records(tmp_path / "run" / "run.msgpack")
-        if r["kind"] == "frame"
-    ]
-    history = run(ScenarioOptions(align=True, seed=3)).history
-    assert len(frames) == len(history)
-    for tick, frame in enumerate(frames):
-        positions = np.column_stack([frame["x"], frame["y"]])
-        assert np.abs(positions - history.positions_m[tick]).max() <= 1e-6
-        assert frame["dropped"] == 0  # nothing forged even reached the world
-    assert summary["time_s"] == pytest.approx(history.times_s[-1])
+    frames, _ = assert_reproduces_sim(
+        summary, tmp_path / "run" / "run.msgpack", ScenarioOptions(align=True, seed=3)
+    )
+    assert all(frame["dropped"] == 0 for frame in frames)  # no forgery got in
 
 
 def _launch(tmp_path, robot, endpoint, *flags):
@@ -312,19 +300,11 @@ def test_on_an_insecure_bus_sequence_attacks_fail_and_the_rest_are_counted(tmp_p
         _stop(launch)
     assert launch.returncode == 0, err[-3000:]
     summary = json.loads(out)
-    assert_no_lockstep_timeouts(summary)
-    recorded = [
-        r
-        for r in read_records(tmp_path / "run" / "run.msgpack")
-        if r["kind"] == "frame"
-    ]
-    history = run(ScenarioOptions(align=True, seed=3)).history
-    assert len(recorded) == len(history)
-    for tick, frame in enumerate(recorded):
-        positions = np.column_stack([frame["x"], frame["y"]])
-        assert np.abs(positions - history.positions_m[tick]).max() <= 1e-6
+    # The summary's end is the real run's, not the forged outcome's.
+    assert_reproduces_sim(
+        summary, tmp_path / "run" / "run.msgpack", ScenarioOptions(align=True, seed=3)
+    )
     assert summary["reached"] is True
-    assert summary["time_s"] == pytest.approx(history.times_s[-1])  # not the forged
     refused = json.loads(stopped.detail)["refused"]
     assert refused == {
         "answers a frame not yet sent": 1,

@@ -19,7 +19,6 @@ import pytest
 
 from bcsr.agents import protocol
 from bcsr.launch.launcher import free_loopback_endpoint
-from bcsr.launch.processes import python_module
 from bcsr.world.runtime.recording import read_records
 from tests.runtime_helpers import PATIENCE_S, Bus, Collector
 
@@ -226,21 +225,8 @@ def test_an_agent_whose_world_stays_gone_exits(tmp_path):
     bus = Bus(tmp_path / "logs")
     try:
         bus.open_hub()  # a hub outlives the world, as a router would
-        bus.processes.start(
-            "world",
-            python_module(
-                "bcsr.world.runtime.world_process",
-                "--robot",
-                bus.robot,
-                "--connect",
-                bus.endpoint,
-                "--subunits",
-                "6",
-                "--max-time",
-                "600",
-                "--join-timeout",
-                "1",
-            ),
+        bus.start_world_behind_hub(
+            "--subunits", "6", "--max-time", "600", "--join-timeout", "1"
         )
         bus.start_agent(0, "--world-gone", "1")
         bus.wait_alive(bus.keys.alive_world)
@@ -256,32 +242,19 @@ def test_a_restarted_world_is_followed_by_the_coordinator_at_once(tmp_path):
     """The coordinator starts over on the new world's liveliness token: the new
     world's second frame already carries a goal (computed from its first)."""
     bus = Bus(tmp_path / "logs")
-    world = (
-        "bcsr.world.runtime.world_process",
-        "--robot",
-        bus.robot,
-        "--connect",
-        bus.endpoint,
-        "--subunits",
-        "6",
-        "--clock",
-        "lockstep",
-        "--max-time",
-        "600",
-    )
+    world = ("--subunits", "6", "--clock", "lockstep", "--max-time", "600")
     try:
         hub = bus.open_hub()
         frames = Collector(hub, bus.keys.state, protocol.decode_state)
-        bus.processes.start("world", python_module(*world))
+        bus.start_world_behind_hub(*world)
         bus.start_coordinator("--subunits", "6", "--max-time", "600")
         for subunit in range(6):
             bus.start_agent(subunit)
         frames.wait_for(lambda frame: frame.seq >= 200, "frame 200 of the first world")
         bus.processes.kill("world")
         bus.processes.children["world"].popen.wait(timeout=PATIENCE_S)
-        with frames._condition:
-            frames.messages.clear()
-        bus.processes.start("world", python_module(*world))
+        frames.clear()  # what the first world said
+        bus.start_world_behind_hub(*world)
         second = frames.wait_for(lambda frame: frame.seq == 1, "the new world's 1")
         assert second.goal is not None and second.goal.state_seq == 0
     finally:

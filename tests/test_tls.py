@@ -282,12 +282,13 @@ class Robot:
                 ],
             )
 
-    def monitor(self, endpoint: str) -> zenoh.Session:
-        """The test's own session, as the monitor role, once the world is up."""
-        world = self.processes.children["world"]
+    def monitor(self, endpoint: str, listener: str = "world") -> zenoh.Session:
+        """The test's own session, as the monitor role, once ``listener`` (the
+        process listening on ``endpoint``: the world, or the router) is up."""
+        process = self.processes.children[listener]
 
-        def world_alive(attempt: int, error: str) -> None:
-            assert world.running(), self.log("world")
+        def still_starting(attempt: int, error: str) -> None:
+            assert process.running(), self.log(listener)
 
         return open_session(
             BusOptions(
@@ -296,7 +297,7 @@ class Robot:
                 credentials_file=self.credentials(access.MONITOR),
             ),
             give_up_after_s=PATIENCE_S,
-            on_retry=world_alive,
+            on_retry=still_starting,
         )
 
     def outcome(self, outcomes: Collector) -> dict:
@@ -410,24 +411,6 @@ def test_a_lockstep_run_over_tls_reaches_the_target(robot):
     assert summary["failed"] == [], summary
 
 
-def router_endpoint_up(robot: Robot, endpoint: str) -> zenoh.Session:
-    """The monitor's session on the router, once the router is up."""
-    router = robot.processes.children["router"]
-
-    def router_alive(attempt: int, error: str) -> None:
-        assert router.running(), robot.log("router")
-
-    return open_session(
-        BusOptions(
-            connect=(endpoint,),
-            robot=robot.name,
-            credentials_file=robot.credentials(access.MONITOR),
-        ),
-        give_up_after_s=PATIENCE_S,
-        on_retry=router_alive,
-    )
-
-
 def assert_agent_3_cannot_command_subunit_5(
     robot: Robot, endpoint: str, monitor: zenoh.Session
 ) -> None:
@@ -476,7 +459,7 @@ def test_through_bcsr_router_over_tls(robot):
             endpoint,
         ),
     )
-    with router_endpoint_up(robot, endpoint) as session:
+    with robot.monitor(endpoint, "router") as session:
         outcomes = Collector(session, robot.keys.outcome, protocol.decode_outcome)
         # Everyone connects to the router; the world listens nowhere.
         robot.start_world("--connect", endpoint)

@@ -24,7 +24,7 @@ import signal
 import threading
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import zenoh
@@ -79,6 +79,17 @@ HOLD_REPEAT_S = 1.0
 HOLD_TIMEOUT_S = 60.0
 """Longest a lockstep world holds a frame for the launcher's faults: long enough for a
 restarted agent or coordinator to start on a loaded machine (a few seconds)."""
+
+
+class Claim(NamedTuple):
+    """Whom the world granted a subunit to, and since when."""
+
+    session: str | None
+    """The agent's zenoh session id (None: announced without a claim, as the env's)."""
+    granted_at_s: float
+    """``time.monotonic()`` of the grant (or of the token, if announced unclaimed)."""
+    announced: bool
+    """Whether the agent's liveliness token has been seen."""
 
 
 class StopOnSignals:
@@ -178,9 +189,7 @@ class WorldProcess:
         self._condition = threading.Condition()
         self.presence = Inbox(keep_latest=False, condition=self._condition)
         self.outcomes = Inbox(keep_latest=True, condition=self._condition)
-        # Which agent session each subunit is granted to (None: announced without a
-        # claim, as the env does), when, and whether its token has been seen.
-        self._claims: dict[int, tuple[str | None, float, bool]] = {}
+        self._claims: dict[int, Claim] = {}  # by subunit
         liveliness = session.liveliness()
         self._claim_queryable = session.declare_queryable(keys.all_claims)
         self._declared: list[Any] = [
@@ -227,9 +236,9 @@ class WorldProcess:
             with self._condition:
                 claim = self._claims.get(subunit)
                 if sample.kind == zenoh.SampleKind.PUT:
-                    session = claim[0] if claim else None
-                    self._claims[subunit] = (session, time.monotonic(), True)
-                elif claim is not None and claim[2]:
+                    session = claim.session if claim else None
+                    self._claims[subunit] = Claim(session, time.monotonic(), True)
+                elif claim is not None and claim.announced:
                     del self._claims[subunit]
         self.presence.callback(sample)
 
@@ -264,14 +273,13 @@ class WorldProcess:
         """
         now = time.monotonic()
         claim = self._claims.get(subunit)
-        if claim is not None and claim[0] != session:
-            _, granted_at, announced = claim
-            if announced or now - granted_at < CLAIM_PENDING_S:
+        if claim is not None and claim.session != session:
+            if claim.announced or now - claim.granted_at_s < CLAIM_PENDING_S:
                 return protocol.ClaimReply(
                     False, f"subunit {subunit} already has a live agent"
                 )
-        announced = claim is not None and claim[0] == session and claim[2]
-        self._claims[subunit] = (session, now, announced)  # a repeat keeps its token
+        announced = claim is not None and claim.session == session and claim.announced
+        self._claims[subunit] = Claim(session, now, announced)  # a repeat keeps it
         return protocol.ClaimReply(True)
 
     def _drop(self, key: str, reason: str) -> None:

@@ -273,7 +273,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=WORLD_GONE_S,
         metavar="S",
-        help="seconds the world may be gone (after it was there) before this agent "
+        help="seconds the world may be gone, or not yet there, before this agent "
         "exits with code 3 (default: %(default)s)",
     )
     add_process_arguments(parser)

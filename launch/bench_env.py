@@ -3,7 +3,7 @@
 Both envs are stepped with random actions drawn beforehand (so the figure is the env's
 cost, not the sampler's) for N = 12 and N = 96 agents, best of five alternated runs
 each (as ``timeit`` reports: the run least disturbed by the rest of the machine):
-ours (``bcsr.world.bcsr_v0``, in-process backend) and PettingZoo's MPE2
+ours (``bcsr.world.bcsr_v1``, in-process backend) and PettingZoo's MPE2
 ``simple_spread_v3`` with as many agents, if ``mpe2`` is installed
 (``pip install -e '.[bench]'``); without it the comparison is reported skipped, not
 missed, since the optional package is absent rather than the env slow. An episode that
@@ -55,9 +55,9 @@ def _steps_per_s(make: Callable, agents: int, steps: int, seed: int = 0) -> floa
 
 
 def _bcsr(agents: int) -> Callable:
-    from bcsr.world import bcsr_v0
+    from bcsr.world import bcsr_v1
 
-    return lambda: bcsr_v0.parallel_env(subunits=agents, max_cycles=10**9)
+    return lambda: bcsr_v1.parallel_env(subunits=agents, max_cycles=10**9)
 
 
 def _mpe2(agents: int) -> Callable | None:
@@ -97,7 +97,7 @@ def bench_env(emit_json: bool = False) -> int:
             None if theirs is None else ours / theirs
         )
         if not emit_json:
-            line = f"N = {agents:2d}: bcsr_v0 {ours:7.0f} steps/s"
+            line = f"N = {agents:2d}: bcsr_v1 {ours:7.0f} steps/s"
             if theirs is None:
                 line += "; MPE2 comparison skipped (not installed)"
             else:

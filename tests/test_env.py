@@ -12,7 +12,7 @@ from pettingzoo.test import (
 )
 
 from bcsr.launch.sim import run
-from bcsr.world import bcsr_v0
+from bcsr.world import bcsr_v1
 from bcsr.world.env.observation import FIELDS, INDEX
 from bcsr.world.scenario import ScenarioOptions
 
@@ -29,7 +29,7 @@ CONFIGURATIONS = {
 
 @pytest.mark.parametrize("name", CONFIGURATIONS)
 def test_parallel_api(name):
-    env = bcsr_v0.parallel_env(**CONFIGURATIONS[name])
+    env = bcsr_v1.parallel_env(**CONFIGURATIONS[name])
     parallel_api_test(env, num_cycles=150)
     env.close()
 
@@ -37,22 +37,22 @@ def test_parallel_api(name):
 @pytest.mark.parametrize("name", ["track", "shape-line", "failures"])
 def test_parallel_seed(name):
     parallel_seed_test(
-        lambda: bcsr_v0.parallel_env(max_cycles=120, **CONFIGURATIONS[name]),
+        lambda: bcsr_v1.parallel_env(max_cycles=120, **CONFIGURATIONS[name]),
         num_cycles=120,
     )
 
 
 def test_max_cycles():
-    max_cycles_test(bcsr_v0)
+    max_cycles_test(bcsr_v1)
 
 
 def test_aec_api():
-    api_test(bcsr_v0.env(max_cycles=60), num_cycles=60)
+    api_test(bcsr_v1.env(max_cycles=60), num_cycles=60)
 
 
 def test_metadata_and_spaces():
-    env = bcsr_v0.parallel_env(subunits=8)
-    assert env.metadata["name"] == "bcsr_v0"
+    env = bcsr_v1.parallel_env(subunits=8)
+    assert env.metadata["name"] == "bcsr_v1"
     assert env.possible_agents == [f"subunit_{i}" for i in range(8)]
     assert env.action_space("subunit_3").n == 3
     assert env.observation_space("subunit_3").shape == (len(FIELDS),)
@@ -75,7 +75,7 @@ def _turn(vectors, headings):
 
 
 def test_observation_is_what_the_subunit_sees():
-    env = bcsr_v0.parallel_env(align=True, target_m=(1.0, 0.5))
+    env = bcsr_v1.parallel_env(align=True, target_m=(1.0, 0.5))
     env.reset(seed=4)
     rng = np.random.default_rng(0)
     for _ in range(15):
@@ -126,16 +126,16 @@ def test_observation_is_what_the_subunit_sees():
 
 
 def test_first_observation_has_no_goal_and_no_velocity():
-    env = bcsr_v0.parallel_env()
+    env = bcsr_v1.parallel_env()
     observations, _ = env.reset(seed=0)
     rows = np.array(list(observations.values()))
     assert np.all(rows[:, INDEX["goal_received"]] == 0.0)
     assert np.all(rows[:, INDEX["velocity_forward_mps"]] == 0.0)
-    assert all(bcsr_v0.baseline_action(row) == bcsr_v0.LIFT_ACTION for row in rows)
+    assert all(bcsr_v1.baseline_action(row) == bcsr_v1.LIFT_ACTION for row in rows)
 
 
 def test_shape_observation_offsets_to_the_desired_positions():
-    env = bcsr_v0.parallel_env(shape="c")
+    env = bcsr_v1.parallel_env(shape="c")
     observations, _ = env.reset(seed=2)
     state = env.state()[: 8 * 12].reshape(12, 8)
     offsets = _turn(state[:, 6:8] - state[:, :2], state[:, 2])
@@ -165,11 +165,11 @@ def test_shape_observation_offsets_to_the_desired_positions():
 )
 def test_baseline_reproduces_bcsr_sim(env_options, sim_options):
     seed = 3
-    env = bcsr_v0.parallel_env(**env_options)
+    env = bcsr_v1.parallel_env(**env_options)
     observations, _ = env.reset(seed=seed)
     positions = [env.state()[: 8 * 12].reshape(12, 8)[:, :2]]
     while env.agents:
-        observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
+        observations, *_ = env.step(bcsr_v1.baseline_actions(observations))
         positions.append(env.state()[: 8 * 12].reshape(12, 8)[:, :2])
     history = run(ScenarioOptions(seed=seed, **sim_options)).history
     assert len(positions) == len(history)
@@ -180,13 +180,13 @@ def test_baseline_reproduces_bcsr_sim(env_options, sim_options):
 
 
 def test_baseline_reaches_the_target_and_rewards_add_up_to_the_progress():
-    env = bcsr_v0.parallel_env(align=True)
+    env = bcsr_v1.parallel_env(align=True)
     observations, infos = env.reset(seed=0)
     start_distance = infos["subunit_0"]["distance_m"]
     total = 0.0
     while env.agents:
         observations, rewards, terminations, truncations, infos = env.step(
-            bcsr_v0.baseline_actions(observations)
+            bcsr_v1.baseline_actions(observations)
         )
         assert len(set(rewards.values())) == 1  # shared by the team
         total += rewards["subunit_0"]
@@ -200,7 +200,7 @@ def test_baseline_reaches_the_target_and_rewards_add_up_to_the_progress():
 
 def test_baseline_beats_random_actions():
     def progress(policy, seed):
-        env = bcsr_v0.parallel_env(align=True, max_cycles=150)
+        env = bcsr_v1.parallel_env(align=True, max_cycles=150)
         observations, _ = env.reset(seed=seed)
         env.action_space("subunit_0").seed(seed)
         total = 0.0
@@ -213,19 +213,19 @@ def test_baseline_beats_random_actions():
         return {agent: env.action_space(agent).sample() for agent in observations}
 
     def baseline(env, observations):
-        return bcsr_v0.baseline_actions(observations)
+        return bcsr_v1.baseline_actions(observations)
 
     for seed in range(2):
         assert progress(baseline, seed) > progress(random_policy, seed) + 0.1
 
 
 def test_failures_remove_agents_and_stop_their_subunits():
-    env = bcsr_v0.parallel_env(align=True, failures={0: [4], 10: [2, 7]})
+    env = bcsr_v1.parallel_env(align=True, failures={0: [4], 10: [2, 7]})
     observations, _ = env.reset(seed=0)
     assert "subunit_4" not in env.agents and len(env.agents) == 11
     for step in range(1, 13):
         observations, rewards, terminations, truncations, infos = env.step(
-            bcsr_v0.baseline_actions(observations)
+            bcsr_v1.baseline_actions(observations)
         )
         dying = {"subunit_2", "subunit_7"} if step == 10 else set()
         assert {agent for agent, done in terminations.items() if done} == dying
@@ -241,21 +241,21 @@ def test_failures_remove_agents_and_stop_their_subunits():
 
 
 def test_jam_always_jams_within_the_papers_five_seconds():
-    env = bcsr_v0.parallel_env(jam="always", max_cycles=60)
+    env = bcsr_v1.parallel_env(jam="always", max_cycles=60)
     observations, _ = env.reset(seed=0)
     while env.agents:
-        observations, *_ = env.step(dict.fromkeys(env.agents, bcsr_v0.LIFT_ACTION))
+        observations, *_ = env.step(dict.fromkeys(env.agents, bcsr_v1.LIFT_ACTION))
     level = observations["subunit_0"][INDEX["jam_level"]]
     assert level == pytest.approx(1.0)
-    never = bcsr_v0.parallel_env(jam="never", max_cycles=60)
+    never = bcsr_v1.parallel_env(jam="never", max_cycles=60)
     observations, _ = never.reset(seed=0)
     while never.agents:
-        observations, *_ = never.step(dict.fromkeys(never.agents, bcsr_v0.LIFT_ACTION))
+        observations, *_ = never.step(dict.fromkeys(never.agents, bcsr_v1.LIFT_ACTION))
     assert observations["subunit_0"][INDEX["jam_level"]] == 0.0
 
 
 def test_rgb_array_render():
-    env = bcsr_v0.parallel_env(render_mode="rgb_array", failures={0: [0]})
+    env = bcsr_v1.parallel_env(render_mode="rgb_array", failures={0: [0]})
     env.reset(seed=0)
     env.step(dict.fromkeys(env.agents, 2))
     picture = env.render()
@@ -298,11 +298,11 @@ def test_rgb_array_render():
 )
 def test_invalid_options_are_named(options, named):
     with pytest.raises(ValueError, match=named):
-        bcsr_v0.parallel_env(**options)
+        bcsr_v1.parallel_env(**options)
 
 
 def test_invalid_actions_are_refused():
-    env = bcsr_v0.parallel_env()
+    env = bcsr_v1.parallel_env()
     env.reset(seed=0)
     actions = dict.fromkeys(env.agents, 1)
     with pytest.raises(ValueError, match="subunit_3"):
@@ -318,14 +318,14 @@ def test_invalid_actions_are_refused():
 
 
 def test_a_rotation_places_every_episode():
-    env = bcsr_v0.parallel_env(rotation_deg=120.0)
+    env = bcsr_v1.parallel_env(rotation_deg=120.0)
     for seed in (0, 7, 2**62):
         env.reset(seed=seed)
         heading = env.state()[2]  # subunit 0's heading
         assert abs(math.remainder(heading - math.radians(120.0), 2 * math.pi)) < 1e-9
     assert env._scenario.rotation_deg == 120.0
     # Without it, each seed turns the robot its own way.
-    drawn = bcsr_v0.parallel_env()
+    drawn = bcsr_v1.parallel_env()
     headings = set()
     for seed in (0, 7):
         drawn.reset(seed=seed)
@@ -334,7 +334,7 @@ def test_a_rotation_places_every_episode():
 
 
 def test_seeds_span_what_the_bus_carries():
-    env = bcsr_v0.parallel_env()
+    env = bcsr_v1.parallel_env()
     env.reset(seed=2**62)
     for bad in (-1, 2**62 + 1, 1.5):
         with pytest.raises(ValueError, match="seed"):
@@ -373,7 +373,7 @@ def test_human_render_without_a_display_is_a_clear_error():
         [
             sys.executable,
             "-c",
-            "from world import bcsr_v0; bcsr_v0.parallel_env(render_mode='human')",
+            "from world import bcsr_v1; bcsr_v1.parallel_env(render_mode='human')",
         ],
         env={**os.environ, "MPLBACKEND": "agg"},
         capture_output=True,
@@ -392,9 +392,9 @@ def test_registered_with_pettingzoo():
     if not hasattr(pettingzoo, "make"):
         pytest.skip("this PettingZoo has no registry")
     env = pettingzoo.make("parallel", REGISTERED_ID, subunits=8)
-    assert isinstance(env, bcsr_v0.BcsrEnv)
+    assert isinstance(env, bcsr_v1.BcsrEnv)
     assert env.max_cycles == 3000 and len(env.possible_agents) == 8
-    assert pettingzoo.make("aec", REGISTERED_ID).unwrapped.metadata["name"] == "bcsr_v0"
+    assert pettingzoo.make("aec", REGISTERED_ID).unwrapped.metadata["name"] == "bcsr_v1"
 
 
 def _centre_distance_m(state: np.ndarray, subunits: int) -> float:
@@ -415,7 +415,7 @@ def _shape_rms_m(state: np.ndarray, subunits: int) -> float:
 )
 def test_reward_is_the_progress_measured_from_the_state(options, measure):
     # Random actions move the robot both ways: the reward must follow, sign and all.
-    env = bcsr_v0.parallel_env(max_cycles=200, **options)
+    env = bcsr_v1.parallel_env(max_cycles=200, **options)
     observations, _ = env.reset(seed=1)
     rng = np.random.default_rng(3)
     before = measure(env.state(), 12)

@@ -8,7 +8,7 @@ import pytest
 from pettingzoo.test import parallel_api_test
 
 from bcsr.agents import access, protocol
-from bcsr.world import bcsr_v0
+from bcsr.world import bcsr_v1
 from tests.runtime_helpers import PATIENCE_S, Bus, Collector
 
 
@@ -21,7 +21,7 @@ def served(tmp_path):
 
 
 def bus_env(bus, **options):
-    return bcsr_v0.parallel_env(
+    return bcsr_v1.parallel_env(
         backend="bus",
         connect=bus.endpoint,
         robot=bus.robot,
@@ -41,7 +41,7 @@ def _trajectory(env, seed):
     states, rows = [env.state()], [np.array(list(observations.values()))]
     while env.agents:
         observations, rewards, terminations, truncations, infos = env.step(
-            bcsr_v0.baseline_actions(observations)
+            bcsr_v1.baseline_actions(observations)
         )
         states.append(env.state())
         rows.append(np.array([observations[agent] for agent in sorted(observations)]))
@@ -51,7 +51,7 @@ def _trajectory(env, seed):
 def test_the_bus_gives_the_in_process_run_exactly(served):
     options = {"align": True, "jam": "auto", "failures": {0: [1], 40: [4, 8]}}
     over_the_bus = bus_env(served, max_cycles=150, **options)
-    in_process = bcsr_v0.parallel_env(max_cycles=150, **options)
+    in_process = bcsr_v1.parallel_env(max_cycles=150, **options)
     for seed in (2, 7):  # two episodes on the same world process
         bus_states, bus_rows = _trajectory(over_the_bus, seed)
         local_states, local_rows = _trajectory(in_process, seed)
@@ -71,7 +71,7 @@ def test_the_corridor_over_the_bus_is_the_in_process_corridor(served):
     # The world was started for the open floor: the reset brings the arena.
     options = {"arena": "corridor", "start": "line", "max_cycles": 80}
     bus_states, _ = _trajectory(bus_env(served, **options), seed=4)
-    local_states, _ = _trajectory(bcsr_v0.parallel_env(**options), seed=4)
+    local_states, _ = _trajectory(bcsr_v1.parallel_env(**options), seed=4)
     assert bus_states.shape == local_states.shape
     assert np.abs(bus_states - local_states).max() <= 1e-9
 
@@ -86,8 +86,8 @@ def test_the_reset_brings_the_start_and_the_robot(served):
         "max_cycles": 60,
     }
     bus_states, _ = _trajectory(bus_env(served, **options), seed=5)
-    local_states, _ = _trajectory(bcsr_v0.parallel_env(**options), seed=5)
-    default_states, _ = _trajectory(bcsr_v0.parallel_env(max_cycles=60), seed=5)
+    local_states, _ = _trajectory(bcsr_v1.parallel_env(**options), seed=5)
+    default_states, _ = _trajectory(bcsr_v1.parallel_env(max_cycles=60), seed=5)
     assert np.abs(bus_states - local_states).max() <= 1e-9
     assert bus_states[0, -4] == 1.0  # the jam level: jammed from the start
     heading = bus_states[0, 2]  # subunit 0's, placed whatever the seed
@@ -154,7 +154,7 @@ def test_the_world_counts_bad_resets_and_serves_on(served):
         session.put(served.keys.reset, payload)
     observations, _ = env.reset(seed=0)
     while env.agents:
-        observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
+        observations, *_ = env.step(bcsr_v1.baseline_actions(observations))
     frame = states.wait_for(lambda f: f.dropped >= len(bad), "the bad resets counted")
     assert frame.dropped >= len(bad)
     assert served.processes.children["world"].running()
@@ -171,7 +171,7 @@ def test_an_env_of_another_size_is_refused(served):
 def test_no_world_is_a_clear_error(tmp_path):
     bus = Bus(tmp_path)  # nobody listens on its endpoint
     with pytest.raises(ConnectionError, match="bcsr world"):
-        bcsr_v0.parallel_env(
+        bcsr_v1.parallel_env(
             backend="bus", connect=bus.endpoint, robot=bus.robot, timeout_s=1.0
         )
 
@@ -184,7 +184,7 @@ def test_a_world_that_dies_is_a_clear_error(served):
     served.processes.kill("world")
     with pytest.raises(TimeoutError, match="no state frame"):
         for _ in range(10_000):
-            observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
+            observations, *_ = env.step(bcsr_v1.baseline_actions(observations))
     env.close()
 
 
@@ -193,12 +193,12 @@ def test_a_script_that_never_closes_the_env_still_exits(served):
     import sys
 
     script = (
-        "from world import bcsr_v0\n"
-        f"env = bcsr_v0.parallel_env(backend='bus', connect='{served.endpoint}', "
+        "from world import bcsr_v1\n"
+        f"env = bcsr_v1.parallel_env(backend='bus', connect='{served.endpoint}', "
         f"robot='{served.robot}', max_cycles=5, timeout_s={PATIENCE_S})\n"
         "observations, _ = env.reset(seed=0)\n"
         "while env.agents:\n"
-        "    observations, *_ = env.step(bcsr_v0.baseline_actions(observations))\n"
+        "    observations, *_ = env.step(bcsr_v1.baseline_actions(observations))\n"
         "print('done')\n"
     )
     result = subprocess.run(
@@ -234,10 +234,10 @@ def test_a_slow_policy_does_not_change_the_run(impatient):
     def slow_baseline(observations, cycle):
         if cycle in (5, 6):
             time.sleep(0.3)  # a training update between two steps: the stimulus
-        return bcsr_v0.baseline_actions(observations)
+        return bcsr_v1.baseline_actions(observations)
 
     runs = []
-    for env in (bus_env(impatient, max_cycles=12), bcsr_v0.parallel_env(max_cycles=12)):
+    for env in (bus_env(impatient, max_cycles=12), bcsr_v1.parallel_env(max_cycles=12)):
         observations, _ = env.reset(seed=1)
         states = [env.state()]
         while env.agents:
@@ -253,7 +253,7 @@ def test_the_world_ends_an_episode_whose_env_leaves(served):
     env = bus_env(served, max_cycles=10**6)
     observations, _ = env.reset(seed=0)
     for _ in range(3):
-        observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
+        observations, *_ = env.step(bcsr_v1.baseline_actions(observations))
     env.close()
     ended = events.wait_for(lambda e: e.kind == "ended", "the episode's end")
     assert ended.kind == "ended"
@@ -268,7 +268,7 @@ def test_each_episode_starts_without_a_goal(served):
         observations, _ = env.reset(seed=seed)
         episodes.append(env._backend._episode)
         while env.agents:
-            observations, *_ = env.step(bcsr_v0.baseline_actions(observations))
+            observations, *_ = env.step(bcsr_v1.baseline_actions(observations))
     last = episodes[-1]
     states.wait_for(lambda f: f.episode == last and f.goal is not None, "the last one")
     for episode in episodes:
@@ -296,13 +296,13 @@ def test_the_bus_backend_runs_secured_with_its_own_role(tmp_path):
         secured = bus_env(bus, max_cycles=80, align=True, credentials=str(keys["env"]))
         bus_states, _ = _trajectory(secured, 4)
         local_states, _ = _trajectory(
-            bcsr_v0.parallel_env(max_cycles=80, align=True), 4
+            bcsr_v1.parallel_env(max_cycles=80, align=True), 4
         )
         assert np.abs(bus_states - local_states).max() <= 1e-9
         secured.close()
         # Without credentials the secure world does not let the env in.
         with pytest.raises(ConnectionError):
-            bcsr_v0.parallel_env(
+            bcsr_v1.parallel_env(
                 backend="bus", connect=bus.endpoint, robot=bus.robot, timeout_s=2.0
             ).reset(seed=1)
     finally:

@@ -64,10 +64,10 @@ class BusBackend:
                 give_up_after_s=self.timeout_s,
             )
         except ValueError as error:  # unreadable credentials
-            raise ValueError(f"bcsr_v0 backend='bus': {error}") from None
+            raise ValueError(f"bcsr_v1 backend='bus': {error}") from None
         except ConnectionError as error:
             raise ConnectionError(
-                f"bcsr_v0 backend='bus': no zenoh peer at {self.endpoint} ({error}); "
+                f"bcsr_v1 backend='bus': no zenoh peer at {self.endpoint} ({error}); "
                 "start `bcsr world --clock lockstep --serve` there first"
             ) from None
         self._world = Inbox(keep_latest=True, condition=self._condition)
@@ -168,7 +168,7 @@ class BusBackend:
             if time.monotonic() > deadline:
                 self.close()
                 raise ConnectionError(
-                    f"bcsr_v0 backend='bus': no world for robot {self.keys.robot!r} at "
+                    f"bcsr_v1 backend='bus': no world for robot {self.keys.robot!r} at "
                     f"{self.endpoint} within {self.timeout_s:g} s; start `bcsr world "
                     f"--clock lockstep --serve --robot {self.keys.robot}` first"
                 )
@@ -184,7 +184,7 @@ class BusBackend:
                 if self._refusal:
                     refusal, self._refusal = self._refusal, ""
                     raise ValueError(
-                        f"bcsr_v0 backend='bus': the world for robot "
+                        f"bcsr_v1 backend='bus': the world for robot "
                         f"{self.keys.robot!r} refused the episode: {refusal}"
                     )
                 if seq is not None and seq in self._frames:
@@ -194,7 +194,7 @@ class BusBackend:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     raise TimeoutError(
-                        f"bcsr_v0 backend='bus': no state frame from the world for "
+                        f"bcsr_v1 backend='bus': no state frame from the world for "
                         f"robot {self.keys.robot!r} within {self.timeout_s:g} s; is "
                         "`bcsr world --clock lockstep --serve` still running, with "
                         f"--subunits {self.subunits} and no other env on it? (its "

@@ -1,9 +1,9 @@
 """The boundary-constrained modular soft robot as a PettingZoo parallel env.
 
 ```python
-from bcsr.world import bcsr_v0
+from bcsr.world import bcsr_v1
 
-env = bcsr_v0.parallel_env(subunits=12, align=True)
+env = bcsr_v1.parallel_env(subunits=12, align=True)
 observations, infos = env.reset(seed=0)
 while env.agents:
     actions = {agent: env.action_space(agent).sample() for agent in env.agents}
@@ -16,7 +16,7 @@ drives forward or backward along its fixed outward heading, or is stowed while t
 subunit vibrates (a *lifter*). Each subunit is an agent and chooses its η every control
 tick (0.1 s). The physics is the world process's (``bcsr.world.physics.simulation``):
 the same options and seed give the same run as ``bcsr sim`` and ``bcsr launch --clock
-lockstep``. The paper's own controller is ``bcsr_v0.baseline_action``.
+lockstep``. The paper's own controller is ``bcsr_v1.baseline_action``.
 
 - **Agents**: ``subunit_0`` … ``subunit_{N-1}`` in loop order (N = ``subunits``).
 - **Actions**: ``Discrete(3)``, η + 1: 0 drives backward (push), 1 lifts (η = 0: wheg
@@ -104,6 +104,8 @@ seed from the last one given.
 - v0: first release. Since bcsr 0.2 its options have the scenario's names
   (``subunits``, ``target_m``, ``arena``, ``corridor_width_m``; no ``task``): the
   dynamics are unchanged.
+- v1 (bcsr 0.3): the calibrated model of the robot's dynamics (docs/physics.md,
+  Calibration). Results from v0 are not comparable; ``bcsr_v0`` is retired and says so.
 """
 
 import dataclasses
@@ -144,7 +146,7 @@ class BcsrEnv(ParallelEnv):
     """The robot as a native PettingZoo ``ParallelEnv``: see the module docstring."""
 
     metadata: dict[str, Any] = {
-        "name": "bcsr_v0",
+        "name": "bcsr_v1",
         "render_modes": list(RENDER_MODES),
         "render_fps": 10,
         "is_parallelizable": True,

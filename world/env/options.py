@@ -126,7 +126,7 @@ def check_options(
     if unknown:
         raise ValueError(
             f"unknown option{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}; "
-            f"bcsr_v0 takes {', '.join(DEFAULTS)}"
+            f"bcsr_v1 takes {', '.join(DEFAULTS)}"
         )
     merged = {**DEFAULTS, **options}
     for name, allowed in (

@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--serve",
         action="store_true",
         help="lockstep only: serve episodes to the PettingZoo env "
-        "(bcsr_v0.parallel_env(backend='bus')), each started by its reset, until "
+        "(bcsr_v1.parallel_env(backend='bus')), each started by its reset, until "
         "stopped; seed, rotation, failed subunits, length, arena, corridor width, "
         "start and robot are then each reset's to choose",
     )

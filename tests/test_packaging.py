@@ -44,7 +44,7 @@ def test_stub_packages_on_the_path_do_not_shadow_bcsr(tmp_path):
         [
             sys.executable,
             "-c",
-            "import importlib.util, bcsr.world.bcsr_v0 as m\n"
+            "import importlib.util, bcsr.world.bcsr_v1 as m\n"
             "assert importlib.util.find_spec('launch').origin.startswith("
             f"{str(tmp_path)!r})\n"
             "env = m.parallel_env(max_cycles=3)\n"
@@ -126,3 +126,11 @@ def test_version_is_the_installed_one():
         check=True,
     )
     assert result.stdout.strip() == f"bcsr {version('bcsr')}"
+
+
+def test_the_installed_version_is_pyprojects():
+    written = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert version("bcsr") == written, (
+        f"bcsr is installed as {version('bcsr')}, pyproject.toml says {written}: "
+        "reinstall it (pip install -e .)"
+    )

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bcsr.world import bcsr_v0
+from bcsr.world import bcsr_v1
 from bcsr.world.physics.arenas.corridor import DEFAULT_WIDTH_M, Corridor
 from bcsr.world.physics.simulation import initial_rotation_rad
 from bcsr.world.scenario import ScenarioOptions, build_arena, build_simulation
@@ -163,7 +163,7 @@ def test_robot_params_file_for_sim_and_env(tmp_path):
     assert slower["final_distance_m"] > default["final_distance_m"]
     # The env takes the same file, or the same values.
     for params in (str(toml), {"wheg_traction_n": 1.4, "vibrating_friction_n": 1.0}):
-        env = bcsr_v0.parallel_env(robot_params=params)
+        env = bcsr_v1.parallel_env(robot_params=params)
         env.reset(seed=0)
         assert env._scenario.robot.wheg_traction_n == 1.4
 

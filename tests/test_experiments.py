@@ -155,7 +155,7 @@ def test_failures_report_f_active_equal_for_2_and_4_failed() -> None:
     findings = failures.analyse(outcomes, False, "local")
     claim = next(c for c in findings.claims if c.claim.startswith("f_active is the"))
     assert claim.reproduced and claim.why_not == ""
-    assert claim.measured == "0.732 and 0.732"
+    assert claim.measured.startswith("0.732 and 0.732; difference 0.000 [0.000, 0.000]")
 
 
 @pytest.mark.xfail(

@@ -10,7 +10,15 @@ from pathlib import Path
 import numpy as np
 
 from bcsr.launch.experiments import common
-from bcsr.launch.experiments.report import NO_DATA, Claim, Findings, mean_std
+from bcsr.launch.experiments.intervals import (
+    NOT_REPRODUCED,
+    bootstrap,
+    judge,
+    mean,
+    ratio_of_means,
+)
+from bcsr.launch.experiments.procedures import STIFFNESS_INTERVAL_M
+from bcsr.launch.experiments.report import NO_DATA, Findings, judged, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
 from bcsr.world.scenario import ScenarioOptions
 
@@ -54,6 +62,15 @@ def _stiffening(outcome: Outcome) -> bool:
     return bool(last > first)
 
 
+def _force_at(outcome: Outcome, displacement_m: float) -> float:
+    """The plate force once the plates have closed ``displacement_m`` past contact."""
+    d = np.asarray(outcome.series.get("displacement_m", []))
+    f = np.asarray(outcome.series.get("force_n", []))
+    if len(d) == 0 or d[-1] < displacement_m:
+        return float("nan")
+    return float(np.interp(displacement_m, d, f))
+
+
 def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     """Average stiffness of each state, its ratio, and strain stiffening."""
     groups = common.by_condition(outcomes)
@@ -74,14 +91,25 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
                 100 * common.mean_of(group, "shape_rms_m"),
             ]
         )
-    ratio = common.ratio(stiffness["jammed"], stiffness["unjammed"])
+    stiffnesses = {
+        condition: common.figure_values(
+            groups.get(condition, []), "average_stiffness_n_per_m"
+        )
+        for condition in ("jammed", "unjammed")
+    }
+    ratio = bootstrap(ratio_of_means, stiffnesses["jammed"], stiffnesses["unjammed"])
     jammed = groups.get("jammed", [])
     stiffening = sum(_stiffening(o) for o in jammed)
+    stiffening_share = bootstrap(mean, [float(_stiffening(o)) for o in jammed])
+    first_step_n = mean_std(
+        [_force_at(o, STIFFNESS_INTERVAL_M) for o in groups.get("unjammed", [])]
+    )[0]
     # Why the model's jammed C misses, if it does (docs/physics.md, Jamming).
     yields = (
         "Two things in the model lower the ratio. The unjammed C meets the plates "
         "with its unpowered subunits' floor friction at once: its curve rises to "
-        "about 3–4 N within the first 2 cm and then rises only mildly (passive "
+        f"about {first_step_n:.1f} N within the first 2 cm and then rises only "
+        "mildly (passive "
         "jamming, docs/physics.md), the first step being the locked whegs "
         "(1.6 N each) of the subunits the plates push (with 0.8 N whegs the plateau "
         "falls from 3.2 to 1.9 N in one trial), and that first step counts "
@@ -94,20 +122,26 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         "and 3 of 5 trials stiffen (docs/physics.md, Jamming)."
     )
     claims = [
-        Claim(
+        judged(
             "jammed stiffness far above unjammed",
             "jammed ≫ unjammed",
             f"jammed ≥ {JAMMED_OVER_SOFT:.0f}× unjammed",
-            f"{ratio:.2f}×",
-            stiffness["unjammed"] > 0 and ratio >= JAMMED_OVER_SOFT,
+            ratio.text(),
+            judge(ratio, low=JAMMED_OVER_SOFT)
+            if stiffness["unjammed"] > 0
+            else NOT_REPRODUCED,
+            ratio,
             yields,
         ),
-        Claim(
+        judged(
             "strain-stiffening force–displacement curve",
             "nonlinear, stiffening",
             "jammed: slope over the last third above the first, in most trials",
-            f"{stiffening} of {len(jammed)} trials" if jammed else NO_DATA,
-            stiffening * 2 > len(jammed),
+            f"{stiffening} of {len(jammed)} trials, share {stiffening_share.text()}"
+            if jammed
+            else NO_DATA,
+            judge(stiffening_share, low=0.5, strict=True),
+            stiffening_share,
             yields,
         ),
     ]

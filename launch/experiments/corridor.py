@@ -20,7 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from bcsr.launch.experiments import common
-from bcsr.launch.experiments.report import Claim, Findings, mean_std
+from bcsr.launch.experiments.intervals import (
+    NOT_REPRODUCED,
+    all_of,
+    bootstrap,
+    judge,
+)
+from bcsr.launch.experiments.report import Findings, judged, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
 from bcsr.world.physics.arenas.corridor import Corridor
 from bcsr.world.physics.simulation import initial_rotation_rad
@@ -95,6 +101,21 @@ def came_through(outcome: Outcome) -> bool:
     return bool(positions[:, 0].min() > ARENA.exit_x_m)
 
 
+def _least_rate(*passes: np.ndarray) -> np.ndarray:
+    """Per resample, the lowest pass rate over the conditions."""
+    return np.min([p.mean(axis=1) for p in passes], axis=0)
+
+
+def _gains(*pairs: np.ndarray) -> np.ndarray:
+    """Per resample, each start's pass rate with rocking less that without."""
+    return np.array(
+        [
+            pairs[i].mean(axis=1) - pairs[i + 1].mean(axis=1)
+            for i in range(0, len(pairs), 2)
+        ]
+    )
+
+
 def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     """Pass rate and time of each condition; rocking against none."""
     groups = common.by_condition(outcomes)
@@ -115,21 +136,29 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             ]
         )
         rows.append([condition, planned, len(through), time_mean, time_std, progress])
-    needed = {c: -(-PASS_TRIALS * n // 5) for c, (_, n) in passed.items()}
+    # Each planned trial as passed (1) or not (0): a trial that failed to run is a 0.
+    through_by = {
+        condition: [
+            float(came_through(o)) for o in outcomes if o.condition == condition
+        ]
+        for condition in passed
+    }
     starts = ("line, rocking", "circle, rocking")
-    rocking_passes = all(c in passed and passed[c][0] >= needed[c] for c in starts)
+    ran_starts = [c for c in starts if c in passed]
+    least_rate = bootstrap(_least_rate, *[through_by[c] for c in ran_starts])
     # Rocking against none start by start, where both ran: never worse, once better.
     compared = {
         start: (passed[f"{start}, rocking"], passed[f"{start}, no rocking"])
         for start in ("line", "circle")
         if f"{start}, rocking" in passed and f"{start}, no rocking" in passed
     }
-    rates = [(w[0] / w[1], wo[0] / wo[1]) for w, wo in compared.values()]
-    rocking_better = (
-        bool(rates)
-        and all(with_ >= without for with_, without in rates)
-        and any(with_ > without for with_, without in rates)
-    )
+    pairs = [
+        through_by[f"{start}, {rocking}"]
+        for start in compared
+        for rocking in ("rocking", "no rocking")
+    ]
+    least_gain = bootstrap(lambda *p: _gains(*p).min(axis=0), *pairs)
+    most_gain = bootstrap(lambda *p: _gains(*p).max(axis=0), *pairs)
     stuck_why = (
         "The robot reaches the barrier and its front enters the opening, then it "
         "stalls with one side hooked on the entrance's corner: the part in the "
@@ -143,17 +172,19 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         "links are inextensible."
     )
     claims = [
-        Claim(
+        judged(
             "passes a corridor narrower than the robot with 0.2 Hz rocking",
             "passes from line and circle starts",
             f"rocking passes ≥ {PASS_TRIALS} of 5 trials from both starts",
-            ", ".join(
-                f"{c}: {passed[c][0]}/{passed[c][1]}" for c in starts if c in passed
-            ),
-            rocking_passes,
+            ", ".join(f"{c}: {passed[c][0]}/{passed[c][1]}" for c in ran_starts)
+            + f"; least pass rate {least_rate.text()}",
+            judge(least_rate, low=PASS_TRIALS / 5)
+            if len(ran_starts) == len(starts)
+            else NOT_REPRODUCED,
+            least_rate,
             stuck_why,
         ),
-        Claim(
+        judged(
             "rocking helps",
             "rocking prevents getting stuck",
             "a higher pass rate with rocking than without, from each start run",
@@ -161,8 +192,17 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
                 f"{start}: {w[0]}/{w[1]} with, {wo[0]}/{wo[1]} without"
                 for start, (w, wo) in compared.items()
             )
-            or "no start ran both",
-            rocking_better,
+            + f"; pass rate gained, least {least_gain.text()}, "
+            f"most {most_gain.text()}"
+            if compared
+            else "no start ran both",
+            all_of(
+                judge(least_gain, low=0.0),
+                judge(most_gain, low=0.0, strict=True),
+            )
+            if compared
+            else NOT_REPRODUCED,
+            least_gain,
             stuck_why if compared else "",
         ),
     ]

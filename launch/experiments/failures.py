@@ -19,7 +19,13 @@ from pathlib import Path
 import numpy as np
 
 from bcsr.launch.experiments import common
-from bcsr.launch.experiments.report import Claim, Findings, mean_std
+from bcsr.launch.experiments.intervals import (
+    NOT_REPRODUCED,
+    bootstrap,
+    judge,
+    ratio_of_means,
+)
+from bcsr.launch.experiments.report import Findings, judged, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
 from bcsr.world.coordinator import algorithm1
 from bcsr.world.scenario import (
@@ -140,12 +146,46 @@ def _figures(groups: dict[str, list[Outcome]]) -> dict[int, tuple[float, float, 
     return dict(sorted(figures.items()))
 
 
+def _per_count(groups: dict[str, list[Outcome]], figure) -> dict[int, list[float]]:
+    """Per failure count, ``figure`` of each of its trials."""
+    return {
+        int(condition.split()[0]): [figure(o) for o in group]
+        for condition, group in groups.items()
+    }
+
+
+def _largest_gap(f_active_of: list[float]):
+    """The statistic: per resample, the largest |v(k)/v(0) − f_active(k)| over k.
+
+    Its groups are v(0) and then v(k) for each k, in the order of ``f_active_of``.
+    """
+
+    def gap(base: np.ndarray, *failed: np.ndarray) -> np.ndarray:
+        v0 = base.mean(axis=1)
+        if not failed:
+            return np.full(len(v0), np.nan)
+        return np.max(
+            [
+                np.abs(v.mean(axis=1) / v0 - f)
+                for v, f in zip(failed, f_active_of, strict=True)
+            ],
+            axis=0,
+        )
+
+    return gap
+
+
+def _gap_between_means(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """Per resample, |mean of the first − mean of the second|."""
+    return np.abs(first.mean(axis=1) - second.mean(axis=1))
+
+
 def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     """Velocity next to f_active; the paper's claims on the chosen runtime."""
     local = _figures(common.by_condition(outcomes, "local"))
     remote = _figures(common.by_condition(outcomes, "distributed"))
-    judged = remote if runtime == "distributed" else local
-    v0 = judged.get(0, (math.nan,))[0]
+    chosen = remote if runtime == "distributed" else local
+    v0 = chosen.get(0, (math.nan,))[0]
     columns = ["failed", "f_active", "mean velocity cm/s", "std cm/s", "v / v(0)"]
     if runtime == "distributed":
         columns += ["distributed: mean velocity cm/s", "distributed: v / v(0)"]
@@ -156,19 +196,31 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         if runtime == "distributed" and k in remote:
             row += [100 * remote[k][0], common.ratio(remote[k][0], v0)]
         rows.append(row)
-    ratios = {k: common.ratio(v, v0) for k, (v, _, _) in judged.items()}
-    follows = [
-        abs(ratios[k] - judged[k][2]) <= F_ACTIVE_TOLERANCE for k in judged if k > 0
-    ]
+    judged_groups = common.by_condition(
+        outcomes, "distributed" if runtime == "distributed" else "local"
+    )
+    speeds = _per_count(judged_groups, lambda o: o.summary.get("mean_speed_mps"))
+    f_actives = _per_count(judged_groups, lambda o: o.trial.parameters["f_active"])
+    ratios = {k: common.ratio(v, v0) for k, (v, _, _) in chosen.items()}
+    failed_counts = [k for k in chosen if k > 0]
+    gap = bootstrap(
+        _largest_gap([chosen[k][2] for k in failed_counts]),
+        speeds.get(0, []),
+        *[speeds[k] for k in failed_counts],
+    )
+    six = bootstrap(ratio_of_means, speeds.get(6, []), speeds.get(0, []))
+    model_ratios = " / ".join(f"{ratios[k]:.2f}" for k in failed_counts)
     claims = [
-        Claim(
+        judged(
             "velocity follows f_active",
             "same trend",
             f"|v(k)/v(0) − f_active(k)| ≤ {F_ACTIVE_TOLERANCE} for every k",
             ", ".join(
-                f"k={k}: {ratios[k]:.2f} vs {judged[k][2]:.2f}" for k in judged if k > 0
-            ),
-            bool(follows) and all(follows),
+                f"k={k}: {ratios[k]:.2f} vs {chosen[k][2]:.2f}" for k in failed_counts
+            )
+            + f"; largest gap {gap.text()}",
+            judge(gap, high=F_ACTIVE_TOLERANCE) if failed_counts else NOT_REPRODUCED,
+            gap,
             "A jammed loop moves as one rigid body, its speed set by drive against "
             "friction. Placed as in Fig 13, six subunits drive (those within 30° of "
             "the travel, either way: 8.7 N of stall force) and six lift (6 × 0.76 N, "
@@ -177,8 +229,9 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "5.5 N left is below the 7.8 N of friction, and the loop only creeps, at "
             "the speed where that friction, regularised by the vibration (no "
             "stiction), balances the drive. The closed-form balance of a rigid ring "
-            "on these numbers gives 0.32 / 0.24 / 0.19, the model's own figures "
-            "(tests/test_physics.py checks it), and even failed subunits with no "
+            "on these numbers gives 0.32 / 0.24 / 0.19 (the model measures "
+            f"{model_ratios}; tests/test_physics.py checks the balance), and even "
+            "failed subunits with no "
             "friction at all would give 0.65 for two failed, as the lifters' 4.6 N "
             "stays: f_active's trend needs the lifters' friction to act as a drag in "
             "proportion to speed, which takes a slip speed near 5 cm/s (0.70 / 0.63 "
@@ -192,23 +245,27 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "wheg's protrusion nor the jammed ring's stiffness out of the plane. "
             "Friction is not tuned to this experiment.",
         ),
-        Claim(
+        judged(
             "6 failed: about 40 % slower",
             "v(6) / v(0) ≈ 0.6",
             "v(6) / v(0) in [0.5, 0.7]",
-            f"{ratios.get(6, math.nan):.2f}",
-            common.within(ratios.get(6, math.nan), 0.5, 0.7),
+            six.text(),
+            judge(six, 0.5, 0.7),
+            six,
         ),
     ]
-    if 2 in judged and 4 in judged:
+    if 2 in chosen and 4 in chosen:
+        equal = bootstrap(_gap_between_means, f_actives[4], f_actives[2])
         claims.insert(
             1,
-            Claim(
+            judged(
                 "f_active is the same for 2 and 4 failed",
                 "equal",
                 f"|f_active(4) − f_active(2)| ≤ {EQUAL_F_ACTIVE}",
-                f"{judged[2][2]:.3f} and {judged[4][2]:.3f}",
-                abs(judged[4][2] - judged[2][2]) <= EQUAL_F_ACTIVE,
+                f"{chosen[2][2]:.3f} and {chosen[4][2]:.3f}; "
+                f"difference {equal.text(3)}",
+                judge(equal, high=EQUAL_F_ACTIVE),
+                equal,
             ),
         )
     sets = {}

@@ -10,7 +10,14 @@ import numpy as np
 
 from bcsr.agents import paper
 from bcsr.launch.experiments import common
-from bcsr.launch.experiments.report import Claim, Findings, mean_std
+from bcsr.launch.experiments.intervals import (
+    all_of,
+    bootstrap,
+    difference_of_means,
+    judge,
+    mean,
+)
+from bcsr.launch.experiments.report import Findings, judged, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
 from bcsr.world.physics.arenas.load_cell import OBJECT_FLOOR_FRICTION, OBJECT_MASS_KG
 from bcsr.world.physics.parameters import STANDARD_GRAVITY_MPS2
@@ -64,6 +71,24 @@ def _forces(outcomes: list[Outcome]) -> dict[str, tuple[float, float, float]]:
     return result
 
 
+def _least_margin(*pairs: np.ndarray) -> np.ndarray:
+    """Per resample, the least jammed − max(grip, 2 × unjammed) over the objects.
+
+    Its groups come in (jammed, unjammed) pairs, one pair per object.
+    """
+    margins = [
+        pairs[i].mean(axis=1)
+        - np.maximum(GRIP_N, JAMMED_OVER_SOFT * pairs[i + 1].mean(axis=1))
+        for i in range(0, len(pairs), 2)
+    ]
+    return np.min(margins, axis=0)
+
+
+def _largest(*groups: np.ndarray) -> np.ndarray:
+    """Per resample, the largest reading of any trial of any condition."""
+    return np.max([g.max(axis=1) for g in groups], axis=0)
+
+
 def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     """Maximum pull force of each object and state."""
     force = _forces(outcomes)
@@ -91,35 +116,57 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         "a jammed joint gaping under the load (docs/physics.md, Time), which jerks "
         "the object.",
     }
-    largest = max((t for _, _, t in force.values()), default=float("nan"))
+    pulls = {
+        condition: common.figure_values(group, "max_pull_force_n")
+        for condition, group in common.by_condition(outcomes).items()
+    }
+    pairs = [
+        pulls.get(_condition(shape, jammed), [])
+        for shape in OBJECTS
+        for jammed in (True, False)
+    ]
+    margin = bootstrap(_least_margin, *pairs)
+    cube_ahead = bootstrap(
+        difference_of_means,
+        pulls.get("cube, jammed", []),
+        pulls.get("cylinder, jammed", []),
+    )
+    cube_pull = bootstrap(mean, pulls.get("cube, jammed", []))
+    largest = bootstrap(_largest, *pulls.values())
     claims = [
-        Claim(
+        judged(
             "jammed pull force well above unjammed",
             "jammed ≫ unjammed",
             f"jammed ≥ {JAMMED_OVER_SOFT:.0f}× unjammed and above {GRIP_N:.2f} N, "
             "both objects",
             f"cube {cube_j:.2f} vs {cube_s:.2f} N, "
-            f"cylinder {cyl_j:.2f} vs {cyl_s:.2f} N",
-            cube_j > GRIP_N
-            and cyl_j > GRIP_N
-            and cube_j >= JAMMED_OVER_SOFT * cube_s
-            and cyl_j >= JAMMED_OVER_SOFT * cyl_s,
+            f"cylinder {cyl_j:.2f} vs {cyl_s:.2f} N; least margin over "
+            f"max({GRIP_N:.2f} N, {JAMMED_OVER_SOFT:.0f}× unjammed) "
+            f"{margin.text(unit='N')}",
+            judge(margin, low=0.0, strict=True),
+            margin,
             no_grip["jammed"],
         ),
-        Claim(
+        judged(
             "cube at least the cylinder",
             "cube ≥ cylinder",
             f"jammed cube ≥ jammed cylinder, and above {GRIP_N:.2f} N",
-            f"{cube_j:.2f} vs {cyl_j:.2f} N",
-            cube_j > GRIP_N and cube_j >= cyl_j,
+            f"{cube_j:.2f} vs {cyl_j:.2f} N; cube − cylinder "
+            f"{cube_ahead.text(unit='N')}",
+            all_of(
+                judge(cube_ahead, low=0.0),
+                judge(cube_pull, low=GRIP_N, strict=True),
+            ),
+            cube_ahead,
             no_grip["order"],
         ),
-        Claim(
+        judged(
             "limited by traction",
             "≈ 17 N at best",
             f"largest pull in [{PULL_RANGE_N[0]:g}, N × f_w = {limit_n:.1f}] N",
-            f"largest {largest:.2f} N",
-            PULL_RANGE_N[0] <= largest <= limit_n,
+            f"largest {largest.text(unit='N')}",
+            judge(largest, PULL_RANGE_N[0], limit_n),
+            largest,
             no_grip["largest"],
         ),
     ]

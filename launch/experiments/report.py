@@ -1,6 +1,8 @@
 """An experiment's findings and the files they are written to.
 
-Its table, the paper's claims against what we measured, as Markdown and JSON.
+Its table, the paper's claims against what we measured, as Markdown and JSON. A claim
+is reproduced, indeterminate or not reproduced, by where the 95 % interval of its
+measured figure lies against its target (``bcsr.launch.experiments.intervals``).
 """
 
 import dataclasses
@@ -11,6 +13,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from bcsr.launch.experiments.intervals import (
+    INDETERMINATE,
+    NOT_REPRODUCED,
+    REPRODUCED,
+    STATUSES,
+    Estimate,
+)
 
 NO_DATA = "no data"
 """A claim's measured value when no trial that it needs finished."""
@@ -24,14 +34,86 @@ class Claim:
     paper: str
     target: str
     measured: str
+    """The judged figures as text, each with its interval: ``0.73 [0.70, 0.76]``."""
     reproduced: bool
+    """Whether it counts as reproduced: the whole interval inside the target."""
     why_not: str = ""
     """Where it is not reproduced: the physical effect the model lacks."""
+    low: float | None = None
+    """The 95 % interval of the claim's (first) judged figure; None where unknown."""
+    high: float | None = None
+    interval: str = ""
+    """That interval as text (``measured`` gives every judged figure's)."""
+    status: str = ""
+    """``reproduced``, ``indeterminate`` (the interval straddles the target's edge) or
+    ``not reproduced``; an older results.json has none, and ``reproduced`` says it."""
+
+    def __post_init__(self) -> None:
+        if not self.status:  # written before claims had intervals
+            status = REPRODUCED if self.reproduced else NOT_REPRODUCED
+            object.__setattr__(self, "status", status)
+        if self.status not in STATUSES:
+            raise ValueError(
+                f"a claim's status must be one of {', '.join(STATUSES)}, "
+                f"got {self.status!r}"
+            )
+        if self.reproduced != (self.status == REPRODUCED):
+            raise ValueError(
+                f"a claim marked reproduced={self.reproduced} cannot be {self.status}"
+            )
 
     @property
     def has_data(self) -> bool:
         """Whether anything was measured (a reason for a miss needs a miss)."""
         return any(character.isdigit() for character in self.measured)
+
+    @property
+    def indeterminate(self) -> bool:
+        """Whether its interval straddles the target's edge (not counted)."""
+        return self.status == INDETERMINATE
+
+    @property
+    def mark(self) -> str:
+        """✓ reproduced, ≈ indeterminate, ✗ not reproduced, – nothing measured."""
+        if self.status == REPRODUCED:
+            return "✓"
+        if self.status == INDETERMINATE:
+            return "≈"
+        return "✗" if self.has_data else "–"
+
+
+def judged(
+    claim: str,
+    paper: str,
+    target: str,
+    measured: str,
+    status: str,
+    estimate: Estimate | None = None,
+    why_not: str = "",
+) -> Claim:
+    """A claim judged ``status``, with ``estimate`` as its interval (if it has one).
+
+    Where ``estimate`` is no figure at all (no trial it needs finished), the claim
+    measured nothing, whatever else ``measured`` says.
+    """
+    if estimate is not None and not math.isfinite(estimate.value):
+        measured = NO_DATA
+
+    def bound(value: float) -> float | None:
+        return value if math.isfinite(value) else None
+
+    return Claim(
+        claim,
+        paper,
+        target,
+        measured,
+        status == REPRODUCED,
+        why_not,
+        low=None if estimate is None else bound(estimate.low),
+        high=None if estimate is None else bound(estimate.high),
+        interval="" if estimate is None else estimate.interval(),
+        status=status,
+    )
 
 
 @dataclass
@@ -51,8 +133,13 @@ class Findings:
 
     @property
     def reproduced(self) -> int:
-        """How many claims hold."""
+        """How many claims count as reproduced."""
         return sum(claim.reproduced for claim in self.claims)
+
+    @property
+    def indeterminate(self) -> int:
+        """How many claims' intervals straddle their targets' edges."""
+        return sum(claim.indeterminate for claim in self.claims)
 
 
 def mean_std(values: list[float]) -> tuple[float, float]:
@@ -90,21 +177,21 @@ def claims_table(claims: list[Claim]) -> str:
     """The claims as a Markdown table, one row each."""
     return markdown_table(
         ["paper's claim", "paper", "target", "measured", "reproduced"],
-        [
-            [
-                c.claim,
-                c.paper,
-                c.target,
-                c.measured,
-                "✓" if c.reproduced else ("✗" if c.has_data else "–"),
-            ]
-            for c in claims
-        ],
+        [[c.claim, c.paper, c.target, c.measured, c.mark] for c in claims],
     )
 
 
-def markdown(findings: Findings, figure_prefix: str = "") -> str:
-    """The experiment's page section: settings, table, figures, claims and notes."""
+def markdown(
+    findings: Findings,
+    figure_prefix: str = "",
+    fragile: dict[str, list[str]] | None = None,
+) -> str:
+    """The experiment's page section: settings, table, figures, claims and notes.
+
+    ``fragile``: the claims a sensitivity sweep made indeterminate, and the
+    numerical settings they flip under (``bcsr results --sensitivity``).
+    """
+    fragile = fragile or {}
     parts = [f"## {findings.title}", ""]
     if findings.settings:
         parts += [
@@ -116,7 +203,19 @@ def markdown(findings: Findings, figure_prefix: str = "") -> str:
         parts += [f"![{findings.experiment}]({figure_prefix}{figure})", ""]
     parts += [claims_table(findings.claims), ""]
     for claim in findings.claims:
-        if not claim.reproduced and claim.why_not and claim.has_data:
+        if claim.claim in fragile:
+            parts += [
+                f"- **Indeterminate: {claim.claim}.** It flips under "
+                f"{', '.join(fragile[claim.claim])} (Sensitivity): its result rests "
+                "on a numerical setting, so it is not counted as reproduced."
+            ]
+        elif claim.indeterminate:
+            parts += [
+                f"- **Indeterminate: {claim.claim}.** Its interval straddles the "
+                "target's edge, so it is not counted as reproduced; more trials "
+                "would tell. " + claim.why_not
+            ]
+        elif not claim.reproduced and claim.why_not and claim.has_data:
             parts += [f"- **Not reproduced: {claim.claim}.** {claim.why_not}"]
     for note in findings.notes:
         parts += [f"- {note}"]
@@ -160,14 +259,19 @@ def read(path: Path) -> Findings:
     raise ValueError(f"{path} is not an experiment's results.json ({problem})")
 
 
-_CLAIM_TYPES = {
+_CLAIM_TYPES: dict[str, type | tuple[type, ...]] = {
     "claim": str,
     "paper": str,
     "target": str,
     "measured": str,
     "reproduced": bool,
     "why_not": str,
+    "low": (int, float, type(None)),
+    "high": (int, float, type(None)),
+    "interval": str,
+    "status": str,
 }
+"""A claim's fields and their JSON types; an older file lacks the last four."""
 _FINDINGS_TYPES = {
     "experiment": str,
     "title": str,
@@ -207,8 +311,19 @@ def _shape_problem(data: Any) -> str | None:
         if not isinstance(claim, dict) or set(claim) - set(_CLAIM_TYPES):
             return "every claim must be an object of a claim's fields"
         for key, kind in _CLAIM_TYPES.items():
-            if key in claim and not isinstance(claim[key], kind):
-                return f"a claim's {key} must be a {kind.__name__}"
+            value = claim.get(key)
+            if key in claim and (
+                not isinstance(value, kind)
+                or (kind is not bool and isinstance(value, bool))
+            ):
+                expected = (
+                    "a number or null"
+                    if isinstance(kind, tuple)
+                    else (f"a {kind.__name__}")
+                )
+                return f"a claim's {key} must be {expected}"
+        if claim.get("status", "") not in ("", *STATUSES):
+            return f"a claim's status must be one of {', '.join(STATUSES)}"
     return None
 
 
@@ -218,8 +333,13 @@ def printed(findings: Findings) -> str:
         f"{findings.title}: {findings.reproduced} of {len(findings.claims)} "
         "claims reproduced"
     ]
+    if findings.indeterminate:
+        lines[0] += f", {findings.indeterminate} indeterminate"
     for c in findings.claims:
-        mark = "reproduced    " if c.reproduced else "NOT reproduced"
+        mark = {
+            REPRODUCED: "reproduced    ",
+            INDETERMINATE: "indeterminate ",
+        }.get(c.status, "NOT reproduced")
         if not c.has_data:
             mark = "no data       "
         lines.append(f"  {mark}  {c.claim}: {c.measured} (target {c.target})")

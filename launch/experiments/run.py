@@ -12,6 +12,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from bcsr.launch.experiments import load
+from bcsr.launch.experiments.intervals import NOT_REPRODUCED
 from bcsr.launch.experiments.report import NO_DATA, Findings, json_ready, write
 from bcsr.launch.experiments.runner import run_trials
 from bcsr.launch.experiments.trials import Outcome
@@ -63,7 +64,16 @@ def run_experiment(
     findings.failed_trials = sum(o.error is not None for o in outcomes)
     if all(o.error is not None for o in outcomes):  # nothing measured
         findings.claims = [
-            replace(claim, measured=NO_DATA, reproduced=False, why_not="")
+            replace(
+                claim,
+                measured=NO_DATA,
+                reproduced=False,
+                why_not="",
+                low=None,
+                high=None,
+                interval="",
+                status=NOT_REPRODUCED,
+            )
             for claim in findings.claims
         ]
     findings.settings = {

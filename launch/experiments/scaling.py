@@ -8,8 +8,17 @@ N), which §V-D says "can be employed to increase the robot's speed" when scaled
 
 from pathlib import Path
 
+import numpy as np
+
 from bcsr.launch.experiments import common
-from bcsr.launch.experiments.report import NO_DATA, Claim, Findings, mean_std
+from bcsr.launch.experiments.intervals import (
+    NOT_REPRODUCED,
+    all_of,
+    bootstrap,
+    judge,
+    ratio_of_means,
+)
+from bcsr.launch.experiments.report import NO_DATA, Findings, judged, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
 from bcsr.world.scenario import ScenarioOptions
 
@@ -68,6 +77,45 @@ def _velocities(
     }
 
 
+def _speeds(groups: dict[str, list[Outcome]], jammed: bool) -> dict[int, list[float]]:
+    """Each size's trials' mean velocities, soft or jammed."""
+    return {
+        group[0].trial.options.subunits: common.figure_values(group, "mean_speed_mps")
+        for group in groups.values()
+        if (group[0].trial.options.jam == "auto") == jammed
+    }
+
+
+def _largest_step(*by_size: np.ndarray) -> np.ndarray:
+    """Per resample, the largest v(next size) / v(size) over successive sizes."""
+    means = [values.mean(axis=1) for values in by_size]
+    if len(means) < 2:
+        return np.full(len(means[0]), np.nan)
+    return np.max([b / a for a, b in zip(means, means[1:], strict=False)], axis=0)
+
+
+def _least_gain(*pairs: np.ndarray) -> np.ndarray:
+    """Per resample, the least v(jammed) / v(soft) over (jammed, soft) pairs."""
+    gains = [
+        pairs[i].mean(axis=1) / pairs[i + 1].mean(axis=1)
+        for i in range(0, len(pairs), 2)
+    ]
+    return np.min(gains, axis=0)
+
+
+def _final_na(groups: dict[str, list[Outcome]], sizes: list[int]) -> float:
+    """The soft loops' mean final NA at these sizes (NaN if none ran)."""
+    return mean_std(
+        [
+            value
+            for n in sizes
+            for value in common.figure_values(
+                groups.get(_condition(n, False), []), "final_na"
+            )
+        ]
+    )[0]
+
+
 def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     """Velocity against N, its fall from the smallest to the largest loop."""
     velocity = _velocities(outcomes)
@@ -86,42 +134,57 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         for state, speeds in ((False, velocity), (True, jammed))
         for n in sorted(speeds)
     ]
+    soft_speeds = _speeds(groups, jammed=False)
+    jammed_speeds = _speeds(groups, jammed=True)
     compared = [n for n in JAMMED_SIZES if n in velocity and n in jammed]
-    faster = bool(compared) and all(jammed[n][0] > velocity[n][0] for n in compared)
     means = [velocity[n][0] for n in sizes]
-    falling = (
-        len(means) > 1
-        and means[-1] < means[0]
-        and all(
-            b <= a * (1.0 + LEVEL_TOLERANCE)
-            for a, b in zip(means, means[1:], strict=False)
-        )
-    )
+    by_size = [soft_speeds[n] for n in sizes]
+    # Never faster with N: the largest step up from one size to the next.
+    steepest = bootstrap(_largest_step, *by_size)
+    fall = bootstrap(ratio_of_means, *by_size[-1:], *by_size[:1])
     largest = sizes[-1] if sizes else 0
-    fall = common.ratio(means[-1], means[0]) if means else float("nan")
+    # Jamming pays where its least gain over the soft loop is above one.
+    gain = bootstrap(
+        _least_gain, *[a for n in compared for a in (jammed_speeds[n], soft_speeds[n])]
+    )
+    soft_na = _final_na(groups, [n for n in sizes if n > 12])
+    small_na = _final_na(groups, [12])
     claims = [
-        Claim(
+        judged(
             "mean velocity falls asymptotically as N grows",
             "asymptotic fall",
             f"never faster with N (±{LEVEL_TOLERANCE:.0%}), slower at the largest",
-            " > ".join(f"{100 * m:.2f}" for m in means) + " cm/s" if means else NO_DATA,
-            falling,
+            " > ".join(f"{100 * m:.2f}" for m in means)
+            + f" cm/s; largest v(next N) / v(N) {steepest.text()}, "
+            f"v({largest}) / v({sizes[0]}) {fall.text()}"
+            if len(means) > 1
+            else NO_DATA,
+            all_of(
+                judge(steepest, high=1.0 + LEVEL_TOLERANCE),
+                judge(fall, high=1.0, strict=True),
+            )
+            if len(means) > 1
+            else NOT_REPRODUCED,
+            steepest,
             "From N = 24 up the soft loop does not keep its alignment: after the "
-            "switch it sags back to about its circle (its NA ends near the circle's "
-            "0.63, against about 0.8 at N = 12), so every larger loop moves at about "
-            "a circle's speed and their order is not set by their size. A soft "
-            "circle of 96 pulls with the same share of its subunits as one of 24.",
+            "switch it sags back to about its circle (its NA ends at "
+            f"{soft_na:.2f} on average, near the circle's 0.63, against "
+            f"{small_na:.2f} at N = 12), so every larger "
+            "loop moves at about a circle's speed and their order is not set by "
+            "their size. A soft circle of 96 pulls with the same share of its "
+            "subunits as one of 24.",
         ),
-        Claim(
+        judged(
             f"about 35 % slower at 8× subunits (here N = {largest} vs {sizes[0]})"
             if sizes
             else "about 35 % slower at 8× subunits",
             "v(96) / v(12) ≈ 0.65",
             "v(96) / v(12) in [0.55, 0.75]",
-            f"{fall:.2f}",
-            bool(sizes)
-            and (sizes[0], largest) == (12, 96)
-            and common.within(fall, 0.55, 0.75),
+            fall.text(),
+            judge(fall, 0.55, 0.75)
+            if sizes and (sizes[0], largest) == (12, 96)
+            else NOT_REPRODUCED,
+            fall,
             "With --quick the largest loop is N = 48, so the 8× figure is not measured."
             if largest != 96
             else "The larger loop deforms more and turns fewer subunits into pullers "
@@ -129,7 +192,7 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             "bending stiffness the same per hinge at every size, so how much it "
             "deforms with N follows the hinge count only.",
         ),
-        Claim(
+        judged(
             "jamming speeds up the scaled-up robot",
             "jamming can increase the speed (§V-D)",
             "v(jammed) > v(soft) at N = 48 and 96",
@@ -137,8 +200,13 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
                 f"N = {n}: {100 * jammed[n][0]:.2f} vs {100 * velocity[n][0]:.2f} cm/s"
                 for n in compared
             )
-            or NO_DATA,
-            faster and len(compared) == len(JAMMED_SIZES),
+            + f"; least v(jammed) / v(soft) {gain.text()}"
+            if compared
+            else NO_DATA,
+            judge(gain, low=1.0, strict=True)
+            if len(compared) == len(JAMMED_SIZES)
+            else NOT_REPRODUCED,
+            gain,
             "With --quick only N = 48 is compared."
             if len(compared) < len(JAMMED_SIZES)
             else "Jammed, the loop keeps the shape it had at the switch and its "

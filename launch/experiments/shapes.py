@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from bcsr.launch.experiments import common
-from bcsr.launch.experiments.report import Claim, Findings, mean_std
+from bcsr.launch.experiments.intervals import bootstrap, judge, worst
+from bcsr.launch.experiments.report import Findings, judged, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
 from bcsr.world.coordinator.shapes import SHAPE_NAMES
 from bcsr.world.scenario import ScenarioOptions
@@ -38,14 +39,15 @@ def trials(count: int, first_seed: int, quick: bool, runtime: str) -> list[Trial
 def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     """Final RMS error and time of each shape."""
     groups = common.by_condition(outcomes)
-    rows, worst = [], {}
+    rows, worst_rms = [], {}
     for shape in SHAPE_NAMES:
         group = groups.get(shape, [])
         rms = common.figure_values(group, "final_shape_rms_m")
         rms_mean, rms_std = mean_std(rms)
         time_mean, time_std = mean_std([o.summary["time_s"] for o in group])
         settled = sum(bool(o.summary.get("reached")) for o in group)
-        worst[shape] = max(rms, default=float("nan"))
+        # In centimetres: the claim's figure is the worst trial's.
+        worst_rms[shape] = bootstrap(worst, [100 * value for value in rms])
         rows.append(
             [
                 shape,
@@ -58,12 +60,13 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             ]
         )
     claims = [
-        Claim(
+        judged(
             f"forms the {shape}",
             "formed (Fig 9)",
             f"final RMS error ≤ {100 * RMS_TARGET_M:.0f} cm in every trial",
-            f"worst {100 * worst[shape]:.1f} cm",
-            worst[shape] <= RMS_TARGET_M,
+            f"worst trial {worst_rms[shape].text(1, 'cm')}",
+            judge(worst_rms[shape], high=100 * RMS_TARGET_M),
+            worst_rms[shape],
             "Settled short of its places: eq (10)'s 2 cm deadband stops each "
             "subunit once its error along its heading is within 2 cm, and the part "
             "of its error across its heading no subunit can drive out.",

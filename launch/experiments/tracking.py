@@ -12,7 +12,16 @@ import numpy as np
 
 from bcsr.agents import paper
 from bcsr.launch.experiments import common
-from bcsr.launch.experiments.report import Claim, Findings, mean_std
+from bcsr.launch.experiments.intervals import (
+    all_of,
+    bootstrap,
+    difference_of_means,
+    judge,
+    mean,
+    ratio_of_means,
+    worst,
+)
+from bcsr.launch.experiments.report import Findings, judged, mean_std
 from bcsr.launch.experiments.trials import Outcome, Trial
 from bcsr.world.scenario import ScenarioOptions
 
@@ -70,13 +79,12 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     """Velocities by condition and runtime, NA settling, and the paper's claims."""
     local = common.by_condition(outcomes, "local")
     distributed = common.by_condition(outcomes, "distributed")
-    judged = distributed if runtime == "distributed" else local
+    judged_runs = distributed if runtime == "distributed" else local
     columns = ["condition", "trials", "reached", "mean velocity cm/s", "std cm/s"]
     columns += ["settled NA", "NA std (2nd half)"]
     if runtime == "distributed":
         columns += ["distributed: mean velocity cm/s", "distributed: reached"]
     rows = []
-    velocity = {}
     for condition in CONDITIONS:
         group = local.get(condition, [])
         v_mean, v_std = mean_std(common.figure_values(group, "mean_speed_mps"))
@@ -97,62 +105,79 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
                 sum(bool(o.summary.get("reached")) for o in remote),
             ]
         rows.append(row)
-        velocity[condition] = common.mean_of(
-            judged.get(condition, []), "mean_speed_mps"
+    speeds = {
+        condition: common.figure_values(
+            judged_runs.get(condition, []), "mean_speed_mps"
         )
-    align_ratio = common.ratio(velocity["alignment"], velocity["none"])
-    jam_ratio = common.ratio(velocity["alignment + jamming"], velocity["alignment"])
+        for condition in CONDITIONS
+    }
+    align_ratio = bootstrap(ratio_of_means, speeds["alignment"], speeds["none"])
+    jam_ratio = bootstrap(
+        ratio_of_means, speeds["alignment + jamming"], speeds["alignment"]
+    )
     desired = paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION
     aligned_na = [_settled(o) for o in local.get("alignment", [])]
     plain_na = [_settled(o) for o in local.get("none", [])]
-    na_error = max((abs(m - desired) for m, _ in aligned_na), default=float("nan"))
-    na_std_aligned = mean_std([s for _, s in aligned_na])[0]
-    na_std_plain = mean_std([s for _, s in plain_na])[0]
+    na_error = bootstrap(worst, [abs(m - desired) for m, _ in aligned_na])
+    na_std_aligned = [s for _, s in aligned_na]
+    na_std_plain = [s for _, s in plain_na]
+    plain_wander = bootstrap(mean, na_std_plain)
+    wander_above = bootstrap(difference_of_means, na_std_plain, na_std_aligned)
+    plain_settled = mean_std([m for m, _ in plain_na])[0]
     claims = [
-        Claim(
+        judged(
             "alignment raises mean velocity",
             "markedly",
             "v(align) / v(none) ≥ 1.2",
-            f"{align_ratio:.2f}",
-            align_ratio >= 1.2,
+            align_ratio.text(),
+            judge(align_ratio, low=1.2),
+            align_ratio,
         ),
-        Claim(
+        judged(
             "jamming adds about 20 %",
             "+20 %",
             "v(align + jam) / v(align) in [1.1, 1.35]",
-            f"{jam_ratio:.2f}",
-            common.within(jam_ratio, 1.1, 1.35),
+            jam_ratio.text(),
+            judge(jam_ratio, 1.1, 1.35),
+            jam_ratio,
             "Jamming lifts the soft membrane off the floor (12 × 0.12 N of drag, "
             "its own weight's friction) and keeps the aligned shape; in the model "
-            "that is worth the few per cent measured. The paper's +20 % says a soft "
-            "membrane loses more: it buckles out of the plane and lifts whegs off "
-            "the floor (§II-B). The model's band is planar: it bends at its joints "
-            "in the plane, with no height to buckle. (Its granules' shear while soft "
-            "is negligible: docs/physics.md.)",
+            f"that is worth the {100 * (jam_ratio.value - 1):+.0f} % measured. The "
+            "paper's +20 % says a soft membrane loses more: it buckles out of the "
+            "plane and lifts whegs off the floor (§II-B). The model's band is "
+            "planar: it bends at its joints in the plane, with no height to buckle. "
+            "(Its granules' shear while soft is negligible: docs/physics.md.)",
         ),
-        Claim(
+        judged(
             "NA settles at NA_desired with alignment",
             f"NA → {desired}",
             "|settled NA − NA_desired| ≤ 0.05",
-            f"largest |error| {na_error:.3f}",
-            na_error <= 0.05,
+            f"worst trial's |error| {na_error.text(3)}",
+            judge(na_error, high=0.05),
+            na_error,
         ),
-        Claim(
+        judged(
             "NA oscillates without alignment, settles with it",
             "oscillates without",
             f"NA std (2nd half) without ≥ {OSCILLATION_NA} and above with",
-            f"{na_std_plain:.4f} without, {na_std_aligned:.4f} with",
-            na_std_plain >= OSCILLATION_NA and na_std_plain > na_std_aligned,
+            f"{plain_wander.text(4)} without, "
+            f"{bootstrap(mean, na_std_aligned).text(4)} with; "
+            f"without − with {wander_above.text(4)}",
+            all_of(
+                judge(plain_wander, low=OSCILLATION_NA),
+                judge(wander_above, low=0.0, strict=True),
+            ),
+            plain_wander,
             "Without alignment the model's loop stays near its circle (NA about "
-            "0.63): its only disturbances are the whegs' ripple and the units' motor "
-            "spread (docs/physics.md). How far they move NA depends on the membrane "
-            "links' armature, a solver setting: over these five seeds the wander is "
-            "0.026 with 3 × 10⁻⁴ kg·m², 0.016 with the model's 1 × 10⁻³ and 0.014 "
-            "with 3 × 10⁻³ (one joint per span: 0.039), so this figure is partly "
-            "numerical; the armature was chosen on convergence alone, and below "
-            "1 × 10⁻³ the trajectory does not converge in the step. The real robot's "
-            "NA also wanders as subunits bounce out of the plane and slip, which the "
-            "model leaves out.",
+            f"{plain_settled:.2f}): its only disturbances are the whegs' ripple and "
+            "the units' motor spread (docs/physics.md). How far they move NA depends "
+            "on the membrane links' armature, a solver setting: over these five "
+            "seeds the wander is 0.026 with 3 × 10⁻⁴ kg·m², 0.016 with the model's "
+            "1 × 10⁻³ and 0.014 with 3 × 10⁻³ (one joint per span: 0.039), so this "
+            "figure is partly numerical; the armature was chosen on convergence "
+            "alone, and below 1 × 10⁻³ the trajectory does not converge in the "
+            "step. The real robot's NA also wanders as subunits bounce out of the "
+            "plane and slip, which the model leaves out.",
         ),
     ]
     notes = common.errors(outcomes)

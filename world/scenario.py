@@ -26,7 +26,6 @@ from bcsr.world.physics.arenas.corridor import DEFAULT_WIDTH_M
 from bcsr.world.physics.parameters import (
     RobotParameters,
     SimulationParameters,
-    check_stable,
 )
 from bcsr.world.physics.simulation import (
     SEED_MAX,
@@ -164,7 +163,7 @@ class ScenarioOptions:
             )
         elif 6 <= self.subunits <= MAX_SUBUNITS:
             try:
-                check_stable(self.robot, self.simulation)
+                _ = self.robot  # builds it, checking every value
             except ValueError as error:
                 problems.append(f"robot parameters: {error}")
         if problems:

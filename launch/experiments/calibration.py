@@ -11,7 +11,15 @@ with the same experiment code the results page uses, so a test can check that th
 declared value is what its point gives (within ``REFIT_TOLERANCE``).
 """
 
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from bcsr.launch.experiments import load
+from bcsr.launch.experiments.runner import run_trials
+from bcsr.launch.experiments.trials import Outcome
+from bcsr.world.physics.parameters import RobotParameters
 
 REFIT_TOLERANCE = 0.10
 """A refit lands within 10 % of the declared value (the trials' spread and the
@@ -37,10 +45,134 @@ class CalibrationPoint:
     """The paper's figure it was fitted to, with its place in the paper."""
     target: float
     """That figure as a number: what ``fit`` aims the experiment's measure at."""
+    numerator: str
+    """The condition whose mean speed is divided ..."""
+    denominator: str
+    """... by this condition's: the measure is that ratio (both points are ratios)."""
 
 
-CALIBRATION_POINTS: tuple[CalibrationPoint, ...] = ()
-"""The declared set (at most five behaviour points beyond §II-A and Fig 7)."""
+def mean_speed_ratio(outcomes: Sequence[Outcome], point: CalibrationPoint) -> float:
+    """The point's measure: the numerator condition's mean speed over the other's."""
+
+    def mean_speed(condition: str) -> float:
+        speeds = [
+            o.summary["mean_speed_mps"]
+            for o in outcomes
+            if o.condition == condition and o.error is None
+        ]
+        if not speeds:
+            raise RuntimeError(f"no trial of {condition!r} finished")
+        return float(np.mean(speeds))
+
+    return mean_speed(point.numerator) / mean_speed(point.denominator)
+
+
+def measure(
+    point: CalibrationPoint,
+    value: float,
+    trials: int = 5,
+    workers: int | None = None,
+) -> float:
+    """The point's measure with its parameter at ``value`` (everything else frozen).
+
+    Runs the point's experiment as ``bcsr experiment`` does, its two conditions only,
+    over ``trials`` seeds from 0.
+    """
+    module = load(point.experiment)
+    chosen = []
+    for trial in module.trials(trials, 0, False, "local"):
+        if trial.condition not in (point.numerator, point.denominator):
+            continue
+        robot_params = dict(trial.options.robot_params)
+        robot_params[point.parameter] = value
+        options = replace(trial.options, robot_params=robot_params)
+        chosen.append(replace(trial, options=options))
+    outcomes, interrupted = run_trials(
+        chosen, workers, label=f"{point.parameter} = {value:.4g}"
+    )
+    if interrupted:
+        raise KeyboardInterrupt
+    return mean_speed_ratio(outcomes, point)
+
+
+def fit(
+    point: CalibrationPoint,
+    bracket: tuple[float, float] | None = None,
+    trials: int = 5,
+    relative_width: float = 0.02,
+    workers: int | None = None,
+    on_step: Callable[[float, float], None] | None = None,
+) -> float:
+    """The parameter value at which the point's measure meets its target.
+
+    Bisection within ``bracket`` (the plausible range by default) until the bracket
+    is narrower than ``relative_width`` of its middle. The measure must move
+    monotonically across the bracket (each point's does: more weight carried is
+    slower, more soft drag makes jamming gain more); a bracket whose two ends both
+    miss on the same side is a wrong mechanism or range, and a ValueError says so.
+    ``on_step`` sees each (value, measure) as it is tried.
+    """
+    low, high = bracket or point.plausible
+
+    def error(value: float) -> float:
+        measured = measure(point, value, trials, workers)
+        if on_step is not None:
+            on_step(value, measured)
+        return measured - point.target
+
+    error_low, error_high = error(low), error(high)
+    if error_low * error_high > 0:
+        raise ValueError(
+            f"{point.parameter}: the measure misses {point.target} on the same side "
+            f"at both {low:.4g} and {high:.4g}: no value within them fits"
+        )
+    while high - low > relative_width * 0.5 * (high + low):
+        middle = 0.5 * (low + high)
+        error_middle = error(middle)
+        if error_middle * error_low > 0:
+            low, error_low = middle, error_middle
+        else:
+            high, error_high = middle, error_middle
+    # The value where the straight line between the last two ends meets the target.
+    return low + (high - low) * error_low / (error_low - error_high)
+
+
+STOWED_LOAD_SHARE = CalibrationPoint(
+    parameter="stowed_load_share",
+    value=RobotParameters.stowed_load_share,
+    plausible=(0.05, 1.0),
+    plausible_why="a share of a weight: within (0, 1]; 1 is a ring that takes no "
+    "weight off its stowed subunits",
+    experiment="failures",
+    claim="6 failed: about 40 % slower",
+    paper="§V-F: with six subunits failed, the average velocity is reduced by 40 %",
+    target=0.6,
+    numerator="6 failed",
+    denominator="0 failed",
+)
+"""λ: fitted before the soft membrane's share, which does not act on a jammed ring."""
+
+SOFT_MEMBRANE_LOAD_SHARE = CalibrationPoint(
+    parameter="soft_membrane_load_share",
+    value=RobotParameters.soft_membrane_load_share,
+    plausible=(0.0, 0.9),
+    plausible_why="a share of a subunit's weight: within [0, 1); 0 is a band that "
+    "drags with its own weight alone",
+    experiment="tracking",
+    claim="jamming adds about 20 %",
+    paper="§V-D: an additional 20 % improvement in the average velocity when "
+    "jamming is activated",
+    target=1.2,
+    numerator="alignment + jamming",
+    denominator="alignment",
+)
+
+CALIBRATION_POINTS: tuple[CalibrationPoint, ...] = (
+    STOWED_LOAD_SHARE,
+    SOFT_MEMBRANE_LOAD_SHARE,
+)
+"""The declared set (at most five behaviour points beyond §II-A and Fig 7), in the
+order they are fitted: each fit runs with the ones before it at their values."""
 
 
 def is_calibration(experiment: str, claim: str) -> bool:

@@ -21,14 +21,21 @@ The laws, in the subunit's frame (along its heading, across it):
 - **Vibrating (η = 0).** No stiction: the friction grows with the drift speed and
   tends to the kinetic f_k = 0.76 N (``regularised_friction_n``), in every direction
   and in spin.
-- **Failed.** The locked wheg's 1.6 N, regularised like a vibrating contact while
-  the ring around it is shaken by any vibrating subunit, plain Coulomb otherwise.
-- **Soft membrane.** While soft, the band drags on the floor with its own weight
-  (``soft_membrane_floor_friction``); jamming lifts it, in proportion to the jam
-  level. Each body carries the drag of the membrane it holds: a subunit its mount's,
-  a membrane link its own, in sliding and in spin (at the same mean lever arm as a
-  subunit's contact), regularised like a vibrating contact while any subunit
-  vibrates.
+- **Failed.** Its wheg stowed, its body slides at its unvibrated friction
+  (``failed_friction_n``), regularised like a vibrating contact while the ring around
+  it is shaken by any vibrating subunit, plain Coulomb otherwise.
+- **Jammed load share.** A jammed ring is a rigid frame that stands on its driving
+  whegs, which protrude below the bodies: while some wheg drives, a stowed subunit
+  (vibrating or failed) keeps only ``stowed_load_share`` of its weight on the floor,
+  and so of its friction, in proportion to the jam level.
+- **Soft membrane.** While soft, the band sags onto the floor between the mounts
+  and drags there with its own weight and the share of its subunits' weight it takes
+  as it buckles out of the plane (``soft_membrane_load_share``), at
+  ``soft_membrane_floor_friction``; jamming lifts it, in proportion to the jam level.
+  Each body carries the drag of the membrane it holds, a stowed subunit its mount's
+  and a membrane link its own, in sliding and in spin (at the same mean lever arm as
+  a subunit's contact), regularised like a vibrating contact while any subunit
+  vibrates. A driving subunit's wheg holds its own mount up.
 """
 
 import math
@@ -152,7 +159,11 @@ class FloorForces:
                 np.full(link_count, p.membrane_link_length_m / p.subunit_spacing_m),
             ]
         )
-        weight_n = share * p.membrane_mass_per_subunit_kg * STANDARD_GRAVITY_MPS2
+        pressing_kg = (
+            p.membrane_mass_per_subunit_kg
+            + p.soft_membrane_load_share * p.subunit_mass_kg
+        )
+        weight_n = share * pressing_kg * STANDARD_GRAVITY_MPS2
         self._membrane_drag_n = p.soft_membrane_floor_friction * weight_n
         self._link_mask = np.concatenate([np.zeros(n), np.ones(link_count)])
         # Each body's velocity at the end of the last step as the floor alone would
@@ -191,6 +202,7 @@ class FloorForces:
             ]
         )
         self._slide_n, self._spin_n = slide[modes], spin[modes]
+        self._stowed = ((modes == VIBRATING) | (modes == FAILED)).astype(float)
         self._slip_mps = np.tile(slip[modes], (2, 1))  # sliding, then spin
         self._driving_mask = self._driving.astype(float)
         self._modes_version += 1
@@ -204,17 +216,19 @@ class FloorForces:
         self._prepared = key
         self._per_mass = step_s / self._mass_kg
         self._spin_gain = step_s / self._moment_kgm2
-        drag_n = (1.0 - jam_level) * self._membrane_drag_n
-        self._dragging = jam_level < 1.0 and p.soft_membrane_floor_friction > 0.0
-        self._driving_drag_n = self._driving_mask * drag_n
+        # A driving wheg holds its own mount up: no drag there.
+        drag_n = (1.0 - jam_level) * self._membrane_drag_n * (1.0 - self._driving_mask)
+        # While jammed and standing on driving whegs, stowed subunits weigh less.
+        lifted = jam_level * (1.0 - p.stowed_load_share) if self._any_driving else 0.0
+        carried = 1.0 - lifted * self._stowed
         arm = p.friction_torque_arm_m
         # Sliding friction with the drag (one law along the velocity), and spin
         # friction as a force at the contact's mean lever arm: rows of one array, so
         # that one set of numpy calls solves both.
         self._level_n = np.stack(
             [
-                self._slide_n + (1.0 - self._driving_mask) * drag_n,
-                self._spin_n + self._link_mask * drag_n,
+                self._slide_n * carried + drag_n,
+                self._spin_n * carried + self._link_mask * drag_n,
             ]
         )
         self._level_step = self._level_n * np.stack(
@@ -261,19 +275,6 @@ class FloorForces:
         torque = np.copysign(friction[1] * self._arm_m, -free_spin)
 
         if self._any_driving:
-            if self._dragging:
-                # The driving subunits' share of the drag, explicit (gentle: drag /
-                # v_s × dt / m is 0.7, below 2) and folded into the wheg's implicit
-                # solve as a known force, so that their sum balances the load exactly
-                # in steady motion. (Two implicit solves one after the other would
-                # not: each would ignore the other's force, an error of drag × dt / m.)
-                # The same law, f v / (v + v_s), along −v̂: f v̂ v / (v + v_s).
-                drag = velocity * (
-                    self._driving_drag_n
-                    / (-np.abs(velocity) - self.parameters.vibration_slip_speed_mps)
-                )
-                force += drag
-                free = free + drag * self._per_mass
             force += self._wheg_forces(heading_rad, velocity, free)
 
         self._unloaded_velocity = velocity + force * self._per_mass

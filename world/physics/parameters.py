@@ -12,6 +12,11 @@ from bcsr.agents import paper
 
 STANDARD_GRAVITY_MPS2 = 9.81
 
+SUBUNIT_BODY_FRICTION = 0.3
+"""Kinetic friction of a subunit's plastic body on the paper-covered floor, not
+vibrating: a textbook 0.2-0.4 for plastics on paper (the same class as the
+membrane's polypropylene on paper)."""
+
 
 ZERO_ALLOWED = frozenset(
     {
@@ -19,10 +24,12 @@ ZERO_ALLOWED = frozenset(
         "soft_membrane_floor_friction",
         "membrane_links_per_span",
         "membrane_link_armature_kgm2",
+        "soft_membrane_load_share",
     }
 )
-"""Parameters that may be zero: identical motors, a membrane that never drags, the
-paper's one joint per span, links without a solver armature."""
+"""Parameters that may be zero: identical motors, a membrane that never drags (or
+drags with its own weight alone), the paper's one joint per span, links without a
+solver armature."""
 
 
 @dataclass(frozen=True)
@@ -43,14 +50,26 @@ class RobotParameters:
     on the same paper is taken to resist sideways at the same rate."""
     vibrating_friction_n: float = paper.VIBRATING_FRICTION_N
 
-    failed_friction_n: float = paper.WHEG_TRACTION_N
-    """A failed subunit (battery off) neither drives nor vibrates. Its geared motor is
-    not back-drivable, so its wheg stays where it stopped, locked, and its kinetic
-    friction is the grip the paper measured as 1.6 N: higher than the 0.76 N of
-    vibrating ("the inactive vibration motors of the failed subunits ... lead to higher
-    sliding friction", §V-F). It sits in a ring whose other subunits still vibrate, and
-    the ring carries their shaking to it, so its friction is regularised like theirs
-    (``vibration_slip_speed_mps``)."""
+    failed_friction_n: float = (
+        SUBUNIT_BODY_FRICTION * paper.SUBUNIT_MASS_KG * STANDARD_GRAVITY_MPS2
+    )
+    """A failed subunit (battery off) neither drives, vibrates nor pumps. Its wheg is
+    stowed, as every subunit's is when it does not drive (§II-A), and its body slides
+    on the floor without the vibration that lowers a lifter's friction: 0.3 × 0.35 kg ×
+    g = 1.03 N, above the vibrating 0.76 N as §V-F says ("the inactive vibration motors
+    of the failed subunits ... lead to higher sliding friction"). Its ring carries its
+    neighbours' shaking to it while any of them vibrates, so its friction is then
+    regularised like theirs (``vibration_slip_speed_mps``). Not the wheg's 1.6 N: that
+    is the grip of a wheg that is out, and a failed subunit's is in."""
+
+    stowed_load_share: float = 0.46
+    """Share of its weight a stowed subunit (vibrating or failed, its wheg retracted)
+    keeps on the floor while the ring is jammed and some wheg drives. A jammed ring is
+    a rigid frame, and its driving whegs protrude below the bodies, so it stands partly
+    on them and takes weight off its stowed subunits; soft, each subunit rests on its
+    own contact (share 1). Friction scales with the weight it presses. Fitted on one
+    calibration point, Fig 13's six failed (§V-F: "reduced by 40 %"); plausible within
+    (0, 1): a share. ``launch/experiments/calibration.py``."""
 
     vibration_slip_speed_mps: float = 0.005
     """The slip speed below which a vibrating contact's friction falls in proportion to
@@ -63,9 +82,19 @@ class RobotParameters:
     soft_membrane_floor_friction: float = 0.3
     """Coefficient of friction of the soft membrane's polypropylene on the paper-
     covered floor (PP on paper, a textbook 0.2-0.4). Soft, the band sags onto the floor
-    with its own weight (granules included) and drags; jammed, the subunits carry it
-    as a rigid beam (§II-B: a soft membrane "increas[es] the robot/surface friction";
-    §V-D: jamming helps "due to eliminating the robot's deformation")."""
+    and drags; jammed, the subunits carry it as a rigid beam (§II-B: a soft membrane
+    "increas[es] the robot/surface friction"; §V-D: jamming helps "due to eliminating
+    the robot's deformation")."""
+
+    soft_membrane_load_share: float = 0.74
+    """Share of a subunit's weight that the soft band, sagging and buckling out of the
+    plane, presses onto the floor between the mounts, besides its own weight (§II-B: a
+    soft membrane's out-of-plane deformation interferes "with the whegs by lifting
+    them from the surface, and increas[es] the robot/surface friction"). Jamming
+    removes it with the rest of the band's drag. Fitted on one calibration point, Fig
+    10's "additional 20 % improvement in the average velocity when jamming is
+    activated" (§V-D); plausible within [0, 1): a share of a weight.
+    ``launch/experiments/calibration.py``."""
 
     wheg_spokes: float = 6
     """A wheg is a six-spoke wheel-leg (§IV models it as six cylinders)."""
@@ -244,9 +273,7 @@ class SimulationParameters:
     """pymunk steps per control period: 25 ms steps.
 
     The floor's laws are applied velocity-implicitly (``floor.py``), so the step is
-    not bound by their steepness; only the driving subunits' soft-membrane drag is
-    explicit, stable while its slope × step / mass < 2 (1.5 here; ``check_stable``
-    refuses a step that breaks it). A 30 s tracking run's end point moves by
+    not bound by their steepness. A 30 s tracking run's end point moves by
     millimetres against steps of a sixteenth of the period (``tests/test_physics.py``
     checks the convergence). A six-spoke wheg's ripple at full speed lasts 6.7
     steps.
@@ -288,28 +315,3 @@ class SimulationParameters:
     def physics_step_s(self) -> float:
         """Duration of one pymunk step."""
         return self.control_period_s / self.physics_substeps
-
-
-def check_stable(robot: RobotParameters, simulation: SimulationParameters) -> None:
-    """Refuse a physics step too long for the explicit membrane drag (ValueError).
-
-    A driving subunit's soft-membrane drag (its mount's share) is applied explicitly:
-    stable while its slope at rest, drag / v_s, × step / mass stays below 2.
-    """
-    mass = robot.subunit_body_mass_kg
-    share = robot.subunit_mount_share
-    drag = (
-        robot.soft_membrane_floor_friction
-        * share
-        * robot.membrane_mass_per_subunit_kg
-        * STANDARD_GRAVITY_MPS2
-        / robot.vibration_slip_speed_mps
-        * simulation.physics_step_s
-        / mass
-    )
-    if drag >= 2.0:
-        raise ValueError(
-            f"physics step {simulation.physics_step_s:.4f} s is too long for the soft "
-            f"membrane's floor drag (stability {drag:.2f} must stay below 2): use more "
-            "physics_substeps, or a larger vibration_slip_speed_mps"
-        )

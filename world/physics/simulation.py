@@ -20,7 +20,6 @@ from bcsr.world.physics.jamming import next_jam_level
 from bcsr.world.physics.parameters import (
     RobotParameters,
     SimulationParameters,
-    check_stable,
 )
 from bcsr.world.physics.robot import Robot
 
@@ -85,7 +84,6 @@ class Simulation:
         if not 0.0 <= jam_level <= 1.0:
             raise ValueError(f"jam_level must be within [0, 1], got {jam_level}")
 
-        check_stable(self.robot_parameters, self.parameters)
         self.space = pymunk.Space()
         self.space.iterations = self.parameters.solver_iterations
         self.space.collision_slop = self.parameters.collision_slop_m

@@ -183,21 +183,19 @@ def _jammed_ring_speed_mps(headings_rad, failed, p: RobotParameters) -> float:
     that a jammed ring standing on its driving whegs leaves it. A jammed membrane is
     lifted: no drag.
     """
-    share = p.stowed_load_share
+    share, v_s = p.stowed_load_share, p.vibration_slip_speed_mps
 
     def net_n(v: float) -> float:
         total = 0.0
         for i, x in enumerate(headings_rad):
             along, across = abs(math.cos(x)), abs(math.sin(x))
             if i in failed:
-                total -= share * p.failed_friction_n * v / (v + p.vibration_slip_speed_mps)
+                total -= share * p.failed_friction_n * v / (v + v_s)
             elif math.cos(2 * x) >= -p.vibrating_friction_n / p.wheg_traction_n:
                 total += p.wheg_traction_n * along * (1 - v * along / p.wheg_speed_mps)
                 total -= p.wheg_traction_n / p.wheg_speed_mps * v * across**2
             else:
-                total -= (
-                    share * p.vibrating_friction_n * v / (v + p.vibration_slip_speed_mps)
-                )
+                total -= share * p.vibrating_friction_n * v / (v + v_s)
         return total
 
     low, high = 0.0, p.wheg_speed_mps
@@ -637,8 +635,7 @@ def test_the_soft_membrane_costs_its_floor_drag_and_jamming_removes_it() -> None
     p = RobotParameters()
     soft, jammed = _line_speed_mps(False), _line_speed_mps(True)
     pressing_n = 9.81 * (
-        p.membrane_mass_per_subunit_kg
-        + p.soft_membrane_load_share * p.subunit_mass_kg
+        p.membrane_mass_per_subunit_kg + p.soft_membrane_load_share * p.subunit_mass_kg
     )
     dragged_spans = 12 * (1 - p.subunit_mount_share) + 2 * p.subunit_mount_share
     drag_n = p.soft_membrane_floor_friction * pressing_n * dragged_spans

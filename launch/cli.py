@@ -163,6 +163,16 @@ def command_experiment(
 
     names = EXPERIMENTS if arguments.name == "all" else (arguments.name,)
     out = Path(arguments.out)
+    problem = _parameters_problem(arguments.robot_params, arguments.simulation_params)
+    if problem:
+        parser.error(problem)
+    if arguments.simulation_params and arguments.runtime == "distributed":
+        # The distributed trials hand bcsr launch the robot's file only
+        # (launch/experiments/procedures.py): say so rather than drop the settings.
+        parser.error(
+            "--simulation-params runs locally only: the distributed trials do not "
+            "pass it on to bcsr launch"
+        )
     plan = []
     for name in names:
         runtime = arguments.runtime
@@ -200,6 +210,8 @@ def command_experiment(
                     if runtime != arguments.runtime
                     else ()
                 ),
+                robot_params=arguments.robot_params,
+                simulation_params=arguments.simulation_params,
             )
         except PlanError as error:
             parser.error(str(error))
@@ -222,6 +234,19 @@ def command_experiment(
     if interrupted:
         return 130
     return 1 if failed else 0
+
+
+def _parameters_problem(
+    robot_params: dict[str, float], simulation_params: dict[str, float]
+) -> str | None:
+    """Why these parameter overrides are refused, or None (checked as a scenario)."""
+    from bcsr.world.scenario import ScenarioOptions
+
+    try:
+        ScenarioOptions(robot_params=robot_params, simulation_params=simulation_params)
+    except ValueError as error:
+        return f"--robot-params/--simulation-params: {error}"
+    return None
 
 
 def _unwritable(folder: Path, files: tuple[str, ...]) -> str | None:
@@ -406,6 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
         add_scenario_arguments,
         integer_in,
         positive,
+        robot_params_file,
     )
 
     add_scenario_arguments(sim)
@@ -428,7 +454,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run one of the paper's experiments (or 'all'): its trials in "
         "parallel worker processes, then a Markdown table, PNG figures and each of "
         "the paper's claims next to the measured value, marked reproduced or not. "
-        "Every experiment uses the same parameters (world/physics/parameters.py).",
+        "Every experiment uses the same parameters (world/physics/parameters.py), "
+        "unless --robot-params or --simulation-params say otherwise.",
     )
     experiment.add_argument("name", choices=(*EXPERIMENTS, "all"), help="experiment")
     experiment.add_argument(
@@ -474,6 +501,25 @@ def build_parser() -> argparse.ArgumentParser:
         default="experiments",
         help="where the report goes; with 'all', one folder per experiment "
         "(default: %(default)s)",
+    )
+    experiment.add_argument(
+        "--robot-params",
+        dest="robot_params",
+        type=robot_params_file,
+        default={},
+        metavar="FILE",
+        help="robot parameters (JSON or TOML, name = value) to run every trial "
+        "with instead of world/physics/parameters.py's, e.g. wheg_traction_n = "
+        "1.4; the report names them",
+    )
+    experiment.add_argument(
+        "--simulation-params",
+        dest="simulation_params",
+        type=robot_params_file,
+        default={},
+        metavar="FILE",
+        help="simulation parameters (the same format) to run every trial with, "
+        "e.g. solver_iterations = 50; local runtime only",
     )
     experiment.add_argument(
         "--json", action="store_true", help="print the findings as one JSON list"

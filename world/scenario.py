@@ -59,6 +59,15 @@ TUNABLE_ROBOT_PARAMETERS = tuple(
 )
 """The robot parameters a scenario may set (the count is ``subunits``)."""
 
+TUNABLE_SIMULATION_PARAMETERS = tuple(
+    f.name
+    for f in dataclasses.fields(SimulationParameters)
+    if f.name != "control_period_s"
+)
+"""The simulation parameters a scenario may set: how the physics is integrated. The
+control period is not one: the coordinator and the agents keep time by it too, and
+they read ``ScenarioOptions.simulation``."""
+
 
 @dataclass(frozen=True)
 class ScenarioOptions:
@@ -88,6 +97,10 @@ class ScenarioOptions:
     max_time_s: float = 300.0
     robot_params: Mapping[str, float] = field(default_factory=dict)
     """Robot parameters that differ from ``RobotParameters``' defaults, by name."""
+    simulation_params: Mapping[str, float] = field(default_factory=dict)
+    """Simulation parameters that differ from ``simulation``'s, by name
+    (``TUNABLE_SIMULATION_PARAMETERS``), for a study of the numerics such as a solver
+    setting halved; ``integration`` is ``simulation`` with them applied."""
     simulation: SimulationParameters = field(default_factory=SimulationParameters)
 
     def __post_init__(self) -> None:
@@ -154,6 +167,20 @@ class ScenarioOptions:
             problems.append(
                 f"NA_desired (na_desired) must be within (0, 1], got {self.na_desired}"
             )
+        unknown = sorted(
+            set(self.simulation_params) - set(TUNABLE_SIMULATION_PARAMETERS)
+        )
+        if unknown:
+            problems.append(
+                f"unknown simulation parameter{'s' if len(unknown) > 1 else ''} "
+                f"{', '.join(unknown)}; known: "
+                f"{', '.join(TUNABLE_SIMULATION_PARAMETERS)}"
+            )
+        else:
+            try:
+                _ = self.integration  # builds it, checking every value
+            except ValueError as error:
+                problems.append(f"simulation parameters: {error}")
         unknown = sorted(set(self.robot_params) - set(TUNABLE_ROBOT_PARAMETERS))
         if unknown:
             problems.append(
@@ -175,13 +202,33 @@ class ScenarioOptions:
         return RobotParameters(subunit_count=self.subunits, **self.robot_params)
 
     @property
+    def integration(self) -> SimulationParameters:
+        """How the physics is integrated: ``simulation`` with ``simulation_params``.
+
+        A whole-numbered setting (substeps, iterations) takes a whole number only, as
+        a float too (a TOML or JSON file gives 8.0 for 8). ValueError says what is
+        refused.
+        """
+        kinds = {f.name: f.type for f in dataclasses.fields(SimulationParameters)}
+        given: dict[str, float] = {}
+        for name, value in self.simulation_params.items():
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+            if kinds[name] is int:
+                if not float(value).is_integer():
+                    raise ValueError(f"{name} must be a whole number, got {value!r}")
+                value = int(value)
+            given[name] = value
+        return dataclasses.replace(self.simulation, **given)  # type: ignore[arg-type]
+
+    @property
     def rocking(self) -> bool:
         """Whether lifters rock: as asked, else on exactly in a corridor."""
         return self.arena == "corridor" if self.rock is None else self.rock
 
 
 def read_robot_params(path: str | Path) -> dict[str, float]:
-    """Robot parameters from a JSON or TOML file of ``name = value`` pairs.
+    """Robot (or simulation) parameters from a JSON or TOML file of ``name = value``.
 
     Raises ValueError naming the file and what is wrong with it; the names and values
     themselves are checked by ``ScenarioOptions``.
@@ -233,7 +280,7 @@ def build_simulation(options: ScenarioOptions) -> Simulation:
     """The simulation for ``options`` at its initial state (what the world owns)."""
     return Simulation(
         options.robot,
-        options.simulation,
+        options.integration,
         build_arena(options),
         start=options.start,
         rotation_rad=initial_rotation_rad(options.seed)

@@ -41,6 +41,7 @@ WORLD_FIELDS = (
     "rotation_deg",
     "max_time_s",
     "robot_params",
+    "simulation_params",
 )
 """What the world itself needs to know: the robot and its surroundings."""
 
@@ -152,7 +153,7 @@ def fraction(text: str) -> float:
 
 
 def robot_params_file(text: str) -> dict[str, float]:
-    """Parse ``--robot-params FILE`` (JSON or TOML) into parameter values."""
+    """Parse ``--robot-params FILE`` (or ``--simulation-params``, JSON or TOML)."""
     try:
         return read_robot_params(text)
     except ValueError as error:
@@ -239,6 +240,16 @@ def add_world_arguments(parser: argparse.ArgumentParser) -> None:
         help="robot parameters (JSON or TOML, name = value) that differ from "
         "the defaults of world/physics/parameters.py, e.g. wheg_traction_n = 1.4",
     )
+    world.add_argument(
+        "--simulation-params",
+        dest="simulation_params",
+        type=robot_params_file,
+        default={},
+        metavar="FILE",
+        help="simulation parameters (JSON or TOML, name = value) that differ from "
+        "SimulationParameters' defaults, e.g. solver_iterations = 50: a study of "
+        "the numerics (every one but control_period_s)",
+    )
 
 
 def add_task_arguments(parser: argparse.ArgumentParser) -> None:
@@ -318,14 +329,15 @@ def scenario_from_arguments(arguments: argparse.Namespace) -> ScenarioOptions:
 def scenario_argv(options: ScenarioOptions, fields: tuple[str, ...]) -> list[str]:
     """Flags that give these ``fields`` of ``options`` to another bcsr process.
 
-    Only what differs from the defaults is written. Robot parameters travel as a
-    JSON file's worth of text would not fit a flag: ``--robot-params`` is the caller's
-    to pass on (``bcsr launch`` passes its own file).
+    Only what differs from the defaults is written. Robot and simulation parameters
+    travel as files, as a JSON file's worth of text would not fit a flag:
+    ``robot_params_argv`` writes them, for the caller to pass on (``bcsr launch``
+    does).
     """
     flags: list[str] = []
     for name in fields:
         value = getattr(options, name)
-        if name == "robot_params" or value == getattr(DEFAULTS, name):
+        if name in _FILES or value == getattr(DEFAULTS, name):
             continue
         flag = _FLAGS.get(name, "--" + name.replace("_", "-"))
         if name == "rock":
@@ -345,15 +357,23 @@ def scenario_argv(options: ScenarioOptions, fields: tuple[str, ...]) -> list[str
 
 
 def robot_params_argv(options: ScenarioOptions, folder: Path) -> list[str]:
-    """``--robot-params FILE`` for ``options``' robot parameters (none if default).
+    """``--robot-params FILE`` and ``--simulation-params FILE`` for ``options``.
 
-    The file is written into ``folder`` for the processes to read.
+    Each only where its parameters differ from the defaults; the files are written
+    into ``folder`` for the processes to read.
     """
-    if not options.robot_params:
-        return []
-    path = Path(folder) / "robot_params.json"
-    path.write_text(json.dumps(dict(options.robot_params), indent=2) + "\n")
-    return ["--robot-params", str(path)]
+    argv = []
+    for name, flag in _FILES.items():
+        parameters = getattr(options, name)
+        if parameters:
+            path = Path(folder) / f"{name}.json"
+            path.write_text(json.dumps(dict(parameters), indent=2) + "\n")
+            argv += [flag, str(path)]
+    return argv
+
+
+_FILES = {"robot_params": "--robot-params", "simulation_params": "--simulation-params"}
+"""The fields that travel as files, and their flags."""
 
 
 _FLAGS = {

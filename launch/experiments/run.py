@@ -8,6 +8,7 @@ it measured.
 
 import json
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, replace
 from pathlib import Path
 
@@ -15,7 +16,7 @@ from bcsr.launch.experiments import load
 from bcsr.launch.experiments.intervals import NOT_REPRODUCED
 from bcsr.launch.experiments.report import NO_DATA, Findings, json_ready, write
 from bcsr.launch.experiments.runner import run_trials
-from bcsr.launch.experiments.trials import Outcome
+from bcsr.launch.experiments.trials import Outcome, Trial
 
 
 class PlanError(ValueError):
@@ -31,11 +32,15 @@ def run_experiment(
     runtime: str = "local",
     workers: int | None = None,
     notes: tuple[str, ...] = (),
+    robot_params: Mapping[str, float] | None = None,
+    simulation_params: Mapping[str, float] | None = None,
 ) -> tuple[Findings, bool]:
     """Run experiment ``name`` and write its report to ``out``, ``notes`` added.
 
-    Returns the findings and whether Ctrl-C cut the run short (the findings then
-    cover the trials that finished).
+    ``robot_params`` and ``simulation_params`` override those of every trial (as
+    ``ScenarioOptions`` takes them), for a study of how the claims depend on them;
+    the report's settings name them. Returns the findings and whether Ctrl-C cut the
+    run short (the findings then cover the trials that finished).
     """
     experiment = load(name)
     if runtime not in experiment.RUNTIMES:
@@ -45,7 +50,8 @@ def run_experiment(
         )
     try:
         planned = experiment.trials(trials, seed, quick, runtime)
-    except ValueError as error:  # a seed past the last, say
+        planned = _overridden(planned, robot_params or {}, simulation_params or {})
+    except ValueError as error:  # a seed past the last, an unstable step, say
         raise PlanError(f"experiment {name}: {error}") from None
     out.mkdir(parents=True, exist_ok=True)
     log_path = out / "outcomes.jsonl"
@@ -76,8 +82,10 @@ def run_experiment(
             )
             for claim in findings.claims
         ]
+    overrides = {**(robot_params or {}), **(simulation_params or {})}
     findings.settings = {
         **findings.settings,
+        **({"parameters changed": _listed(overrides)} if overrides else {}),
         "trials": trials,
         "first seed": seed,
         "quick": quick,
@@ -91,3 +99,32 @@ def run_experiment(
     findings.figures = experiment.figures(outcomes, findings, out)
     write(findings, out)
     return findings, interrupted
+
+
+def _overridden(
+    trials: list[Trial],
+    robot_params: Mapping[str, float],
+    simulation_params: Mapping[str, float],
+) -> list[Trial]:
+    """``trials`` with these parameters over their own (ValueError if refused)."""
+    if not robot_params and not simulation_params:
+        return trials
+    return [
+        replace(
+            trial,
+            options=replace(
+                trial.options,
+                robot_params={**trial.options.robot_params, **robot_params},
+                simulation_params={
+                    **trial.options.simulation_params,
+                    **simulation_params,
+                },
+            ),
+        )
+        for trial in trials
+    ]
+
+
+def _listed(parameters: Mapping[str, float]) -> str:
+    """``name = value, ...`` in the order given."""
+    return ", ".join(f"{name} = {value:g}" for name, value in parameters.items())

@@ -626,19 +626,20 @@ def _line_speed_mps(jammed: bool) -> float:
 def test_the_soft_membrane_costs_its_floor_drag_and_jamming_removes_it() -> None:
     """Soft, the band's drag slows a driven line; jammed, it is gone.
 
-    The band presses its own weight and ``soft_membrane_load_share`` of a subunit's
-    onto the floor per span, at μ_m, over its twelve spans' links and the two lifting
-    tips' mounts (a driving wheg holds its own mount up). The line's ten row subunits
-    drive along its normal (five pull, five push), each on its motor curve, slope
-    f_w / v_max. In steady motion the drag costs Δv = drag / Σ slope.
+    The band drags with its own weight at μ_m over its twelve spans' links and the two
+    lifting tips' mounts (a driving wheg holds its own mount up). The line's ten row
+    subunits drive along its normal (five pull, five push), each on its motor curve,
+    slope f_w / v_max. In steady motion the drag costs Δv = drag / Σ slope.
     """
     p = RobotParameters()
     soft, jammed = _line_speed_mps(False), _line_speed_mps(True)
-    pressing_n = 9.81 * (
-        p.membrane_mass_per_subunit_kg + p.soft_membrane_load_share * p.subunit_mass_kg
-    )
     dragged_spans = 12 * (1 - p.subunit_mount_share) + 2 * p.subunit_mount_share
-    drag_n = p.soft_membrane_floor_friction * pressing_n * dragged_spans
+    drag_n = (
+        p.soft_membrane_floor_friction
+        * p.membrane_mass_per_subunit_kg
+        * 9.81
+        * dragged_spans
+    )
     rows = 10  # the two tips face along the line and only slide sideways
     expected = drag_n / (rows * p.wheg_traction_n / p.wheg_speed_mps)
     assert jammed > soft

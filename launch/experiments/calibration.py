@@ -150,29 +150,58 @@ STOWED_LOAD_SHARE = CalibrationPoint(
     numerator="6 failed",
     denominator="0 failed",
 )
-"""λ: fitted before the soft membrane's share, which does not act on a jammed ring."""
 
-SOFT_MEMBRANE_LOAD_SHARE = CalibrationPoint(
-    parameter="soft_membrane_load_share",
-    value=RobotParameters.soft_membrane_load_share,
-    plausible=(0.0, 0.9),
-    plausible_why="a share of a subunit's weight: within [0, 1); 0 is a band that "
-    "drags with its own weight alone",
-    experiment="tracking",
-    claim="jamming adds about 20 %",
-    paper="§V-D: an additional 20 % improvement in the average velocity when "
-    "jamming is activated",
-    target=1.2,
-    numerator="alignment + jamming",
-    denominator="alignment",
-)
 
-CALIBRATION_POINTS: tuple[CalibrationPoint, ...] = (
-    STOWED_LOAD_SHARE,
-    SOFT_MEMBRANE_LOAD_SHARE,
-)
+CALIBRATION_POINTS: tuple[CalibrationPoint, ...] = (STOWED_LOAD_SHARE,)
 """The declared set (at most five behaviour points beyond §II-A and Fig 7), in the
 order they are fitted: each fit runs with the ones before it at their values."""
+
+
+@dataclass(frozen=True)
+class RejectedMechanism:
+    """A mechanism fitted on a calibration point and rejected by held-out data."""
+
+    mechanism: str
+    fitted_on: str
+    value: str
+    rejected_by: str
+
+
+REJECTED_MECHANISMS: tuple[RejectedMechanism, ...] = (
+    RejectedMechanism(
+        "one global vibration slip speed (lifters' friction falls with drift below it)",
+        "Fig 13, 2 failed (v/v0 = 0.73)",
+        "v_s = 6.45 cm/s",
+        "Fig 10: the alignment gain fell from 2.12 to 1.06 (target ≥ 1.2); and 6.45 "
+        "cm/s is twenty times what two coin motors shake a subunit at",
+    ),
+    RejectedMechanism(
+        "the load share λ also while soft (stowed subunits on a soft ring keep λ of "
+        "their weight)",
+        "Fig 13, 6 failed (v/v0 = 0.6)",
+        "λ = 0.28, with failed subunits at 1.6 N",
+        "Fig 10: the alignment gain fell from 2.12 to 1.12; and the soft failure run "
+        "(bcsr sim --align --fail 3,9, seed 2) kept only 0.51 of its speed",
+    ),
+    RejectedMechanism(
+        "the soft band presses a share σ of its subunits' weight onto the floor "
+        "(§II-B: it raises the robot/surface friction)",
+        "Fig 10, +20 % from jamming",
+        "σ = 0.74",
+        "Fig 8: every pull read 0 N (jammed ≥ 2× unjammed and ≥ 8 N missed); Fig 11: "
+        "v(96)/v(12) = 0.52 [0.49, 0.55] (target 0.55-0.75); Fig 10: no trial "
+        "without alignment arrived (0.40 cm/s)",
+    ),
+    RejectedMechanism(
+        "the soft band lifts the driving whegs (§II-B), taking a share of their "
+        "traction and grip",
+        "Fig 10, +20 % from jamming",
+        "none: the gain was 1.03 at a share of 0 and 1.01 at 0.4",
+        "its own calibration point: no share within [0, 0.4] reaches 1.2, so the "
+        "mechanism is not what Fig 10 measures",
+    ),
+)
+"""Rejected mechanisms, with what rejected them (``bcsr results`` lists them)."""
 
 
 def is_calibration(experiment: str, claim: str) -> bool:

@@ -29,9 +29,8 @@ The laws, in the subunit's frame (along its heading, across it):
   (vibrating or failed) keeps only ``stowed_load_share`` of its weight on the floor,
   and so of its friction, in proportion to the jam level.
 - **Soft membrane.** While soft, the band sags onto the floor between the mounts
-  and drags there with its own weight and the share of its subunits' weight it takes
-  as it buckles out of the plane (``soft_membrane_load_share``), at
-  ``soft_membrane_floor_friction``; jamming lifts it, in proportion to the jam level.
+  and drags there with its own weight (``soft_membrane_floor_friction``); jamming
+  lifts it, in proportion to the jam level.
   Each body carries the drag of the membrane it holds, a stowed subunit its mount's
   and a membrane link its own, in sliding and in spin (at the same mean lever arm as
   a subunit's contact), regularised like a vibrating contact while any subunit
@@ -159,11 +158,7 @@ class FloorForces:
                 np.full(link_count, p.membrane_link_length_m / p.subunit_spacing_m),
             ]
         )
-        pressing_kg = (
-            p.membrane_mass_per_subunit_kg
-            + p.soft_membrane_load_share * p.subunit_mass_kg
-        )
-        weight_n = share * pressing_kg * STANDARD_GRAVITY_MPS2
+        weight_n = share * p.membrane_mass_per_subunit_kg * STANDARD_GRAVITY_MPS2
         self._membrane_drag_n = p.soft_membrane_floor_friction * weight_n
         self._link_mask = np.concatenate([np.zeros(n), np.ones(link_count)])
         # Each body's velocity at the end of the last step as the floor alone would

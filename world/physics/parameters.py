@@ -24,12 +24,10 @@ ZERO_ALLOWED = frozenset(
         "soft_membrane_floor_friction",
         "membrane_links_per_span",
         "membrane_link_armature_kgm2",
-        "soft_membrane_load_share",
     }
 )
-"""Parameters that may be zero: identical motors, a membrane that never drags (or
-drags with its own weight alone), the paper's one joint per span, links without a
-solver armature."""
+"""Parameters that may be zero: identical motors, a membrane that never drags, the
+paper's one joint per span, links without a solver armature."""
 
 
 @dataclass(frozen=True)
@@ -85,16 +83,6 @@ class RobotParameters:
     and drags; jammed, the subunits carry it as a rigid beam (§II-B: a soft membrane
     "increas[es] the robot/surface friction"; §V-D: jamming helps "due to eliminating
     the robot's deformation")."""
-
-    soft_membrane_load_share: float = 0.74
-    """Share of a subunit's weight that the soft band, sagging and buckling out of the
-    plane, presses onto the floor between the mounts, besides its own weight (§II-B: a
-    soft membrane's out-of-plane deformation interferes "with the whegs by lifting
-    them from the surface, and increas[es] the robot/surface friction"). Jamming
-    removes it with the rest of the band's drag. Fitted on one calibration point, Fig
-    10's "additional 20 % improvement in the average velocity when jamming is
-    activated" (§V-D); plausible within [0, 1): a share of a weight.
-    ``launch/experiments/calibration.py``."""
 
     wheg_spokes: float = 6
     """A wheg is a six-spoke wheel-leg (§IV models it as six cylinders)."""

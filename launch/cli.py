@@ -249,6 +249,38 @@ def _parameters_problem(
     return None
 
 
+def command_sensitivity(
+    arguments: argparse.Namespace, parser: argparse.ArgumentParser
+) -> int:
+    """Run every experiment with each fitted parameter and numerical setting moved."""
+    from bcsr.launch.experiments.sensitivity import SweepError, run_sweep
+
+    out = Path(arguments.out)
+    problem = _unwritable(out, ("sweep.json",))
+    if problem:
+        parser.error(f"--out: {problem}")
+    try:
+        interrupted, failed = run_sweep(
+            out, arguments.trials, 0, arguments.quick, arguments.workers
+        )
+    except SweepError as error:
+        parser.error(str(error))
+    if failed:
+        print(
+            f"bcsr sensitivity: {failed} trial(s) failed to run; see the reports' "
+            "notes",
+            file=sys.stderr,
+        )
+    if interrupted:
+        print(
+            "bcsr sensitivity: interrupted; run the same command again to go on",
+            file=sys.stderr,
+        )
+        return 130
+    print(f"sweep: {out} (bcsr results --sensitivity {out} adds it to the page)")
+    return 1 if failed else 0
+
+
 def _unwritable(folder: Path, files: tuple[str, ...]) -> str | None:
     """Why ``folder`` cannot take these files, or None if it can (made if missing)."""
     existing = folder  # the folder, or the nearest of its parents that exists
@@ -277,8 +309,11 @@ def command_results(
     """Write the results page from experiments' outputs."""
     from bcsr.launch.experiments.results_page import write_results_page
 
+    sweep = None if arguments.sensitivity is None else Path(arguments.sensitivity)
     try:
-        path, dropped = write_results_page(Path(arguments.source), Path(arguments.out))
+        path, dropped = write_results_page(
+            Path(arguments.source), Path(arguments.out), sweep
+        )
     except ValueError as error:
         parser.error(str(error))
     for line in dropped:
@@ -526,6 +561,49 @@ def build_parser() -> argparse.ArgumentParser:
     )
     experiment.set_defaults(handler=command_experiment, parser=experiment)
 
+    sensitivity = commands.add_parser(
+        "sensitivity",
+        help="run every experiment again with each fitted parameter and numerical "
+        "setting moved",
+        description="Run every experiment (as 'bcsr experiment all' does, locally) "
+        "once with the frozen parameters and once per variant: each fitted "
+        "parameter of launch/experiments/calibration.py at ×0.75 and ×1.25, and "
+        "each numerical setting (collision_slop_m, physics_substeps, "
+        "solver_iterations, membrane_link_armature_kgm2) at half and double. Each "
+        "variant's reports go to DIR/<variant>/<experiment>/ as they finish; run "
+        "the same command again after Ctrl-C or a crash and it goes on where it "
+        "stopped. 'bcsr results --sensitivity DIR' then lists the claims that flip, "
+        "and shows a validation claim that flips under a numerical setting as "
+        "indeterminate.",
+    )
+    sensitivity.add_argument(
+        "--out",
+        metavar="DIR",
+        default="sensitivity",
+        help="where the runs go (default: %(default)s)",
+    )
+    sensitivity.add_argument(
+        "--trials",
+        type=integer_in(1, MAX_TRIALS),
+        default=5,
+        metavar="K",
+        help="trials per condition, 1 to 1000, as bcsr experiment (default: "
+        "%(default)s)",
+    )
+    sensitivity.add_argument(
+        "--quick",
+        action="store_true",
+        help="every experiment's --quick form: for a first look",
+    )
+    sensitivity.add_argument(
+        "--workers",
+        type=positive(int),
+        default=None,
+        metavar="W",
+        help="trials run side by side (default: one per core)",
+    )
+    sensitivity.set_defaults(handler=command_sensitivity, parser=sensitivity)
+
     results = commands.add_parser(
         "results",
         help="write docs/results.md from the experiments' outputs",
@@ -545,6 +623,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         default="docs/results.md",
         help="the page to write (default: %(default)s)",
+    )
+    results.add_argument(
+        "--sensitivity",
+        metavar="DIR",
+        default=None,
+        help="add a sweep's Sensitivity section ('bcsr sensitivity --out DIR'): "
+        "the claims that flip per variant; a validation claim that flips under a "
+        "numerical setting is shown indeterminate",
     )
     results.set_defaults(handler=command_results, parser=results)
 

@@ -1,13 +1,16 @@
-"""The results page's calibration and validation sections.
+"""The results page's calibration, validation and sensitivity sections, and the sweep.
 
-On fabricated findings: nothing is simulated, so each test takes well under a second.
+On fabricated findings and a stand-in for ``run_experiment``: nothing is simulated, so
+each test takes well under a second.
 """
 
+import json
 from types import SimpleNamespace
 
 import pytest
 
-from bcsr.launch.experiments import calibration
+from bcsr.launch import cli
+from bcsr.launch.experiments import calibration, sensitivity
 from bcsr.launch.experiments.intervals import (
     INDETERMINATE,
     NOT_REPRODUCED,
@@ -16,6 +19,7 @@ from bcsr.launch.experiments.intervals import (
 )
 from bcsr.launch.experiments.report import Findings, judged, write
 from bcsr.launch.experiments.results_page import write_results_page
+from bcsr.launch.experiments.run import PlanError
 
 FITTED_CLAIM = ("tracking", "jamming adds about 20 %")
 POINT = SimpleNamespace(
@@ -28,6 +32,12 @@ POINT = SimpleNamespace(
     paper="§V-D: 20 % faster jammed",
     target=1.2,
 )
+NAMES = ("tracking", "failures")
+
+
+@pytest.fixture(autouse=True)
+def no_rejected_mechanisms(monkeypatch):
+    monkeypatch.setattr(calibration, "REJECTED_MECHANISMS", (), raising=False)
 
 
 @pytest.fixture
@@ -126,3 +136,249 @@ def test_rejected_mechanisms_are_listed(one_point, monkeypatch, tmp_path) -> Non
     text = write_results_page(tmp_path / "experiments", tmp_path / "r.md")[0]
     assert "## Rejected mechanisms" in text.read_text()
     assert "| wheg slip | Fig 13 | 3.1 N | Fig 8 |" in text.read_text()
+
+
+class FakeRun:
+    """Stands in for run_experiment: writes findings whose claims a variant sets."""
+
+    def __init__(
+        self,
+        changes: dict[str, dict[str, dict[str, str]]] | None = None,
+        interrupt_at: int | None = None,
+        refuse: str = "",
+    ) -> None:
+        self.changes = changes or {}
+        self.interrupt_at = interrupt_at
+        self.refuse = refuse
+        self.calls: list[tuple[str, str]] = []
+
+    def __call__(self, name, trials, seed, quick, folder, runtime, workers,
+                 robot_params, simulation_params):  # fmt: skip
+        variant = folder.parent.name
+        self.calls.append((variant, name))
+        if variant == self.refuse:
+            raise PlanError(f"experiment {name}: physics step too long")
+        statuses = {**BASELINE[name], **self.changes.get(variant, {}).get(name, {})}
+        findings = _findings(name, statuses)
+        write(findings, folder)
+        interrupted = len(self.calls) == self.interrupt_at
+        return findings, interrupted
+
+
+FLIPS = {
+    # A validation claim flips under a numerical setting: shown indeterminate.
+    "solver_iterations-x0.5": {
+        "tracking": {"alignment raises mean velocity": NOT_REPRODUCED}
+    },
+    # The calibration point flips under one: listed, never demoted.
+    "collision_slop_m-x2": {"tracking": {"jamming adds about 20 %": NOT_REPRODUCED}},
+    # A validation claim flips under a fitted parameter's 25 %: listed only.
+    "wheg_traction_n-x1.25": {"failures": {"6 failed: about 40 % slower": REPRODUCED}},
+    # Reproduced to indeterminate counts as a flip; indeterminate to not does not.
+    "physics_substeps-x2": {
+        "tracking": {
+            "alignment raises mean velocity": INDETERMINATE,
+            "NA oscillates without alignment, settles with it": NOT_REPRODUCED,
+        }
+    },
+}
+
+
+def _sweep(tmp_path, run: FakeRun) -> tuple[bool, int]:
+    return sensitivity.run_sweep(
+        tmp_path / "sweep", 2, 0, True, names=NAMES, run=run, say=lambda line: None
+    )
+
+
+def test_the_variants_are_the_fitted_and_the_numerical_ones(one_point) -> None:
+    planned = {v.name: v for v in sensitivity.variants()}
+    assert list(planned)[0] == "baseline"
+    assert planned["wheg_traction_n-x0.75"].robot_params == {
+        "wheg_traction_n": pytest.approx(1.2)
+    }
+    assert planned["wheg_traction_n-x0.75"].kind == "fitted"
+    half = planned["solver_iterations-x0.5"]
+    assert half.kind == "numerical" and half.simulation_params == {
+        "solver_iterations": 13.0  # half of 25, rounded half up: a whole number
+    }
+    assert planned["membrane_link_armature_kgm2-x2"].robot_params == {
+        "membrane_link_armature_kgm2": pytest.approx(2 * frozen_armature())
+    }
+    assert len(planned) == 1 + 2 + 2 * len(sensitivity.NUMERICAL_SETTINGS)
+
+
+def frozen_armature() -> float:
+    from bcsr.world.physics.parameters import RobotParameters
+
+    return RobotParameters().membrane_link_armature_kgm2
+
+
+def test_flips_are_found_and_numerical_ones_demote_validation(
+    one_point, tmp_path
+) -> None:
+    run = FakeRun(FLIPS)
+    assert _sweep(tmp_path, run) == (False, 0)
+    sweep = sensitivity.read_sweep(tmp_path / "sweep")
+    by_name = {r.variant.name: r for r in sweep.runs}
+    flipped = {
+        name: [(e, b.claim, b.mark, a.mark) for e, b, a in
+               sensitivity.flips(sweep.baseline, by_name[name])]
+        for name in by_name
+    }  # fmt: skip
+    assert flipped["solver_iterations-x0.5"] == [
+        ("tracking", "alignment raises mean velocity", "✓", "✗")
+    ]
+    assert flipped["physics_substeps-x2"] == [
+        ("tracking", "alignment raises mean velocity", "✓", "≈")
+    ]
+    assert flipped["wheg_traction_n-x1.25"] == [
+        ("failures", "6 failed: about 40 % slower", "✗", "✓")
+    ]
+    assert flipped["wheg_traction_n-x0.75"] == [] == flipped["baseline"]
+    assert sensitivity.fragile(sweep) == {
+        ("tracking", "alignment raises mean velocity"): [
+            "physics_substeps × 2",
+            "solver_iterations × 0.5",
+        ]
+    }
+    _write_experiments(tmp_path / "experiments")
+    page, _ = write_results_page(
+        tmp_path / "experiments", tmp_path / "r.md", tmp_path / "sweep"
+    )
+    text = page.read_text()
+    # The demoted claim no longer counts: 1 of 4, with 2 indeterminate.
+    assert (
+        "**1 of 4 claims reproduced** (1 calibration point, hit by construction; "
+        "0 of 3 validation claims predicted; 2 indeterminate)"
+    ) in text
+    validation_part = text.split("## Validation")[1].split("\n## ")[0]
+    assert (
+        "| alignment raises mean velocity | paper | 1.30 [1.25, 1.35] | ≈ flips under "
+        "physics_substeps × 2, solver_iterations × 0.5 |"
+    ) in validation_part
+    assert "| 6 failed: about 40 % slower | paper | 1.00 [0.95, 1.05] | ✗ |" in (
+        validation_part
+    )  # flipped under a fitted parameter only: not demoted
+    assert (
+        "**Indeterminate: alignment raises mean velocity.** It flips under "
+        "physics_substeps × 2, solver_iterations × 0.5 (Sensitivity)"
+    ) in text
+    section = text.split("## Sensitivity")[1].split("\n## ")[0]
+    assert (
+        "| solver_iterations × 0.5 | numerical | 13 (frozen 25) | tracking: "
+        "alignment raises mean velocity (✓ → ✗) | – |"
+    ) in section
+    assert (
+        "| collision_slop_m × 2 | numerical | 0.002 (frozen 0.001) | tracking: "
+        "jamming adds about 20 % (✓ → ✗) | – |"
+    ) in section
+    assert "| wheg_traction_n × 0.75 | fitted | 1.2 (frozen 1.6) | none | – |" in (
+        section
+    )
+    # The calibration point flipped under a numerical setting and still counts.
+    assert "1.30 [1.25, 1.35] | ✓ |" in text.split("## Calibration")[1]
+
+
+def test_a_rerun_skips_what_is_done_and_goes_on_after_an_interruption(
+    one_point, tmp_path
+) -> None:
+    first = FakeRun(interrupt_at=5)
+    assert _sweep(tmp_path, first) == (True, 0)
+    assert len(first.calls) == 5
+    second = FakeRun()
+    assert _sweep(tmp_path, second) == (False, 0)
+    # The interrupted experiment runs again, the four done before do not.
+    assert second.calls[0] == first.calls[-1]
+    assert not set(first.calls[:-1]) & set(second.calls)
+    assert len(first.calls) - 1 + len(second.calls) == 2 * len(sensitivity.variants())
+    third = FakeRun()
+    assert _sweep(tmp_path, third) == (False, 0) and third.calls == []
+    for variant in sensitivity.variants():
+        for name in NAMES:
+            assert (tmp_path / "sweep" / variant.name / name / "results.json").exists()
+
+
+def test_a_rerun_with_other_settings_is_refused(one_point, tmp_path) -> None:
+    _sweep(tmp_path, FakeRun())
+    with pytest.raises(sensitivity.SweepError, match="--trials 2 --quick, not"):
+        sensitivity.run_sweep(tmp_path / "sweep", 5, 0, True, names=NAMES,
+                              run=FakeRun(), say=lambda line: None)  # fmt: skip
+
+
+def test_a_refitted_value_runs_again(one_point, monkeypatch, tmp_path) -> None:
+    _sweep(tmp_path, FakeRun())
+    frozen = sensitivity._frozen_value
+
+    def refitted(parameter: str) -> tuple[float, bool, bool]:
+        value, robot, whole = frozen(parameter)
+        return (1.5 if parameter == "wheg_traction_n" else value), robot, whole
+
+    monkeypatch.setattr(sensitivity, "_frozen_value", refitted)
+    again = FakeRun()
+    _sweep(tmp_path, again)
+    # Same folders, other values: those run again; the rest (the baseline too,
+    # which moves nothing) are done.
+    assert {variant for variant, _ in again.calls} == {
+        "wheg_traction_n-x0.75",
+        "wheg_traction_n-x1.25",
+    }
+
+
+def test_a_refused_variant_is_recorded_and_shown(one_point, tmp_path) -> None:
+    _sweep(tmp_path, FakeRun(refuse="physics_substeps-x0.5"))
+    sweep = sensitivity.read_sweep(tmp_path / "sweep")
+    refused = next(r for r in sweep.runs if r.variant.name == "physics_substeps-x0.5")
+    assert set(refused.refused) == set(NAMES) and refused.findings == {}
+    again = FakeRun(refuse="physics_substeps-x0.5")
+    _sweep(tmp_path, again)
+    assert again.calls == []  # refused once is refused: not tried again
+    _write_experiments(tmp_path / "experiments")
+    text = write_results_page(
+        tmp_path / "experiments", tmp_path / "r.md", tmp_path / "sweep"
+    )[0].read_text()
+    assert "refused (tracking, failures): physics step too long" in text
+
+
+def test_a_folder_that_is_no_sweep_is_refused(tmp_path) -> None:
+    with pytest.raises(sensitivity.SweepError, match="not a sensitivity sweep"):
+        sensitivity.read_sweep(tmp_path)
+
+
+def _exit_status(argv: list[str], capsys) -> tuple[int, str]:
+    with pytest.raises(SystemExit) as exited:
+        cli.main(argv)
+    return exited.value.code, capsys.readouterr().err
+
+
+def test_bad_sensitivity_and_parameter_input_exits_2(tmp_path, capsys) -> None:
+    a_file = tmp_path / "a-file"
+    a_file.write_text("")
+    unknown = tmp_path / "unknown.toml"
+    unknown.write_text("solver_iteration = 10\n")
+    fractional = tmp_path / "fractional.json"
+    fractional.write_text('{"physics_substeps": 2.5}')
+    valid = tmp_path / "valid.json"
+    valid.write_text('{"solver_iterations": 30}')
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "sweep.json").write_text(
+        json.dumps({"settings": {"trials": 5, "first seed": 0, "quick": False}})
+    )
+    for argv, message in (
+        (["sensitivity", "--trials", "0"], "--trials"),
+        (["sensitivity", "--workers", "0"], "--workers"),
+        (["sensitivity", "--out", str(a_file)], "is a file"),
+        (["sensitivity", "--out", str(other), "--quick"], "holds a sweep with"),
+        (["results", "--from", str(tmp_path), "--sensitivity", str(tmp_path)],
+         "not a sensitivity sweep"),
+        (["experiment", "shapes", "--simulation-params", str(unknown)],
+         "unknown simulation parameter solver_iteration; known: physics_substeps"),
+        (["experiment", "shapes", "--simulation-params", str(fractional)],
+         "physics_substeps must be a whole number"),
+        (["experiment", "shapes", "--robot-params", str(tmp_path / "none.json")],
+         "cannot read"),
+        (["experiment", "failures", "--runtime", "distributed",
+          "--simulation-params", str(valid)], "--simulation-params runs locally"),
+    ):  # fmt: skip
+        status, stderr = _exit_status(argv, capsys)
+        assert status == 2 and message in stderr, (argv, stderr)

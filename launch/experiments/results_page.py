@@ -3,15 +3,21 @@
 Reads ``SOURCE/<experiment>/results.json`` as ``bcsr experiment all --out SOURCE``
 writes them, copies their figures next to the page, and writes the page: the headline
 count, the calibration points (hit by construction) apart from the validation claims
-(predicted), the mechanisms the calibration rejected, then each experiment's table,
-figures, claims and reasons.
+(predicted), the mechanisms the calibration rejected, the sensitivity sweep if one is
+given (``bcsr sensitivity``), then each experiment's table, figures, claims and
+reasons.
 """
 
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
-from bcsr.launch.experiments import EXPERIMENTS, calibration, load
-from bcsr.launch.experiments.intervals import CONFIDENCE, RESAMPLES
+from bcsr.launch.experiments import EXPERIMENTS, calibration, load, sensitivity
+from bcsr.launch.experiments.intervals import (
+    CONFIDENCE,
+    INDETERMINATE,
+    RESAMPLES,
+)
 from bcsr.launch.experiments.report import (
     Claim,
     Findings,
@@ -22,15 +28,19 @@ from bcsr.launch.experiments.report import (
 )
 
 
-def write_results_page(source: Path, out: Path) -> tuple[Path, list[str]]:
-    """Write the results page ``out`` from ``source``.
+def write_results_page(
+    source: Path, out: Path, sweep_folder: Path | None = None
+) -> tuple[Path, list[str]]:
+    """Write the results page ``out`` from ``source`` (and a sweep in ``sweep_folder``).
 
     Returns its path and a line for each input it had to leave out (an unreadable
     ``results.json``, a missing figure), which the page lists too. ValueError if
-    ``out`` cannot be written or nothing under ``source`` can be read.
+    ``out`` cannot be written, nothing under ``source`` can be read, or
+    ``sweep_folder`` is not a sensitivity sweep.
     """
     if out.is_dir():
         raise ValueError(f"{out} is a folder; --out names the page's file")
+    sweep = None if sweep_folder is None else sensitivity.read_sweep(sweep_folder)
     found, missing, dropped = read_findings(source)
     if not found:
         raise ValueError(
@@ -39,6 +49,8 @@ def write_results_page(source: Path, out: Path) -> tuple[Path, list[str]]:
             + "".join(f"; {line}" for line in dropped)
         )
     _copy_figures(found, source, out.parent / "results", dropped)
+    fragile = {} if sweep is None else sensitivity.fragile(sweep)
+    found = [_demoted(findings, fragile) for findings in found]
     distributed = any(f.settings.get("runtime") == "distributed" for f in found)
     runtime_flag = " --runtime distributed" if distributed else ""
     page = [
@@ -49,7 +61,12 @@ def write_results_page(source: Path, out: Path) -> tuple[Path, list[str]]:
         "",
         "```",
         f"bcsr experiment all{runtime_flag} --out experiments && "
-        "bcsr results --from experiments",
+        + (
+            "bcsr sensitivity --out sensitivity && bcsr results --from experiments "
+            "--sensitivity sensitivity"
+            if sweep is not None
+            else "bcsr results --from experiments"
+        ),
         "```",
         "",
         headline(found),
@@ -71,14 +88,19 @@ def write_results_page(source: Path, out: Path) -> tuple[Path, list[str]]:
         "section says which physical effect the model lacks.",
         "",
         *calibration_section(found, dropped),
-        *validation_section(found),
+        *validation_section(found, fragile),
         *rejected_section(),
     ]
+    if sweep is not None:
+        page += sensitivity.page_section(sweep)
     if missing:
         page += [f"Not run: {', '.join(missing)}.", ""]
     page += [f"- {line}" for line in dropped] + ([""] if dropped else [])
     for findings in found:
-        page += [markdown(findings, figure_prefix="results/"), ""]
+        page += [
+            markdown(findings, "results/", _flips_under(findings, fragile)),
+            "",
+        ]
     try:
         out.write_text("\n".join(page).rstrip() + "\n")
     except OSError as error:
@@ -126,6 +148,31 @@ def _copy_figures(
             shutil.copyfile(picture, figures / picture.name)
             kept.append(picture.name)
         findings.figures = kept
+
+
+def _demoted(findings: Findings, fragile: dict[tuple[str, str], list[str]]) -> Findings:
+    """``findings`` with each claim that flips under a numerical setting indeterminate.
+
+    Its result rests on the numerics, so it does not count, whichever way it went.
+    """
+    claims = [
+        replace(claim, reproduced=False, status=INDETERMINATE)
+        if (findings.experiment, claim.claim) in fragile
+        else claim
+        for claim in findings.claims
+    ]
+    return replace(findings, claims=claims)
+
+
+def _flips_under(
+    findings: Findings, fragile: dict[tuple[str, str], list[str]]
+) -> dict[str, list[str]]:
+    """The numerical settings each of ``findings``' claims flips under."""
+    return {
+        claim: variants
+        for (experiment, claim), variants in fragile.items()
+        if experiment == findings.experiment
+    }
 
 
 def _is_calibration(findings: Findings, claim: Claim) -> bool:
@@ -187,10 +234,24 @@ def calibration_section(found: list[Findings], dropped: list[str]) -> list[str]:
     return ["## Calibration", "", markdown_table(columns, rows), ""]
 
 
-def validation_section(found: list[Findings]) -> list[str]:
-    """Every other claim: what the frozen parameters predict, judged."""
+def validation_section(
+    found: list[Findings], fragile: dict[tuple[str, str], list[str]]
+) -> list[str]:
+    """Every other claim: what the frozen parameters predict, judged.
+
+    A claim in ``fragile`` says the numerical settings it flips under by its mark.
+    """
+
+    def mark(findings: Findings, claim: Claim) -> str:
+        variants = fragile.get((findings.experiment, claim.claim))
+        return (
+            f"{claim.mark} flips under {', '.join(variants)}"
+            if variants
+            else (claim.mark)
+        )
+
     rows = [
-        [load(f.experiment).TITLE, c.claim, c.paper, c.measured, c.mark]
+        [load(f.experiment).TITLE, c.claim, c.paper, c.measured, mark(f, c)]
         for f in found
         for c in f.claims
         if not _is_calibration(f, c)

@@ -117,9 +117,10 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         "over the first few centimetres (§V-A). And the jammed C yields span by "
         "span when a span's bending moment reaches its clutches' limit (the drops "
         "in its curves), instead of packing along the whole band. The reading is "
-        "nearly converged in the contact tolerance: the ratio is 2.7, 3.0, 2.4, 2.3 "
-        "and 2.4× at a collision slop of 0.5, 1, 3, 10 and 100 mm, and 3, 3, 2, 3 "
-        "and 3 of 5 trials stiffen (docs/physics.md, Jamming)."
+        "nearly converged in the contact tolerance: the ratio is 2.7, "
+        f"{ratio.value:.1f}, 2.4, 2.3 and 2.4× at a collision slop of 0.5, 1, 3, 10 "
+        "and 100 mm, and 3, 3, 2, 3 and 3 of 5 trials stiffen (docs/physics.md, "
+        "Jamming)."
     )
     claims = [
         judged(

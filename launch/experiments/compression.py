@@ -106,21 +106,15 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
     )[0]
     # Why the model's jammed C misses, if it does (docs/physics.md, Jamming).
     yields = (
-        "Two things in the model lower the ratio. The unjammed C meets the plates "
-        "with its unpowered subunits' floor friction at once: its curve rises to "
-        f"about {first_step_n:.1f} N within the first 2 cm and then rises only "
-        "mildly (passive "
-        "jamming, docs/physics.md), the first step being the locked whegs "
-        "(1.6 N each) of the subunits the plates push (with 0.8 N whegs the plateau "
-        "falls from 3.2 to 1.9 N in one trial), and that first step counts "
-        "in its average stiffness, where the paper's soft robot gives little force "
-        "over the first few centimetres (§V-A). And the jammed C yields span by "
-        "span when a span's bending moment reaches its clutches' limit (the drops "
-        "in its curves), instead of packing along the whole band. The reading is "
-        "nearly converged in the contact tolerance: the ratio is 2.7, "
-        f"{ratio.value:.1f}, 2.4, 2.3 and 2.4× at a collision slop of 0.5, 1, 3, 10 "
-        "and 100 mm, and 3, 3, 2, 3 and 3 of 5 trials stiffen (docs/physics.md, "
-        "Jamming)."
+        "The ratio's interval is wide because the jammed C yields span by span "
+        "when a span's bending moment reaches its clutches' limit (the drops in "
+        "its curves), instead of packing along the whole band, and where the "
+        "first span yields varies from trial to trial. The unjammed C meets the "
+        "plates with its unpowered subunits' floor friction at once: its curve "
+        f"rises to about {first_step_n:.1f} N within the first 2 cm (each failed "
+        "subunit's stowed body slides at 1.03 N) and then only mildly (passive "
+        "jamming, docs/physics.md), where the paper's soft robot gives little force "
+        "over the first few centimetres (§V-A)."
     )
     claims = [
         judged(

@@ -140,13 +140,16 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             jam_ratio.text(),
             judge(jam_ratio, 1.1, 1.35),
             jam_ratio,
-            "Jamming lifts the soft membrane off the floor (12 × 0.12 N of drag, "
-            "its own weight's friction) and keeps the aligned shape; in the model "
-            f"that is worth the {100 * (jam_ratio.value - 1):+.0f} % measured. The "
-            "paper's +20 % says a soft membrane loses more: it buckles out of the "
-            "plane and lifts whegs off the floor (§II-B). The model's band is "
-            "planar: it bends at its joints in the plane, with no height to buckle. "
-            "(Its granules' shear while soft is negligible: docs/physics.md.)",
+            "Jamming lifts the soft membrane off the floor (its own weight's "
+            "friction, about 1 N over the loop) and keeps the aligned shape; in the "
+            f"model that is worth the {100 * (jam_ratio.value - 1):+.0f} % measured. "
+            "The paper's +20 % says a soft membrane loses more: it buckles out of "
+            "the plane, lifts whegs off the floor and raises the robot/surface "
+            "friction (§II-B). Both were tried as a soft-state loss fitted on this "
+            "point and rejected (docs/physics.md, Calibration): a band pressing "
+            "0.74 of a subunit's weight onto the floor broke Fig 8 and Fig 11, and "
+            "no share of lifted whegs gives the +20 %. The model's band is planar, "
+            "with no height to buckle.",
         ),
         judged(
             "NA settles at NA_desired with alignment",

@@ -131,7 +131,7 @@ def test_robot_params_reach_the_physics(tmp_path):
         ({"wheg_traction_n": -1.0}, "wheg_traction_n must be a positive number"),
         ({"subunit_count": 8}, "the count is subunits"),
         ({"subunit_radius_m": 0.2}, "wider than their spacing"),
-        ({"soft_membrane_floor_friction": 1.0}, "too long for the soft membrane"),
+        ({"stowed_load_share": -0.1}, "stowed_load_share must be a positive number"),
         ({"motor_variation": 0.7}, "motor_variation must stay below 0.5"),
         ({"wheg_spokes": 4.5}, "wheg_spokes must be a whole number"),
     ],

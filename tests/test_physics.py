@@ -629,7 +629,8 @@ def test_the_soft_membrane_costs_its_floor_drag_and_jamming_removes_it() -> None
     The band drags with its own weight at μ_m over its twelve spans' links and the two
     lifting tips' mounts (a driving wheg holds its own mount up). The line's ten row
     subunits drive along its normal (five pull, five push), each on its motor curve,
-    slope f_w / v_max. In steady motion the drag costs Δv = drag / Σ slope.
+    slope f_w / v_max. In steady motion the drag, and the tips' friction that the
+    jammed ring takes off them, cost Δv = force / Σ slope.
     """
     p = RobotParameters()
     soft, jammed = _line_speed_mps(False), _line_speed_mps(True)
@@ -640,6 +641,9 @@ def test_the_soft_membrane_costs_its_floor_drag_and_jamming_removes_it() -> None
         * 9.81
         * dragged_spans
     )
+    # Jammed, the ring stands on its driving whegs: the two lifting tips keep only λ
+    # of their weight, so of their (kinetic, at these speeds) friction.
+    drag_n += 2 * p.vibrating_friction_n * (1 - p.stowed_load_share)
     rows = 10  # the two tips face along the line and only slide sideways
     expected = drag_n / (rows * p.wheg_traction_n / p.wheg_speed_mps)
     assert jammed > soft

@@ -360,7 +360,7 @@ def test_alignment_raises_normalised_alignment_to_its_setpoint() -> None:
     result = run(ScenarioOptions(seed=1, align=True, max_time_s=150.0))
     alignment = np.array(result.history.metrics["normalised_alignment"])
     assert alignment[0] < 0.7
-    assert alignment.max() >= paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION - 0.02  # arrives at 0.79
+    assert alignment.max() >= paper.NORMALISED_ALIGNMENT_DESIRED_SIMULATION - 0.02
 
 
 def test_same_seed_same_trajectory_other_seed_other_trajectory() -> None:

@@ -100,6 +100,30 @@ def test_velocity_falls_with_failures(failures) -> None:
     assert _mean(speed["6 failed"]) < _mean(speed["0 failed"])
 
 
+def test_failures_follow_the_papers_trend() -> None:
+    """Fig 13 at one seed, 30 s each: fewer drivers, slower, and 4 below 2 failed.
+
+    The paper: v follows f_active, equal for 2 and 4 failed by f_active, yet v(4) is
+    "slightly lower" (§V-F: the failed subunits' higher sliding friction). Two failed
+    keep f_active's 0.73 within 0.1 (a prediction: λ was fitted on six failed).
+    """
+    from dataclasses import replace
+
+    from bcsr.launch.experiments.failures import f_active, failed_sets, placed
+    from bcsr.launch.sim import run
+
+    sets = failed_sets(0)
+    speed = {
+        k: run(replace(placed(0), failed=sets[k], max_time_s=30.0)).summary[
+            "mean_speed_mps"
+        ]
+        for k in (0, 2, 4, 6)
+    }
+    ratio = {k: speed[k] / speed[0] for k in (2, 4, 6)}
+    assert 1 > ratio[2] > ratio[4] > ratio[6]
+    assert abs(ratio[2] - f_active(0, sets[2])) <= 0.1
+
+
 def test_failed_sets_are_printed_and_follow_the_paper(failures) -> None:
     notes = failures[0]["findings"].notes
     assert any(note.startswith("failed sets, seed 0") for note in notes)

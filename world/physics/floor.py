@@ -37,6 +37,7 @@ The laws, in the subunit's frame (along its heading, across it):
   vibrates. A driving subunit's wheg holds its own mount up.
 """
 
+import functools
 import math
 
 import numpy as np
@@ -87,8 +88,15 @@ def end_slide_speed(
     most the friction can take off in one step: the positive root of
     w² + (v_s − u + a) w − u v_s = 0.
     """
-    b = slip_speed_mps - free_speed_mps + friction_step_mps
-    return 0.5 * (np.sqrt(b * b + 4.0 * free_speed_mps * slip_speed_mps) - b)
+    b = slip_speed_mps - free_speed_mps
+    b += friction_step_mps
+    # In place: on a few dozen bodies an allocation costs about what the sum does.
+    root = b * b
+    root += 4.0 * free_speed_mps * slip_speed_mps
+    np.sqrt(root, out=root)
+    root -= b
+    root *= 0.5
+    return root
 
 
 def wheg_ripple(
@@ -104,10 +112,11 @@ def wheg_ripple(
     """
     half = math.pi / p.wheg_spokes
     stance = np.mod(rolled_m / (p.wheg_circumference_m / p.wheg_spokes), 1.0)
-    spoke_angle = (stance - 0.5) * 2.0 * half
+    spoke_angle = (stance - 0.5) * (2.0 * half)
     return 1.0 / (np.cos(spoke_angle) * _mean_secant(half))
 
 
+@functools.cache
 def _mean_secant(half_rad: float) -> float:
     """Mean of sec ψ over ψ in (−half, half): ln(tan(π/4 + half/2)) / half."""
     return math.log(math.tan(math.pi / 4.0 + half_rad / 2.0)) / half_rad
@@ -143,13 +152,10 @@ class FloorForces:
             rng = np.random.default_rng([int(seed), MOTOR_STREAM])
             spread = rng.uniform(-p.motor_variation, p.motor_variation, size=(2, n))
             rolled = rng.uniform(0.0, p.wheg_circumference_m, size=n)
-        # Links have no wheg: their entries stay out of the drive (never driving).
-        pad = np.zeros(link_count)
-        self.rolled_m = np.concatenate([rolled, pad])
-        self.stall_n = np.concatenate([p.wheg_traction_n * (1.0 + spread[0]), pad])
-        self.speed_mps = np.concatenate(
-            [p.wheg_speed_mps * (1.0 + spread[1]), pad + p.wheg_speed_mps]
-        )
+        # Each subunit's wheg; links have none (the drive acts on the first n bodies).
+        self.rolled_m = rolled
+        self.stall_n = p.wheg_traction_n * (1.0 + spread[0])
+        self.speed_mps = p.wheg_speed_mps * (1.0 + spread[1])
         self._grip_slope = p.wheg_lateral_grip_n / p.wheg_speed_mps
         # Each body's share of its span's membrane: a subunit's mount, or one link.
         share = np.concatenate(
@@ -231,11 +237,20 @@ class FloorForces:
         )
         self._arm_m = arm
         self._speeds = np.empty((2, len(self._mass_kg)))
-        self._across_gain = (-self._grip_slope * self._driving_mask) / (
-            1.0 + self._grip_slope * self._per_mass
+        # The drive's share, on the subunits' rows only (the first n).
+        n = len(self.rolled_m)
+        driving = self._driving_mask[:n]
+        self._wheg_per_mass = self._per_mass[:n]
+        self._wheg_eta = self._eta[:n]
+        # Across the heading the grip is linear, its implicit step a gain: times i,
+        # since it is the local force's imaginary part, and negated, since the wheg
+        # is given the negated free velocity (``forces``).
+        across_gain = (-self._grip_slope * driving) / (
+            1.0 + self._grip_slope * self._wheg_per_mass
         )
-        self._roll_step = self._driving_mask * step_s
-        self._stall_drive_n = self.stall_n * self._driving_mask
+        self._across_gain_i = 1j * -across_gain
+        self._roll_step = driving * step_s
+        self._stall_drive_n = self.stall_n * driving
         self._slope_per_ripple2 = self._stall_drive_n / self.speed_mps
 
     def forces(
@@ -246,7 +261,7 @@ class FloorForces:
         step_s: float,
         jam_level: float,
     ) -> tuple[NDArray[np.complex128], NDArray[np.float64]]:
-        """The floor's force (x + iy, newtons) and torque (N·m) on every subunit.
+        """The floor's force (x + iy, newtons) and torque (N·m) on every body.
 
         Runs before every physics step, so it is written for few numpy calls: at a
         dozen subunits each call's overhead, not the arithmetic, is the cost.
@@ -256,21 +271,24 @@ class FloorForces:
             self._unloaded_velocity, self._unloaded_spin = velocity, spin_rad_s
         # Where the step would bring each body without the floor: now plus the last
         # step's load, the change of velocity that the floor's force does not explain.
-        free = 2.0 * velocity - self._unloaded_velocity
-        free_spin = 2.0 * spin_rad_s - self._unloaded_spin
+        # Kept negated, the direction friction pushes in: u − 2v is −(2v − u) to the
+        # bit, and saves negating each law's result.
+        against = self._unloaded_velocity - 2.0 * velocity
+        against_spin = self._unloaded_spin - 2.0 * spin_rad_s
 
         # Sliding friction (with the drag) and spin friction, implicit, together.
         speeds = self._speeds
-        np.abs(free, out=speeds[0])
-        np.abs(free_spin, out=speeds[1])
+        np.abs(against, out=speeds[0])
+        np.abs(against_spin, out=speeds[1])
         speeds[1] *= self._arm_m  # the contact's speed at its lever arm
         end = end_slide_speed(speeds, self._level_step, self._slip_mps)
         friction = regularised_friction_n(self._level_n, end, self._slip_mps)
-        force = free * (friction[0] / -(speeds[0] + 1e-15))
-        torque = np.copysign(friction[1] * self._arm_m, -free_spin)
+        force = against * (friction[0] / (speeds[0] + 1e-15))
+        torque = np.copysign(friction[1] * self._arm_m, against_spin)
 
         if self._any_driving:
-            force += self._wheg_forces(heading_rad, velocity, free)
+            n = len(self.rolled_m)
+            force[:n] += self._wheg_forces(heading_rad[:n], velocity[:n], against[:n])
 
         self._unloaded_velocity = velocity + force * self._per_mass
         self._unloaded_spin = spin_rad_s + torque * self._spin_gain
@@ -280,20 +298,23 @@ class FloorForces:
         self,
         heading_rad: NDArray[np.float64],
         velocity: NDArray[np.complex128],
-        free: NDArray[np.complex128],
+        against: NDArray[np.complex128],
     ) -> NDArray[np.complex128]:
-        """The driving whegs' forces, in the world frame (zero where not driving)."""
+        """The subunits' wheg forces, in the world frame (zero where not driving).
+
+        ``against`` is each subunit's free velocity, negated (``forces``).
+        """
         turn_back = np.exp(heading_rad * -1j)  # the heading's conjugate
-        local_free = free * turn_back
+        local_against = against * turn_back
         ripple = wheg_ripple(self.rolled_m, self.parameters)
         stall = self._stall_drive_n * ripple  # zero where not driving
         slope = self._slope_per_ripple2 * (ripple * ripple)
         # Along: F = stall η − slope v_end, v_end = u + F dt / m, within ±stall.
-        along = (stall * self._eta - slope * local_free.real) / (
-            1.0 + slope * self._per_mass
+        along = (stall * self._wheg_eta + slope * local_against.real) / (
+            1.0 + slope * self._wheg_per_mass
         )
         np.minimum(along, stall, out=along)
         np.maximum(along, -stall, out=along)
         # A driving wheg rolls with its hub; a stowed one keeps its spoke.
         self.rolled_m += (velocity * turn_back).real * self._roll_step
-        return (along + 1j * self._across_gain * local_free.imag) / turn_back
+        return (along + self._across_gain_i * local_against.imag) / turn_back

@@ -438,11 +438,19 @@ class _BodyTable:
         self._body_count = len(ids)
         self._read = pymunk.batch.Buffer()
         self._forces = np.zeros((self._body_count, 3))
-        self._force_write_buffer = self._forces.reshape(-1)
+        # The robot's rows: a view where they are contiguous, else a copy to scatter.
+        self._robot_forces = (
+            self._forces[self._robot_rows] if contiguous else np.zeros((len(rows), 3))
+        )
         force = _float_offsets(self._FORCE)
-        self._force_columns = slice(force["FORCE"], force["FORCE"] + 2)
-        self._torque_column = force["TORQUE"]
+        # The force's two columns as one of x + iy, as the floor gives it.
+        self._force_view = self._robot_forces[
+            :, force["FORCE"] : force["FORCE"] + 2
+        ].view(np.complex128)[:, 0]
+        self._torque_view = self._robot_forces[:, force["TORQUE"]]
+        # Handed to pymunk once: it reads the array in place at every write.
         self._force_write = pymunk.batch.Buffer()
+        self._force_write.set_float_buf(self._forces.reshape(-1))
         pose = _float_offsets(self._POSE)
         self._position_columns = slice(pose["POSITION"], pose["POSITION"] + 2)
         self._pose_angle_column = pose["ANGLE"]
@@ -486,12 +494,10 @@ class _BodyTable:
 
         Chipmunk clears both after every step.
         """
-        rows = self._robot_rows
-        self._forces[rows, self._force_columns.start] = force.real
-        self._forces[rows, self._force_columns.start + 1] = force.imag
-        self._forces[rows, self._torque_column] = torque
-        self._force_write.clear()
-        self._force_write.set_float_buf(self._force_write_buffer)
+        self._force_view[:] = force
+        self._torque_view[:] = torque
+        if not isinstance(self._robot_rows, slice):
+            self._forces[self._robot_rows] = self._robot_forces
         pymunk.batch.set_space_bodies(self._space, self._FORCE, self._force_write)
 
 

@@ -497,9 +497,9 @@ def test_failing_stops_drive_and_restoring_brings_it_back() -> None:
     assert _drift_m(simulation) > 0.02
     simulation.fail(range(12))
     assert simulation.failed.all()
-    # The line's momentum dies out first: the links' joints settle over about 3 s
-    # (the one-joint membrane: 1 s), creeping 0.1, 0.05, 0.03 mm in successive seconds.
-    _drift_m(simulation, ticks=30)
+    # The line's momentum dies out first: the links' joints settle over a few seconds
+    # (the failed bodies' 1.03 N holds them less than a locked wheg's 1.6 N did).
+    _drift_m(simulation, ticks=60)
     assert _drift_m(simulation) < 1e-4  # unpowered: no drive, no vibration
     simulation.restore([0, 1, 2, 3, 4, 5])
     assert simulation.failed.tolist() == [False] * 6 + [True] * 6

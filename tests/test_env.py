@@ -14,6 +14,8 @@ from pettingzoo.test import (
 from bcsr.launch.sim import run
 from bcsr.world import bcsr_v1
 from bcsr.world.env.observation import FIELDS, INDEX
+from bcsr.world.physics.parameters import SimulationParameters
+from bcsr.world.physics.tracker import Tracker
 from bcsr.world.scenario import ScenarioOptions
 
 CONFIGURATIONS = {
@@ -173,9 +175,14 @@ def test_baseline_reproduces_bcsr_sim(env_options, sim_options):
         positions.append(env.state()[: 8 * 12].reshape(12, 8)[:, :2])
     history = run(ScenarioOptions(seed=seed, **sim_options)).history
     assert len(positions) == len(history)
-    for tick, (ours, theirs) in enumerate(
+    # The env's agents and state see what the tracker sees: sim's true poses plus
+    # the tracker's error of each tick, drawn from the same seed.
+    tracker = Tracker(12, SimulationParameters(), seed)
+    for tick, (ours, true) in enumerate(
         zip(positions, history.positions_m, strict=True)
     ):
+        theirs = true + tracker.position_error_m
+        tracker.next_frame()
         assert np.abs(ours - theirs).max() <= 1e-9, f"tick {tick}"
 
 
@@ -321,8 +328,11 @@ def test_a_rotation_places_every_episode():
     env = bcsr_v1.parallel_env(rotation_deg=120.0)
     for seed in (0, 7, 2**62):
         env.reset(seed=seed)
-        heading = env.state()[2]  # subunit 0's heading
-        assert abs(math.remainder(heading - math.radians(120.0), 2 * math.pi)) < 1e-9
+        heading = env.state()[2]  # subunit 0's heading, as the tracker sees it
+        seen_within = 5 * SimulationParameters().tracker_heading_noise_rad
+        assert abs(math.remainder(heading - math.radians(120.0), 2 * math.pi)) < (
+            seen_within
+        )
     assert env._scenario.rotation_deg == 120.0
     # Without it, each seed turns the robot its own way.
     drawn = bcsr_v1.parallel_env()

@@ -9,6 +9,7 @@ from pettingzoo.test import parallel_api_test
 
 from bcsr.agents import access, protocol
 from bcsr.world import bcsr_v1
+from bcsr.world.physics.parameters import SimulationParameters
 from tests.runtime_helpers import PATIENCE_S, Bus, Collector
 
 
@@ -91,7 +92,9 @@ def test_the_reset_brings_the_start_and_the_robot(served):
     assert np.abs(bus_states - local_states).max() <= 1e-9
     assert bus_states[0, -4] == 1.0  # the jam level: jammed from the start
     heading = bus_states[0, 2]  # subunit 0's, placed whatever the seed
-    assert abs(math.remainder(heading - math.radians(-60.0), 2 * math.pi)) < 1e-9
+    # As the tracker sees it: within five of its standard deviations (1° each).
+    seen_within = 5 * SimulationParameters().tracker_heading_noise_rad
+    assert abs(math.remainder(heading - math.radians(-60.0), 2 * math.pi)) < seen_within
     assert np.abs(bus_states - default_states).max() > 1e-3  # and not the default
 
 

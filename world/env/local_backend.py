@@ -1,4 +1,8 @@
-"""The PettingZoo env's in-process backend: the physics core in this process."""
+"""The PettingZoo env's in-process backend: the physics core in this process.
+
+Its agents observe the tracked poses (``Simulation.tracked``), as the world publishes
+them to the bus backend.
+"""
 
 import numpy as np
 
@@ -20,11 +24,14 @@ class LocalBackend:
     def reset(self, scenario: ScenarioOptions) -> WorldState:
         """A fresh simulation of ``scenario`` (its seed set); its first state."""
         self._simulation = build_simulation(scenario)
-        return self._simulation.state()
+        return self._simulation.tracked(self._simulation.state())
 
     def step(self, eta: np.ndarray, pumps: np.ndarray, goal: Goal) -> WorldState:
-        """One control tick with these η and pumps (``goal`` is for the bus)."""
-        return self._simulation.step(eta, pumps)
+        """One control tick with these η and pumps (``goal`` is for the bus).
+
+        The state as the tracker sees it, as the bus backend's frames carry it.
+        """
+        return self._simulation.tracked(self._simulation.step(eta, pumps))
 
     def fail(self, subunit_ids: tuple[int, ...]) -> None:
         """These subunits fail from the next tick on."""

@@ -346,7 +346,7 @@ class Rig:
 
     # ------------------------------------------------------------------ tracker
     def _tracked_poses(self) -> dict[int, tuple[float, float, float]]:
-        positions, headings = self.simulation.poses()
+        positions, headings = self.simulation.recorded_poses()
         poses = {}
         for i, unit in enumerate(self.units):
             if self._active("hide-tag", unit.config.id):
@@ -433,7 +433,7 @@ class Rig:
             if now >= next_track:
                 self._publish_poses(self._tracked_poses())
                 next_track += 1.0 / TRACKER_HZ
-            headings = self.simulation.poses()[1]
+            headings = self.simulation.recorded_poses()[1]
             for i, unit in enumerate(self.units):
                 self._report(unit, now, float(headings[i]))
             next_report = min(
@@ -447,7 +447,7 @@ class Rig:
     def _write_truth(self) -> None:
         if self.truth is None:
             return
-        positions, headings = self.simulation.poses()
+        positions, headings = self.simulation.recorded_poses()
         self.truth.write(
             json.dumps(
                 {

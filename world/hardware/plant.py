@@ -90,6 +90,10 @@ class HardwarePlant:
         self.refresh()
         return self._positions.copy(), self._headings.copy()
 
+    def recorded_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """The tracker's poses: the real robot's truth is nobody's (``Plant``)."""
+        return self.poses()
+
     def pose_ages_s(self) -> np.ndarray:
         """How old each pose is; a tag never seen counts from the bridge's start."""
         now = time.monotonic()

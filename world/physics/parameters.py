@@ -289,7 +289,20 @@ class SimulationParameters:
     band against scenery). Chosen on that press alone, a numerical property like
     the slop."""
 
+    tracker_heading_noise_rad: float = math.radians(1.0)
+    """Standard deviation of the overhead tracker's heading error, white from frame to
+    frame: about 1° for AprilTag poses from a webcam (``world/physics/tracker.py`` has
+    the sources). The subunits decide from tracked poses; the physics is true."""
+
+    tracker_position_noise_m: float = 0.002
+    """Standard deviation of the tracker's position error: a few millimetres (about
+    two pixels of a 1080p camera over a 2 m stage)."""
+
     def __post_init__(self) -> None:
+        for name in ("tracker_heading_noise_rad", "tracker_position_noise_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and 0.0 <= value < 1.0):
+                raise ValueError(f"{name} must be within [0, 1), got {value!r}")
         if not (math.isfinite(self.control_period_s) and self.control_period_s > 0):
             raise ValueError("control_period_s must be positive")
         if self.physics_substeps < 1 or self.solver_iterations < 1:

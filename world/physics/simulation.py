@@ -7,7 +7,7 @@ Same parameters, arena and initial layout give the same trajectory, step for ste
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pymunk
@@ -22,6 +22,7 @@ from bcsr.world.physics.parameters import (
     SimulationParameters,
 )
 from bcsr.world.physics.robot import Robot
+from bcsr.world.physics.tracker import Tracker
 
 STARTS = ("circle", "line")
 """Initial configurations of the loop."""
@@ -95,6 +96,7 @@ class Simulation:
             self.robot_parameters, turning, self.arena.start_m, rotation_rad
         )
         self.robot = Robot(self.space, self.robot_parameters, self.layout, seed)
+        self.tracker = Tracker(n, self.parameters, seed)
         self.failed = np.zeros(n, dtype=bool)
         self.fail(failed)
         self.ticks = 0
@@ -119,12 +121,27 @@ class Simulation:
         return self.parameters.control_period_s
 
     def poses(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Every subunit's position (N, 2) and heading (N,), straight from the robot.
+        """Every subunit's position (N, 2) and heading (N,) as the tracker sees them.
 
-        Cheaper than ``state()``: the tick loop reads them between every two ticks,
-        on the path every agent waits on.
+        What the world publishes (``Plant``), as the hardware bridge publishes its
+        tracker's. Cheaper than ``state()``: the tick loop reads them between every
+        two ticks, on the path every agent waits on.
         """
+        return self.tracker.seen(*self.robot.subunit_poses())
+
+    def recorded_poses(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The true poses: a recording of the model keeps its physics (``Plant``)."""
         return self.robot.subunit_poses()
+
+    def tracked(self, state: WorldState) -> WorldState:
+        """``state`` (this tick's) with the poses the tracker sees.
+
+        What the subunits and the coordinator decide from; ``state()`` stays true.
+        """
+        positions_m, headings_rad = self.tracker.seen(
+            state.positions_m, state.headings_rad
+        )
+        return replace(state, positions_m=positions_m, headings_rad=headings_rad)
 
     def recording_header(self) -> dict[str, object]:
         """What a recording needs to draw this simulation's runs."""
@@ -220,6 +237,7 @@ class Simulation:
                 self.arena.before_step(step_s)
             self.space.step(step_s)
         self.ticks += 1
+        self.tracker.next_frame()
         # Counted in ticks, so the clock does not drift by rounding over long runs.
         self.time_s = self.ticks * self.parameters.control_period_s
         self._readouts = self.arena.readouts(step_s)

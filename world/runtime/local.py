@@ -1,7 +1,8 @@
 """The in-process runtime: the coordinator, every agent and the physics in one loop.
 
 One tick is what the distributed runtime does over the bus, in the same order: the
-coordinator's rule turns the tracked state into a goal; every live subunit decides its
+coordinator's rule turns the tracked state (``Simulation.tracked``: the poses the
+world publishes) into a goal; every live subunit decides its
 η under the goal it holds (the one computed at the previous tick: at the first tick
 none, and every subunit lifts) with ``bcsr.agents.policy``, the function every agent
 process runs; the world applies the η and pumps for one control period. So a run here
@@ -66,8 +67,10 @@ def control_loop(
     """
     state = simulation.state()
     for tick in range(ticks + 1):
-        status = coordinate(state)
-        eta, pumps = agents_answer(state, goal)
+        # Everyone decides from the tracked poses; observers see the true state.
+        seen = simulation.tracked(state)
+        status = coordinate(seen)
+        eta, pumps = agents_answer(seen, goal)
         if on_tick is not None:
             on_tick(state, status, eta, goal)
         if status.done or tick == ticks:

@@ -46,7 +46,18 @@ class Plant(Protocol):
         ...
 
     def poses(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every subunit's position (N, 2) in metres and heading (N,) in radians."""
+        """Every subunit's position (N, 2) in metres and heading (N,) in radians.
+
+        As the tracker sees them: what the world publishes.
+        """
+        ...
+
+    def recorded_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """The poses a recording keeps, as ``poses``.
+
+        The model's true ones, or, for the real robot, whose truth nobody has, the
+        tracker's.
+        """
         ...
 
     def step(

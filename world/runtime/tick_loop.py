@@ -794,10 +794,24 @@ class WorldProcess:
         return frame.time_s >= self.max_time_s - 1e-9
 
     def _record(self, frame: protocol.StateFrame, eta: np.ndarray) -> None:
-        """Record the frame (with the goal it carries) and the η applied to it."""
+        """Record the frame (with the goal it carries) and the η applied to it.
+
+        With the plant's recorded poses: the model's true ones, where the frame
+        published the tracker's (``Plant.recorded_poses``). Called before the plant
+        steps, so they are the frame's tick's.
+        """
         if self.recorder is not None:
+            positions, headings = self.plant.recorded_poses()
+            x, y = positions.T.tolist()
             self.recorder.write(
-                {**frame.to_wire(), "kind": "frame", "eta": eta.tolist()}
+                {
+                    **frame.to_wire(),
+                    "x": x,
+                    "y": y,
+                    "th": headings.tolist(),
+                    "kind": "frame",
+                    "eta": eta.tolist(),
+                }
             )
 
     def close(self) -> None:

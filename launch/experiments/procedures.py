@@ -122,8 +122,11 @@ APPROACH_S = 40.0
 about 0.4 m at the loop's 2-3 cm/s, then pressing)."""
 JAM_HOLD_S = 8.0
 """Pumps on while still pressing: the 5 s transition (§II-A) and settling."""
-PULL_S = 30.0
-"""Pulling away from the load cell: long past the peak in every run tried."""
+PULL_S = 60.0
+"""Pulling away from the load cell: long past the peak in every run tried. The press
+can shove the object up to 35 cm toward the anchor, its tether slack (a string does
+not push back), and the tether then tightens late: at 30 s the reading was still
+rising in some trials."""
 PULL_TARGET_M = (-5.0, 0.0)
 """Far behind the start, straight away from the load cell: the pull direction."""
 

@@ -27,6 +27,22 @@ LOAD_CELL_DAMPING_NS_PER_M = 5.0
 TETHER_LENGTH_M = 0.3
 
 
+def _tether_force_n(tether: pymunk.DampedSpring, distance_m: float) -> float:
+    """Chipmunk's spring force (positive pushes apart): the tension, negated.
+
+    Tension k·stretch + c·stretch rate while taut, zero while slack: pull only.
+    """
+    stretch = distance_m - tether.rest_length
+    if stretch <= 0.0 or distance_m <= 0.0:
+        return 0.0
+    held = tether.b
+    anchor = tether.a.local_to_world(tether.anchor_a)
+    offset = held.local_to_world(tether.anchor_b) - anchor
+    rate = held.velocity_at_local_point(tether.anchor_b).dot(offset) / distance_m
+    tension = LOAD_CELL_STIFFNESS_N_PER_M * stretch + LOAD_CELL_DAMPING_NS_PER_M * rate
+    return -max(0.0, tension)
+
+
 class LoadCell(Arena):
     """A cube or cylinder 0.8 m ahead of the robot, tethered to an anchor beyond it.
 
@@ -66,6 +82,9 @@ class LoadCell(Arena):
         spin = pymunk.GearJoint(space.static_body, body, 0.0, 1.0)
         spin.max_bias = 0.0
         spin.max_force = floor.max_force * OBJECT_SIZE_M / 3.0
+        # A tether is a string: it pulls when stretched and never pushes. Chipmunk's
+        # own damping acts both ways, so the damping is in the tension instead, and
+        # the tension is clipped at zero (slack).
         tether = pymunk.DampedSpring(
             space.static_body,
             body,
@@ -73,8 +92,9 @@ class LoadCell(Arena):
             (0, 0),
             TETHER_LENGTH_M,
             LOAD_CELL_STIFFNESS_N_PER_M,
-            LOAD_CELL_DAMPING_NS_PER_M,
+            0.0,
         )
+        tether.force_func = _tether_force_n
         space.add(floor, spin, tether)
         self.object = body
         self._tether = tether

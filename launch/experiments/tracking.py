@@ -172,16 +172,15 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
             ),
             plain_wander,
             "Without alignment the model's loop stays near its circle (NA about "
-            f"{plain_settled:.2f}): its only disturbances are the whegs' ripple and "
-            "the units' motor spread (docs/physics.md). How far they move NA depends "
-            "on the membrane links' armature, a solver setting: over these five "
-            "seeds the wander is 0.026 with 3 × 10⁻⁴ kg·m², "
-            f"{plain_wander.value:.3f} with the model's "
-            "1 × 10⁻³ and 0.014 with 3 × 10⁻³ (one joint per span: 0.039), so this "
-            "figure is partly numerical; the armature was chosen on convergence "
-            "alone, and below 1 × 10⁻³ the trajectory does not converge in the "
-            "step. The real robot's NA also wanders as subunits bounce out of the "
-            "plane and slip, which the model leaves out.",
+            f"{plain_settled:.2f}). What moves its NA are the tracker's error (1° of "
+            "heading, 2 mm: it flips subunits near a role's edge between puller and "
+            "lifter), the whegs' ripple and the units' motor spread "
+            "(docs/physics.md). The wander differs much from seed to seed, so five "
+            "trials leave its interval wide. Before the tracker's error was "
+            "modelled it was 0.015 and depended on the membrane links' armature, a "
+            "solver setting (0.026 at 3 × 10⁻⁴ kg·m², 0.016 at the model's "
+            "1 × 10⁻³, 0.014 at 3 × 10⁻³). The real robot's NA also wanders as "
+            "subunits bounce out of the plane and slip, which the model leaves out.",
         ),
     ]
     notes = common.errors(outcomes)

@@ -99,7 +99,9 @@ def run(
         "seed": options.seed,
         "task": task.name,
         "arena": options.arena,
-        **task.summary(state),
+        # The task's figures as the coordinator reports them, from the tracked poses:
+        # what bcsr launch's coordinator sees, so the two summaries agree.
+        **task.summary(simulation.tracked(state)),
         "failed": sorted(int(i) for i in np.flatnonzero(state.failed)),
         "jam_level": state.jam_level,
         "interrupted": interrupted,

@@ -443,7 +443,13 @@ def test_trajectory_converges_as_the_step_shrinks() -> None:
             # target, 1.84 m, the two step sizes part by 6 cm within 30 s.)
             target_m=(1.5, 0.0),
             max_time_s=30.0,
-            simulation=SimulationParameters(physics_substeps=substeps),
+            # A perfect tracker: this checks the integration, and the tracker's error
+            # flips roles near their edges, where two step sizes part at once.
+            simulation=SimulationParameters(
+                physics_substeps=substeps,
+                tracker_heading_noise_rad=0.0,
+                tracker_position_noise_m=0.0,
+            ),
         )
         return np.array(run(options).history.positions_m[-1]).mean(axis=0)
 

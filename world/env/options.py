@@ -24,10 +24,12 @@ SCENARIO_DEFAULTS = ScenarioOptions()
 SCENARIO_KEYS = tuple(
     f.name
     for f in dataclasses.fields(ScenarioOptions)
-    if f.name not in ("failed", "seed", "max_time_s", "simulation")
+    if f.name not in ("failed", "seed", "max_time_s", "simulation", "simulation_params")
 )
 """The scenario's options an env takes, under their scenario names: all but those
-an env gives otherwise (``failures`` at step 0, the reset's seed, ``max_cycles``)."""
+an env gives otherwise (``failures`` at step 0, the reset's seed, ``max_cycles``) and
+the integration (``simulation``, ``simulation_params``), which a bus reset does not
+carry: a served world integrates as it was started."""
 
 ENV_DEFAULTS: dict[str, Any] = {
     "failures": None,

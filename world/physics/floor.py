@@ -57,6 +57,14 @@ a millimetre in a minute and a half at most loads; well below what a tracker see
 MOTOR_STREAM = 1
 """The seed's stream for the motors and whegs (``numpy.random.default_rng``)."""
 
+# The laws' constants as 0-d arrays. numpy dispatches an operation on a Python number
+# about 0.6 µs slower than one on an array (it first works out the number's dtype),
+# which at a few dozen bodies is half the operation's cost. Same values, same loops,
+# same results to the bit.
+_HALF, _ONE, _TWO, _FOUR = (np.array(value) for value in (0.5, 1.0, 2.0, 4.0))
+_MINUS_I = np.array(-1j)
+_NO_DIVISION_BY_ZERO_MPS = np.array(1e-15)
+
 
 def regularised_friction_n(
     kinetic_n: NDArray[np.float64] | float,
@@ -92,10 +100,10 @@ def end_slide_speed(
     b += friction_step_mps
     # In place: on a few dozen bodies an allocation costs about what the sum does.
     root = b * b
-    root += 4.0 * free_speed_mps * slip_speed_mps
+    root += _FOUR * free_speed_mps * slip_speed_mps
     np.sqrt(root, out=root)
     root -= b
-    root *= 0.5
+    root *= _HALF
     return root
 
 
@@ -110,16 +118,28 @@ def wheg_ripple(
     its mean over a stance (the paper's 1.6 N is a mean), it runs from 0.95 to 1.10 for
     six spokes, once per 1/k of the wheg's circumference.
     """
-    half = math.pi / p.wheg_spokes
-    stance = np.mod(rolled_m / (p.wheg_circumference_m / p.wheg_spokes), 1.0)
-    spoke_angle = (stance - 0.5) * (2.0 * half)
-    return 1.0 / (np.cos(spoke_angle) * _mean_secant(half))
+    pitch_m, stance_rad, mean_secant = _spoke(p.wheg_spokes, p.wheg_circumference_m)
+    stance = np.mod(rolled_m / pitch_m, _ONE)
+    spoke_angle = (stance - _HALF) * stance_rad
+    return _ONE / (np.cos(spoke_angle) * mean_secant)
 
 
 @functools.cache
-def _mean_secant(half_rad: float) -> float:
-    """Mean of sec ψ over ψ in (−half, half): ln(tan(π/4 + half/2)) / half."""
-    return math.log(math.tan(math.pi / 4.0 + half_rad / 2.0)) / half_rad
+def _spoke(
+    spokes: float, circumference_m: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """A spoke's pitch, its stance's angle and the mean of sec ψ over the stance.
+
+    As 0-d arrays (the module's constants say why). The stance runs over ψ in
+    (−half, half); the mean is ln(tan(π/4 + half/2)) / half.
+    """
+    half = math.pi / spokes
+    mean_secant = math.log(math.tan(math.pi / 4.0 + half / 2.0)) / half
+    return (
+        np.array(circumference_m / spokes),
+        np.array(2.0 * half),
+        np.array(mean_secant),
+    )
 
 
 class FloorForces:
@@ -216,6 +236,9 @@ class FloorForces:
             return
         self._prepared = key
         self._per_mass = step_s / self._mass_kg
+        # As complex numbers for the complex forces: numpy would convert it at every
+        # step, at the cost of a multiplication (the same one, to the bit).
+        self._per_mass_complex = self._per_mass.astype(np.complex128)
         self._spin_gain = step_s / self._moment_kgm2
         # A driving wheg holds its own mount up: no drag there.
         drag_n = (1.0 - jam_level) * self._membrane_drag_n * (1.0 - self._driving_mask)
@@ -235,7 +258,7 @@ class FloorForces:
         self._level_step = self._level_n * np.stack(
             [self._per_mass, arm * arm * self._spin_gain]
         )
-        self._arm_m = arm
+        self._arm_m = np.array(arm)  # 0-d, as the module's constants
         self._speeds = np.empty((2, len(self._mass_kg)))
         # The drive's share, on the subunits' rows only (the first n).
         n = len(self.rolled_m)
@@ -273,8 +296,8 @@ class FloorForces:
         # step's load, the change of velocity that the floor's force does not explain.
         # Kept negated, the direction friction pushes in: u − 2v is −(2v − u) to the
         # bit, and saves negating each law's result.
-        against = self._unloaded_velocity - 2.0 * velocity
-        against_spin = self._unloaded_spin - 2.0 * spin_rad_s
+        against = self._unloaded_velocity - _TWO * velocity
+        against_spin = self._unloaded_spin - _TWO * spin_rad_s
 
         # Sliding friction (with the drag) and spin friction, implicit, together.
         speeds = self._speeds
@@ -283,14 +306,14 @@ class FloorForces:
         speeds[1] *= self._arm_m  # the contact's speed at its lever arm
         end = end_slide_speed(speeds, self._level_step, self._slip_mps)
         friction = regularised_friction_n(self._level_n, end, self._slip_mps)
-        force = against * (friction[0] / (speeds[0] + 1e-15))
+        force = against * (friction[0] / (speeds[0] + _NO_DIVISION_BY_ZERO_MPS))
         torque = np.copysign(friction[1] * self._arm_m, against_spin)
 
         if self._any_driving:
             n = len(self.rolled_m)
             force[:n] += self._wheg_forces(heading_rad[:n], velocity[:n], against[:n])
 
-        self._unloaded_velocity = velocity + force * self._per_mass
+        self._unloaded_velocity = velocity + force * self._per_mass_complex
         self._unloaded_spin = spin_rad_s + torque * self._spin_gain
         return force, torque
 
@@ -304,14 +327,14 @@ class FloorForces:
 
         ``against`` is each subunit's free velocity, negated (``forces``).
         """
-        turn_back = np.exp(heading_rad * -1j)  # the heading's conjugate
+        turn_back = np.exp(heading_rad * _MINUS_I)  # the heading's conjugate
         local_against = against * turn_back
         ripple = wheg_ripple(self.rolled_m, self.parameters)
         stall = self._stall_drive_n * ripple  # zero where not driving
         slope = self._slope_per_ripple2 * (ripple * ripple)
         # Along: F = stall η − slope v_end, v_end = u + F dt / m, within ±stall.
         along = (stall * self._wheg_eta + slope * local_against.real) / (
-            1.0 + slope * self._wheg_per_mass
+            _ONE + slope * self._wheg_per_mass
         )
         np.minimum(along, stall, out=along)
         np.maximum(along, -stall, out=along)

@@ -193,6 +193,14 @@ def _run(
         f"refused, {counters.sends_dropped} sends dropped",
         file=sys.stderr,
     )
+    camera = plant.tracker
+    if isinstance(camera, CameraTracker):
+        print(
+            f"bridge: camera {camera.frames_read} frames detected, "
+            f"{camera.frames_skipped} skipped for a newer one, "
+            f"{camera.dropped} unusable",
+            file=sys.stderr,
+        )
     return 0
 
 

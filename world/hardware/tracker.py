@@ -211,16 +211,30 @@ class CameraTracker:
         self._store = _Store()
         self._running = True
         self.frames_read = 0
+        self.frames_skipped = 0
+        """Frames read but never detected: a newer one came first (see ``_read``)."""
+        self._latest: tuple[Any, float, float] | None = None
+        self._latest_ready = threading.Condition()
         self._capture = cv2.VideoCapture(_source(config.url))
         if not self._capture.isOpened():
             raise RuntimeError(f"cannot open the camera source {config.url!r}")
-        self._thread = threading.Thread(
-            target=self._track, name="bcsr-camera", daemon=True
-        )
-        self._thread.start()
+        self._threads = [
+            threading.Thread(target=self._read, name="bcsr-camera", daemon=True),
+            threading.Thread(target=self._track, name="bcsr-tags", daemon=True),
+        ]
+        for thread in self._threads:
+            thread.start()
 
-    def _track(self) -> None:
-        cv2 = self._cv2
+    def _read(self) -> None:
+        """Read frames as fast as the source gives them, keeping only the latest.
+
+        A camera, a file or a stream queues frames until they are read (V4L2's
+        buffers, FFmpeg's, the socket's). Read only as fast as detection runs, that
+        queue grows whenever detection is slower than the source, and every pose comes
+        from an older image while its age counts from the read: on a loaded machine
+        the poses lagged the robot by seconds (19 cm) with their ages saying 0.1 s.
+        So one thread drains the source and detection takes the newest image.
+        """
         while self._running:
             ok, image = self._capture.read()
             # An image's poses age from when it was read, not from when its tags were
@@ -230,6 +244,22 @@ class CameraTracker:
                 self._store.drop()
                 time.sleep(0.05)  # a source between frames, or reconnecting
                 continue
+            with self._latest_ready:
+                if self._latest is not None:
+                    self.frames_skipped += 1
+                self._latest = (image, taken_at, taken_monotonic)
+                self._latest_ready.notify()
+
+    def _track(self) -> None:
+        cv2 = self._cv2
+        while self._running:
+            with self._latest_ready:
+                self._latest_ready.wait_for(
+                    lambda: self._latest is not None or not self._running, 1.0
+                )
+                if self._latest is None:
+                    continue
+                (image, taken_at, taken_monotonic), self._latest = self._latest, None
             self.frames_read += 1
             gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
             detections = self._detector.detect(
@@ -256,7 +286,10 @@ class CameraTracker:
     def close(self) -> None:
         """Stop the thread and release the camera."""
         self._running = False
-        self._thread.join(timeout=2.0)
+        with self._latest_ready:
+            self._latest_ready.notify_all()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
         self._capture.release()
 
 

@@ -324,6 +324,28 @@ def test_closing_sends_all_off_to_every_unit_repeatedly(tmp_path):
         unit.read_until(lambda got: got[-5:] == [(0, 0)] * 5)
 
 
+def test_all_off_reaches_a_unit_that_is_behind_with_its_reading(tmp_path):
+    links = _links(tmp_path, count=1)
+    slow = socket.socket()
+    slow.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1)  # a tiny window
+    slow.connect(("127.0.0.1", links.config.units[0].port))
+    speed = 0
+    while links.counters().sends_dropped == 0:  # it reads nothing: bytes wait unread
+        speed = speed % 255 + 1
+        links.command(0, speed, 3)
+        _wait(
+            lambda s=speed: (
+                links.counters().sends_dropped > 0
+                or [(v, m) for _, v, m in links.sent_log(0)[-1:]] == [(s, 3)]
+            ),
+            "the command sent or dropped",
+        )
+    links.close()  # "latest wins" would drop these too; the last word must arrive
+    unit = _Unit.__new__(_Unit)
+    unit.socket, unit.framer, unit.received = slow, packets.Framer(), []
+    unit.read_until(lambda got: got[-5:] == [(0, 0)] * 5)
+
+
 # ------------------------------------------------------------------ the plant
 class _Tracker:
     """Tag poses a test sets (the plant's source interface, not a library)."""

@@ -187,15 +187,22 @@ class UnitLinks:
         Called in a ``finally``: whatever ended the bridge, every unit connected is
         told ``off`` ``all_off_repeats`` times, a command period apart.
         """
+        off_command = (0, self.config.modes.off)
+        with self._lock:
+            # Should the I/O thread outlive its join on a starved machine, all it can
+            # still send is off.
+            for unit in self._units:
+                unit.wanted = off_command
         self._running = False
         self._wake()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
-        off = packets.encode_command(0, self.config.modes.off)
+        off = packets.encode_command(*off_command)
         for repeat in range(self.config.rates.all_off_repeats):
-            for unit in self._units:
-                if unit.connection is not None:
-                    self._send_now(unit, off, (0, self.config.modes.off))
+            with self._lock:
+                for unit in self._units:
+                    if unit.connection is not None:
+                        self._send_now(unit, off, off_command, behind_unread=True)
             if repeat + 1 < self.config.rates.all_off_repeats:
                 time.sleep(self.period_s)
         self._close_sockets()
@@ -335,16 +342,24 @@ class UnitLinks:
             and sent[1] != wanted[1]
         )
 
-    def _send_now(self, unit: _Unit, packet: bytes, command: tuple[int, int]) -> bool:
+    def _send_now(
+        self,
+        unit: _Unit,
+        packet: bytes,
+        command: tuple[int, int],
+        behind_unread: bool = False,
+    ) -> bool:
         """Send without blocking: a packet the socket will not take is dropped.
 
+        ``behind_unread``: queue it even behind bytes the unit has not taken yet
+        (all-off: it must arrive, after whatever is queued, and TCP keeps the order).
         Returns whether the packet went.
         """
         connection = unit.connection
         if connection is None:
             return False
         now = time.monotonic()
-        if unsent_bytes(connection) > 0:
+        if not behind_unread and unsent_bytes(connection) > 0:
             # Latest wins: queue nothing behind packets the unit has not taken; its
             # slot is sent once it reads again.
             return self._dropped(unit, now)

@@ -276,6 +276,41 @@ def test_jammed_pull_force_is_above_unjammed(grasp) -> None:
     )
 
 
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="a jammed grip always holds more than the whegs can pull, so both objects "
+    "read the traction limit and tie within their spread (docs/results.md, grasp)",
+)
+def test_the_cube_pulls_harder_than_the_cylinder_beyond_the_spread(grasp) -> None:
+    _, outcomes = grasp
+    force = _by(outcomes, "max_pull_force_n")
+    cube, cylinder = force["cube, jammed"], force["cylinder, jammed"]
+    spread = float(np.std(cube) + np.std(cylinder))
+    assert _mean(cube) - _mean(cylinder) > spread
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="the soft band never reaches round the object's far side, so the whegs "
+    "back away from it and pull 0 N (docs/results.md, grasp)",
+)
+def test_the_unjammed_pull_is_small_but_not_zero(grasp) -> None:
+    from bcsr.launch.experiments.grasp import JAMMED_OVER_SOFT
+
+    _, outcomes = grasp
+    force = _by(outcomes, "max_pull_force_n")
+    for shape in ("cube", "cylinder"):
+        soft, jammed = (
+            _mean(force[f"{shape}, unjammed"]),
+            _mean(force[f"{shape}, jammed"]),
+        )
+        assert 0.1 <= soft <= jammed / JAMMED_OVER_SOFT, (
+            shape
+        )  # a load cell reads 0.1 N
+
+
 def test_jammed_stiffness_is_above_unjammed(tmp_path_factory) -> None:
     """3× at these two seeds (3.1×); over the page's five the ratio is indeterminate,
     its interval straddling 3× (the jammed C yields span by span)."""

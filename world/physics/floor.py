@@ -39,6 +39,7 @@ The laws, in the subunit's frame (along its heading, across it):
 
 import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -142,6 +143,48 @@ def _spoke(
     )
 
 
+@dataclass(frozen=True)
+class _ModeTables:
+    """Per-body quantities by floor contact, indexed by mode (``DRIVING``...)."""
+
+    slide_n: NDArray[np.float64]  # sliding friction besides the membrane's drag
+    spin_n: NDArray[np.float64]  # spin friction, as a force at the lever arm
+    slip_mps: tuple[NDArray[np.float64], NDArray[np.float64]]  # unshaken, shaken
+    stowed: NDArray[np.float64]  # 1 where the wheg is stowed (vibrating or failed)
+    vibrating: NDArray[np.float64]  # 1 where it vibrates
+    driving: NDArray[np.float64]  # 1 where the wheg drives
+    undriven: NDArray[np.float64]  # 1 − driving: where the membrane drags
+
+
+def _mode_tables(p: RobotParameters) -> _ModeTables:
+    """The tables for ``p``: ``FloorForces.set_modes`` looks its bodies up in them."""
+
+    def slip(failed_slip: float) -> NDArray[np.float64]:
+        return np.array(
+            [
+                COULOMB_SLIP_SPEED_MPS,
+                p.vibration_slip_speed_mps,
+                failed_slip,
+                failed_slip,
+            ]
+        )
+
+    driving = np.array([1.0, 0.0, 0.0, 0.0])
+    return _ModeTables(
+        slide_n=np.array([0.0, p.vibrating_friction_n, p.failed_friction_n, 0.0]),
+        spin_n=np.array(
+            [p.wheg_traction_n, p.vibrating_friction_n, p.failed_friction_n, 0.0]
+        ),
+        # The vibration reaches failed subunits through the membrane only while some
+        # subunit vibrates.
+        slip_mps=(slip(COULOMB_SLIP_SPEED_MPS), slip(p.vibration_slip_speed_mps)),
+        stowed=np.array([0.0, 1.0, 1.0, 0.0]),
+        vibrating=np.array([0.0, 1.0, 0.0, 0.0]),
+        driving=driving,
+        undriven=1.0 - driving,
+    )
+
+
 class FloorForces:
     """Every robot body's floor force and torque, one physics step at a time.
 
@@ -193,88 +236,100 @@ class FloorForces:
         self._modes_version = 0
         self._prepared: tuple[float, float, int] | None = None
         self._unloaded_spin = np.zeros(n + link_count)
+        self._tables = _mode_tables(p)
+        self._all_modes = np.full(n + link_count, MEMBRANE_LINK, dtype=np.int8)
+        self._level_n = np.empty((2, n + link_count))
+        self._speeds = np.empty((2, n + link_count))
+        # 0-d, as the module's constants.
+        self._arm_m = np.array(p.friction_torque_arm_m)
         self.set_modes(np.full(n, VIBRATING, dtype=np.int8), np.zeros(n, np.int8))
 
     def set_modes(self, modes: NDArray[np.int8], eta: NDArray[np.integer]) -> None:
-        """Each subunit's contact (DRIVING, VIBRATING, FAILED) and η, until changed."""
-        p = self.parameters
-        links = np.full(self._link_count, MEMBRANE_LINK, dtype=np.int8)
-        modes = np.concatenate([np.asarray(modes, dtype=np.int8), links])
-        eta = np.concatenate([np.asarray(eta), np.zeros(self._link_count)])
-        self._driving = modes == DRIVING
-        self._any_driving = bool(self._driving.any())
-        self._eta = np.where(self._driving, eta, 0).astype(float)
-        # The vibration reaches failed subunits through the membrane only while some
-        # subunit vibrates.
-        shaken = bool(np.any(modes == VIBRATING))
-        failed_slip = p.vibration_slip_speed_mps if shaken else COULOMB_SLIP_SPEED_MPS
-        # By mode (DRIVING, VIBRATING, FAILED, MEMBRANE_LINK): sliding and spin
-        # friction besides the membrane's drag, and the slip speed.
-        slide = np.array([0.0, p.vibrating_friction_n, p.failed_friction_n, 0.0])
-        spin = np.array(
-            [p.wheg_traction_n, p.vibrating_friction_n, p.failed_friction_n, 0.0]
-        )
-        slip = np.array(
-            [
-                COULOMB_SLIP_SPEED_MPS,
-                p.vibration_slip_speed_mps,
-                failed_slip,
-                failed_slip,
-            ]
-        )
-        self._slide_n, self._spin_n = slide[modes], spin[modes]
-        self._stowed = ((modes == VIBRATING) | (modes == FAILED)).astype(float)
-        self._slip_mps = np.tile(slip[modes], (2, 1))  # sliding, then spin
-        self._driving_mask = self._driving.astype(float)
+        """Each subunit's contact (DRIVING, VIBRATING, FAILED) and η, until changed.
+
+        Called whenever a subunit changes role, at N = 96 nearly every tick: each
+        quantity is looked up by mode from the tables built once (``_mode_tables``).
+        """
+        n = len(self.rolled_m)
+        all_modes = self._all_modes  # the links' stay MEMBRANE_LINK
+        all_modes[:n] = modes
+        tables = self._tables
+        self._driving_mask = tables.driving[all_modes]
+        self._undriven_mask = tables.undriven[all_modes]
+        self._any_driving = bool(np.count_nonzero(self._driving_mask))
+        self._eta = np.zeros(n + self._link_count)
+        self._eta[:n] = eta * self._driving_mask[:n].astype(bool)  # 0 where not
+        # Failed subunits are shaken through the membrane while any subunit vibrates.
+        shaken = bool(np.count_nonzero(tables.vibrating[all_modes]))
+        self._slide_n = tables.slide_n[all_modes]
+        self._spin_n = tables.spin_n[all_modes]
+        self._stowed = tables.stowed[all_modes]
+        self._slip_mps = np.empty((2, n + self._link_count))  # sliding, then spin
+        self._slip_mps[:] = tables.slip_mps[int(shaken)][all_modes]
         self._modes_version += 1
 
     def _prepare(self, step_s: float, jam_level: float) -> None:
-        """What depends only on the step, the modes and the jam level: once each."""
-        p = self.parameters
+        """What depends only on the step, the modes and the jam level: once each.
+
+        In three parts, each redone only when what it depends on changes: the step,
+        the drive (the modes and the step) and the friction (all three; the jam level
+        changes at every step while the membrane jams or vents).
+        """
         key = (step_s, jam_level, self._modes_version)
         if key == self._prepared:
             return
+        if self._prepared is None or step_s != self._prepared[0]:
+            self._prepare_step(step_s)
+        if self._prepared is None or key[::2] != self._prepared[::2]:
+            self._prepare_drive(step_s)
+        self._prepare_friction(jam_level)
         self._prepared = key
+
+    def _prepare_step(self, step_s: float) -> None:
+        """Each body's change of velocity per newton over a step, and the like."""
+        arm = self.parameters.friction_torque_arm_m
         self._per_mass = step_s / self._mass_kg
         # As complex numbers for the complex forces: numpy would convert it at every
         # step, at the cost of a multiplication (the same one, to the bit).
         self._per_mass_complex = self._per_mass.astype(np.complex128)
         self._spin_gain = step_s / self._moment_kgm2
-        # A driving wheg holds its own mount up: no drag there.
-        drag_n = (1.0 - jam_level) * self._membrane_drag_n * (1.0 - self._driving_mask)
-        # While jammed and standing on driving whegs, stowed subunits weigh less.
-        lifted = jam_level * (1.0 - p.stowed_load_share) if self._any_driving else 0.0
-        carried = 1.0 - lifted * self._stowed
-        arm = p.friction_torque_arm_m
-        # Sliding friction with the drag (one law along the velocity), and spin
-        # friction as a force at the contact's mean lever arm: rows of one array, so
-        # that one set of numpy calls solves both.
-        self._level_n = np.stack(
-            [
-                self._slide_n * carried + drag_n,
-                self._spin_n * carried + self._link_mask * drag_n,
-            ]
-        )
-        self._level_step = self._level_n * np.stack(
-            [self._per_mass, arm * arm * self._spin_gain]
-        )
-        self._arm_m = np.array(arm)  # 0-d, as the module's constants
-        self._speeds = np.empty((2, len(self._mass_kg)))
-        # The drive's share, on the subunits' rows only (the first n).
+        # The sliding and spin rows' gains (``_level_step``).
+        self._row_gain = np.stack([self._per_mass, arm * arm * self._spin_gain])
+        n = len(self.rolled_m)
+        self._wheg_per_mass = self._per_mass[:n]
+        self._grip_denominator = 1.0 + self._grip_slope * self._wheg_per_mass
+
+    def _prepare_drive(self, step_s: float) -> None:
+        """The drive's share, on the subunits' rows only (the first n)."""
         n = len(self.rolled_m)
         driving = self._driving_mask[:n]
-        self._wheg_per_mass = self._per_mass[:n]
         self._wheg_eta = self._eta[:n]
         # Across the heading the grip is linear, its implicit step a gain: times i,
         # since it is the local force's imaginary part, and negated, since the wheg
         # is given the negated free velocity (``forces``).
-        across_gain = (-self._grip_slope * driving) / (
-            1.0 + self._grip_slope * self._wheg_per_mass
-        )
+        across_gain = (-self._grip_slope * driving) / self._grip_denominator
         self._across_gain_i = 1j * -across_gain
         self._roll_step = driving * step_s
         self._stall_drive_n = self.stall_n * driving
         self._slope_per_ripple2 = self._stall_drive_n / self.speed_mps
+
+    def _prepare_friction(self, jam_level: float) -> None:
+        """Each body's sliding and spin friction, with the membrane's drag."""
+        p = self.parameters
+        # A driving wheg holds its own mount up: no drag there.
+        drag_n = (1.0 - jam_level) * self._membrane_drag_n * self._undriven_mask
+        # While jammed and standing on driving whegs, stowed subunits weigh less.
+        lifted = jam_level * (1.0 - p.stowed_load_share) if self._any_driving else 0.0
+        carried = 1.0 - lifted * self._stowed
+        # Sliding friction with the drag (one law along the velocity), and spin
+        # friction as a force at the contact's mean lever arm: rows of one array, so
+        # that one set of numpy calls solves both.
+        level = self._level_n
+        np.multiply(self._slide_n, carried, out=level[0])
+        level[0] += drag_n
+        np.multiply(self._spin_n, carried, out=level[1])
+        level[1] += self._link_mask * drag_n
+        self._level_step = level * self._row_gain
 
     def forces(
         self,

@@ -119,7 +119,15 @@ class Robot:
             subunit.mass = p.subunit_mass_kg
             subunit.friction = CONTACT_FRICTION
             subunit.filter = SUBUNIT_FILTER
-            add_membrane(body, mount_half, subunit)
+            if has_scenery:
+                add_membrane(body, mount_half, subunit)
+            else:
+                # The disc meets only scenery. Without any it would only crowd the
+                # space's spatial index: at N = 12 it cost a third of pymunk's step.
+                # The body carries its mass all the same, summed as Chipmunk sums it.
+                add_membrane(body, mount_half)
+                body.mass = pieces_of[body].mass + subunit.mass
+                body.moment = pieces_of[body].moment + subunit.moment
             self.subunits.append(body)
         # Subunits first: their rows in pymunk's body table stay contiguous.
         self.links: list[pymunk.Body] = []

@@ -123,8 +123,8 @@ class Robot:
                 add_membrane(body, mount_half, subunit)
             else:
                 # The disc meets only scenery. Without any it would only crowd the
-                # space's spatial index: at N = 12 it cost a third of pymunk's step.
-                # The body carries its mass all the same, summed as Chipmunk sums it.
+                # space's spatial index (3 % of pymunk's work at N = 96). The body
+                # carries its mass all the same, summed as Chipmunk sums it.
                 add_membrane(body, mount_half)
                 body.mass = pieces_of[body].mass + subunit.mass
                 body.moment = pieces_of[body].moment + subunit.moment
@@ -156,9 +156,9 @@ class Robot:
             pieces = len(self.membrane_pieces)
             reach = p.joints_per_span
             # Runs of reach + 1 pieces along the loop share a filter group, so that
-            # Chipmunk drops their pairs before testing them, which it does at every
-            # step for an ignored pair in contact: a third of the pairs the callback
-            # below ignores, and of the membrane's collision work.
+            # Chipmunk drops their pairs before testing them, as it does at every
+            # step for an ignored pair in contact: 3 in 8 of the pairs the callback
+            # below ignores, over 40 % of the membrane's collision work.
             for j, piece in enumerate(self.membrane_pieces):
                 piece.filter = pymunk.ShapeFilter(
                     group=1 + j // (reach + 1),

@@ -15,7 +15,6 @@ frames come back.
 import argparse
 import logging
 import math
-import signal
 import sys
 import threading
 import time
@@ -33,6 +32,7 @@ from bcsr.agents.bus import (
     waiting_notice,
 )
 from bcsr.agents.policy import Goal, decide
+from bcsr.agents.stopping import on_stop_signals
 
 log = logging.getLogger("bcsr.agent")
 
@@ -180,7 +180,7 @@ class Agent:
             self._stopping.wait(self.watchdog_s - silent_s)
 
     def stop(self) -> None:
-        """Make ``run`` return (safe to call from a signal handler)."""
+        """Make ``run`` return (from any thread; ``on_stop_signals`` calls it)."""
         self._stopping.set()
 
     def decide(self, view: protocol.SubunitView) -> tuple[int, bool]:
@@ -324,13 +324,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             session, keys, arguments.id, arguments.watchdog, arguments.world_gone
         )
 
-        def stop(signum: int, frame: object) -> None:
-            agent.stop()
-
         # Before the token: whoever sees it may stop us at once, and must find us
         # ready to stop cleanly.
-        signal.signal(signal.SIGTERM, stop)
-        signal.signal(signal.SIGINT, stop)
+        on_stop_signals(agent.stop)
         token = session.liveliness().declare_token(token_key)
         log.info("joined robot %s as subunit %d", arguments.robot, arguments.id)
         try:

@@ -12,7 +12,6 @@ does the same. Nothing leaves 127.0.0.1 unless ``--listen`` says so.
 """
 
 import argparse
-import signal
 import sys
 import threading
 from collections.abc import Sequence
@@ -21,6 +20,7 @@ import zenoh
 
 from bcsr.agents import access
 from bcsr.agents.bus import BusOptions, configure_logging, default_endpoint, make_config
+from bcsr.agents.stopping import on_stop_signals
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -81,12 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as error:
         parser.error(str(error))
     stop = threading.Event()
-
-    def stopped(signum: int, frame: object) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, stopped)
-    signal.signal(signal.SIGTERM, stopped)
+    on_stop_signals(stop.set)
     try:
         session = zenoh.open(conf)
     except zenoh.ZError as error:

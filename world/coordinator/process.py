@@ -9,7 +9,6 @@ the end publishes the outcome.
 import argparse
 import logging
 import math
-import signal
 import sys
 import threading
 import time
@@ -26,6 +25,7 @@ from bcsr.agents.bus import (
     open_session,
     waiting_notice,
 )
+from bcsr.agents.stopping import on_stop_signals
 from bcsr.world.coordinator.tasks import Task
 from bcsr.world.runtime.frames import world_state
 from bcsr.world.scenario import build_task
@@ -145,7 +145,7 @@ class Coordinator:
         self.world_presence.callback(sample)
 
     def stop(self) -> None:
-        """Make ``run`` return (safe to call from a signal handler)."""
+        """Make ``run`` return (from any thread; ``on_stop_signals`` calls it)."""
         self._stopping.set()
         self.frames.wake()
         self.world_presence.wake()
@@ -198,15 +198,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         stop_requested = threading.Event()
         coordinator: Coordinator | None = None
 
-        def stop(signum: int, frame: object) -> None:
+        def stop() -> None:
             stop_requested.set()
             if coordinator is not None:
                 coordinator.stop()
 
         # Before the coordinator announces itself (its liveliness token): whoever
         # sees the token may stop it at once, and must find it ready to stop cleanly.
-        signal.signal(signal.SIGTERM, stop)
-        signal.signal(signal.SIGINT, stop)
+        on_stop_signals(stop)
         coordinator = Coordinator(
             session, keys, task, options.max_time_s, options.simulation.control_period_s
         )

@@ -20,7 +20,6 @@ import collections
 import json
 import logging
 import math
-import signal
 import threading
 import time
 from collections.abc import Sequence
@@ -31,6 +30,7 @@ import zenoh
 
 from bcsr.agents import protocol
 from bcsr.agents.bus import Inbox, guarded
+from bcsr.agents.stopping import on_stop_signals
 from bcsr.world.coordinator.algorithm1 import centre_of_geometry
 from bcsr.world.runtime.plant import Plant
 from bcsr.world.runtime.recording import Recorder
@@ -103,10 +103,9 @@ class StopOnSignals:
     def __init__(self) -> None:
         self.requested = threading.Event()
         self.world: WorldProcess | None = None
-        signal.signal(signal.SIGTERM, self._stop)
-        signal.signal(signal.SIGINT, self._stop)
+        on_stop_signals(self._stop)
 
-    def _stop(self, signum: int, frame: object) -> None:
+    def _stop(self) -> None:
         self.requested.set()
         if self.world is not None:
             self.world.running = False

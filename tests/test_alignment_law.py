@@ -680,6 +680,7 @@ AGENT_MODULES = (
     "bcsr.agents.policy",
     "bcsr.agents.protocol",
     "bcsr.agents.shape_control",
+    "bcsr.agents.stopping",
     "bcsr.agents.tracking",
     "bcsr.agents.wire",
 )

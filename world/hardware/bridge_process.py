@@ -196,7 +196,7 @@ def _run(
     camera = plant.tracker
     if isinstance(camera, CameraTracker):
         print(
-            f"bridge: camera {camera.frames_read} frames detected, "
+            f"bridge: camera {camera.frames_detected} frames detected, "
             f"{camera.frames_skipped} skipped for a newer one, "
             f"{camera.dropped} unusable",
             file=sys.stderr,

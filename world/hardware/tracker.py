@@ -210,7 +210,7 @@ class CameraTracker:
         )
         self._store = _Store()
         self._running = True
-        self.frames_read = 0
+        self.frames_detected = 0
         self.frames_skipped = 0
         """Frames read but never detected: a newer one came first (see ``_read``)."""
         self._latest: tuple[Any, float, float] | None = None
@@ -233,7 +233,9 @@ class CameraTracker:
         queue grows whenever detection is slower than the source, and every pose comes
         from an older image while its age counts from the read: on a loaded machine
         the poses lagged the robot by seconds (19 cm) with their ages saying 0.1 s.
-        So one thread drains the source and detection takes the newest image.
+        So one thread drains the source and detection takes the newest image. (A
+        video file is read as fast as it decodes, so it too gives the frames that
+        detection keeps up with, as a live camera would, not every frame.)
         """
         while self._running:
             ok, image = self._capture.read()
@@ -260,7 +262,7 @@ class CameraTracker:
                 if self._latest is None:
                     continue
                 (image, taken_at, taken_monotonic), self._latest = self._latest, None
-            self.frames_read += 1
+            self.frames_detected += 1
             gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
             detections = self._detector.detect(
                 gray,

@@ -278,9 +278,10 @@ class FloorForces:
         key = (step_s, jam_level, self._modes_version)
         if key == self._prepared:
             return
-        if self._prepared is None or step_s != self._prepared[0]:
+        last_step_s, _, last_modes = self._prepared or (None, None, None)
+        if step_s != last_step_s:
             self._prepare_step(step_s)
-        if self._prepared is None or key[::2] != self._prepared[::2]:
+        if step_s != last_step_s or self._modes_version != last_modes:
             self._prepare_drive(step_s)
         self._prepare_friction(jam_level)
         self._prepared = key

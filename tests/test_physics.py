@@ -918,3 +918,49 @@ def test_the_space_corrects_overlaps_at_the_configured_share() -> None:
 
     simulation = Simulation(simulation=SimulationParameters())
     assert simulation.space.collision_bias == pytest.approx(0.7**60)
+
+
+def test_a_jammed_joint_bends_by_its_clutch_alone_and_a_soft_one_is_damped() -> None:
+    from bcsr.world.physics.simulation import Simulation
+
+    p = RobotParameters()
+    soft_damping = p.soft_bending_damping_nms_per_rad * p.joints_per_span
+    simulation = Simulation(simulation=SimulationParameters())
+    assert all(s.damping == soft_damping for s in simulation.robot.springs)
+    simulation.robot.set_jam_level(0.25)
+    assert all(
+        s.damping == pytest.approx(0.75 * soft_damping)
+        for s in simulation.robot.springs
+    )
+    simulation.robot.set_jam_level(1.0)
+    assert all(s.damping == 0.0 for s in simulation.robot.springs)
+    simulation.robot.set_jam_level(0.0)
+    assert all(s.damping == soft_damping for s in simulation.robot.springs)
+
+
+@pytest.mark.parametrize("substeps", [2, 4])
+def test_a_jammed_ring_with_failures_stays_bounded_at_half_the_steps(substeps) -> None:
+    """Two 50 ms steps a period, the sensitivity sweep's half step: the jammed ring
+    moves no faster than its motors and its bodies do not spin up. With the soft
+    damper left on the jammed joints its bodies spun at up to 85 rad/s within 20 s."""
+    from bcsr.world.physics.simulation import Simulation
+
+    simulation = Simulation(
+        simulation=SimulationParameters(physics_substeps=substeps),
+        jam_level=1.0,
+        seed=0,
+        failed=[0, 6],
+    )
+    eta = np.ones(12, dtype=np.int8)
+    eta[[1, 2]] = 0  # two lifters, vibrating
+    start_m = simulation.state().positions_m.mean(axis=0)
+    bodies = simulation.robot.subunits + simulation.robot.links
+    fastest_spin_rad_s = 0.0
+    for _ in range(200):
+        simulation.step(eta, np.ones(12, dtype=bool))
+        fastest_spin_rad_s = max(
+            fastest_spin_rad_s, max(abs(b.angular_velocity) for b in bodies)
+        )
+    travelled_m = np.linalg.norm(simulation.state().positions_m.mean(axis=0) - start_m)
+    assert fastest_spin_rad_s < 0.5
+    assert travelled_m / simulation.time_s <= RobotParameters().wheg_speed_mps

@@ -149,7 +149,8 @@ class RobotParameters:
 
     soft_bending_damping_nms_per_rad: float = 0.01
     """Viscous loss of granules flowing in the soft membrane; it damps hinge
-    swinging."""
+    swinging. It falls with each joint's jam, × (1 − jam): jammed granules do not
+    flow, and a jammed joint bends by its clutch alone."""
 
     jam_transition_s: float = paper.JAM_TRANSITION_S
     """Soft to rigid with every pump running (§II-A). With k of N pumps running the flow

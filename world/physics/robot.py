@@ -7,7 +7,7 @@ and 7 bodies per gap), so a span bends at that + 1 joints. With 0 links each sub
 carries half of each span beside it and neighbours meet at one joint (the paper's §IV
 model: two rigid links between two subunits, jointed). Each joint has a
 RotaryLimitJoint (its share of the span's ±90°, §IV), a weak DampedRotarySpring toward
-the natural loop shape and, while the membrane is jammed, a GearJoint "clutch" whose
+the natural loop shape (its damping falls as the joint jams) and, while the membrane is jammed, a GearJoint "clutch" whose
 torque limit is the jam level times the yield torque times its span's granule packing:
 jammed, each joint holds its current angle until the bending moment exceeds that limit,
 which rises as the span is forced further (strain-stiffening).
@@ -181,6 +181,8 @@ class Robot:
         stiffness = p.soft_bending_stiffness_nm_per_rad * p.joints_per_span
         damping = p.soft_bending_damping_nms_per_rad * p.joints_per_span
         self.clutches: list[pymunk.GearJoint] = []
+        self.springs: list[pymunk.DampedRotarySpring] = []
+        self._soft_damping = damping
         clutch_spans: list[int] = []
         clutch_sides: list[tuple[int, int]] = []
         for j, (after, after_half, span) in enumerate(chain):
@@ -200,6 +202,7 @@ class Robot:
                 before, after, -(turns + rest), stiffness, damping
             )
             space.add(hinge, bend_limit, spring)
+            self.springs.append(spring)
             clutch = pymunk.GearJoint(before, after, 0.0, 1.0)
             clutch.max_bias = 0.0  # hold the current angle: friction between grains
             self.clutches.append(clutch)
@@ -338,14 +341,24 @@ class Robot:
         self._passive = level[self._clutch_sides].max(axis=1)
 
     def _apply_clutches(self) -> None:
-        """Each clutch's torque limit, its yield torque × its jam.
+        """Each clutch's torque limit, its yield torque × its jam; and its damping.
 
         Its jam is the larger of the jam level × its span's packing and its passive
         jam level. A clutch joins the space only while its limit is above zero: a
         soft membrane on an open floor costs the solver nothing for them.
+
+        The viscous loss of flowing granules falls as they jam: × (1 − jam), 0 for
+        a fully jammed joint, whose bending is its clutch's alone. Chipmunk's damper
+        is a second velocity constraint on the clutch's own angle, reset every step
+        while the clutch is warm-started: at two 50 ms steps a period the two fought
+        over the light links and a jammed ring blew up (docs/physics.md, Time).
         """
         vacuum = self._jam_level * self._packing[self._clutch_span]
-        limits = self.parameters.jam_yield_torque_nm * np.maximum(vacuum, self._passive)
+        jam = np.maximum(vacuum, self._passive)
+        limits = self.parameters.jam_yield_torque_nm * jam
+        damping = self._soft_damping * (1.0 - np.minimum(jam, 1.0))
+        for spring, value in zip(self.springs, damping.tolist(), strict=True):
+            spring.damping = value
         holding = limits > 0.0
         changed = np.flatnonzero(holding != self._clutch_in_space)
         if len(changed):

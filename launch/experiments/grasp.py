@@ -178,8 +178,10 @@ def analyse(outcomes: list[Outcome], quick: bool, runtime: str) -> Findings:
         claims,
         notes=[
             *common.errors(outcomes),
-            "The largest reading also depends on how far the jammed joints open "
-            "under the load (docs/physics.md, Time, gives them for these pulls).",
+            "The largest reading is not converged at the default step: a jammed "
+            "ring holding the tethered object lurches, faster than its motors, when "
+            "its clutches slip, and the reading spikes; at 12.5 ms steps it does not "
+            "(docs/physics.md, Time).",
             "Whether the cube or the cylinder is ahead is not set by the grip: every "
             "jammed pocket holds more than the whegs can pull (30–110 N against "
             "12 × 1.6 N), so the pull is the robot's traction and where the object "

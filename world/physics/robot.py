@@ -7,10 +7,11 @@ and 7 bodies per gap), so a span bends at that + 1 joints. With 0 links each sub
 carries half of each span beside it and neighbours meet at one joint (the paper's §IV
 model: two rigid links between two subunits, jointed). Each joint has a
 RotaryLimitJoint (its share of the span's ±90°, §IV), a weak DampedRotarySpring toward
-the natural loop shape (its damping falls as the joint jams) and, while the membrane is jammed, a GearJoint "clutch" whose
-torque limit is the jam level times the yield torque times its span's granule packing:
-jammed, each joint holds its current angle until the bending moment exceeds that limit,
-which rises as the span is forced further (strain-stiffening).
+the natural loop shape (its damping falls as the joint jams) and, while the membrane is
+jammed, a GearJoint "clutch" whose torque limit is the jam level times the yield torque
+times its span's granule packing: jammed, each joint holds its current angle until the
+bending moment exceeds that limit, which rises as the span is forced further
+(strain-stiffening).
 
 Nothing ties the robot to the floor: the whegs, the sliding friction and the soft
 membrane's drag are forces set before every physics step by ``floor.FloorForces``,

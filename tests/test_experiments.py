@@ -418,7 +418,16 @@ def test_an_experiment_with_no_finished_trial_reports_no_data(name, tmp_path) ->
     assert printed(findings)
 
 
-def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(tmp_path) -> None:
+@pytest.mark.parametrize(
+    "signal_name, whole_group",
+    [
+        ("SIGINT", True),  # Ctrl-C reaches the terminal's whole foreground group
+        ("SIGTERM", False),  # kill, or a scheduler: the parent alone
+    ],
+)
+def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(
+    tmp_path, signal_name, whole_group
+) -> None:
     import os
     import signal
     from pathlib import Path
@@ -451,18 +460,29 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_trials(tmp_path) -> None:
         for line in Path(f"/proc/{run.pid}/status").read_text().splitlines()
         if line.startswith("Sig")
     ]
-    os.killpg(run.pid, signal.SIGINT)  # Ctrl-C reaches the whole group
+    stop = getattr(signal, signal_name)
+    if whole_group:
+        os.killpg(run.pid, stop)
+    else:
+        os.kill(run.pid, stop)
     try:
         _, stderr = run.communicate(timeout=120)
     finally:
         if run.poll() is None:
             os.killpg(run.pid, signal.SIGKILL)
             run.wait()
-    assert run.returncode == 130, (status_before, stderr[-300:])
-    assert len(workers) >= 2
-    for pid in workers:  # gone, not left running queued trials
-        status = Path(f"/proc/{pid}/status")
-        assert not status.exists() or "zombie" in status.read_text()
+    try:
+        assert run.returncode == 130, (status_before, stderr[-300:])
+        assert len(workers) >= 2
+        for pid in workers:  # gone, not left running queued trials
+            status = Path(f"/proc/{pid}/status")
+            assert not status.exists() or "zombie" in status.read_text()
+    finally:
+        # The group outlives a parent that died first: leave no orphan behind.
+        try:
+            os.killpg(run.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
     kept = (out / "outcomes.jsonl").read_text().splitlines()
     assert 1 <= len(kept) < 80
     assert "Interrupted" in (out / "results.md").read_text()

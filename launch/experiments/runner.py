@@ -9,6 +9,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -36,6 +37,15 @@ def _ignore_interrupts() -> None:
     taking queued trials whose outcomes nobody collects.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    """SIGTERM (a scheduler's, or ``kill``) stops a run as Ctrl-C does.
+
+    Without it the parent died at once and its pool's workers ran on as orphans,
+    computing trials nobody would collect.
+    """
+    raise KeyboardInterrupt
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
@@ -68,7 +78,7 @@ def run_trials(
 ) -> tuple[list[Outcome], bool]:
     """The outcomes of the trials that ran, and whether Ctrl-C cut the run short.
 
-    Outcomes come in the order of ``trials``.
+    Outcomes come in the order of ``trials``. SIGTERM stops the run as Ctrl-C does.
 
     A bar on a terminal, a line per finished trial elsewhere. ``on_outcome`` sees each
     outcome as it arrives (to save it at once). A trial that raises gives an outcome
@@ -106,6 +116,10 @@ def run_trials(
 
     interrupted = False
     pool = None
+    # Only the main thread may set a handler (a test may call this from another).
+    on_main_thread = threading.current_thread() is threading.main_thread()
+    if on_main_thread:
+        terminate = signal.signal(signal.SIGTERM, _interrupt)
     try:
         if workers == 1:
             for index in pooled:
@@ -136,6 +150,8 @@ def run_trials(
         if pool is not None:
             _stop_pool(pool)
     finally:
+        if on_main_thread:
+            signal.signal(signal.SIGTERM, terminate or signal.SIG_DFL)
         if bar is not None:
             bar.close()
     return [o for o in outcomes if o is not None], interrupted
